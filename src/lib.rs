@@ -1,0 +1,12 @@
+//! `lpt`: a life-long path-tracking workbench.
+//!
+//! Domain modules ([`scenario`], [`road`], [`vehicle`], [`control`], [`episode`], [`learn`])
+//! know nothing of the terminal; the command-line interface lives in [`cli`].
+
+pub mod cli;
+pub mod control;
+pub mod episode;
+pub mod learn;
+pub mod road;
+pub mod scenario;
+pub mod vehicle;

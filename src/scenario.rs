@@ -1,0 +1,846 @@
+//! Scenario files: every setting of an experiment in one TOML document.
+//!
+//! A scenario is loaded with [`Scenario::from_toml_str`] (or [`Scenario::load`]). Unknown keys
+//! are rejected, every value is range-checked, and every error names the file, the
+//! `line:column` and the dotted field path (for example `vehicle.tyre.mu`). The schema is
+//! documented field by field in `scenarios/README.md`.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The built-in default scenario (`scenarios/paper.toml`), embedded so `lpt` works anywhere.
+pub const PAPER_TOML: &str = include_str!("../scenarios/paper.toml");
+/// The small scenario used by fast tests (`scenarios/quick.toml`).
+pub const QUICK_TOML: &str = include_str!("../scenarios/quick.toml");
+
+/// A whole experiment: road, vehicle, controllers, episodes, task stream, learner, seed.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, reported in results.
+    pub name: String,
+    /// Master seed: every random number of an experiment derives from it.
+    pub seed: u64,
+    pub road: RoadConfig,
+    pub vehicle: VehicleConfig,
+    pub simulation: SimulationConfig,
+    pub speed_control: SpeedControlConfig,
+    pub failure: FailureConfig,
+    pub pure_pursuit: PurePursuitConfig,
+    pub mpc: MpcConfig,
+    pub evaluation: EvaluationConfig,
+    pub tasks: TaskStreamConfig,
+    pub learner: LearnerConfig,
+}
+
+/// Road geometry: waypoints interpolated by a C2 spline, and named arc-length sections.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RoadConfig {
+    /// Waypoints `[x, y]` in metres, in driving order (at least 4, no two equal in a row).
+    pub waypoints: Vec<[f64; 2]>,
+    /// Spacing of the dense arc-length lookup table, metres.
+    pub sample_step: f64,
+    /// Named sections `[start, end)` in arc length along the road.
+    pub sections: Vec<SectionConfig>,
+}
+
+/// One named road section, an arc-length interval.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SectionConfig {
+    pub name: String,
+    /// Arc length where the section starts, metres.
+    pub start: f64,
+    /// Arc length where the section ends, metres.
+    pub end: f64,
+}
+
+/// Vehicle body of the 3-DOF dual-track model.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleConfig {
+    /// Mass m, kg.
+    pub mass: f64,
+    /// Yaw moment of inertia Iz, kg m^2.
+    pub yaw_inertia: f64,
+    /// Distance CG to front axle a, m.
+    pub cg_to_front: f64,
+    /// Distance CG to rear axle b, m.
+    pub cg_to_rear: f64,
+    /// CG height h, m (load transfer).
+    pub cg_height: f64,
+    /// Front track width, m.
+    pub track_front: f64,
+    /// Rear track width, m.
+    pub track_rear: f64,
+    /// Aerodynamic drag: air density rho * drag coefficient Cd * frontal area A, kg/m.
+    pub drag_rho_cd_a: f64,
+    /// Rolling resistance coefficient (force = c_rr * Fz), dimensionless.
+    pub rolling_resistance: f64,
+    /// Front tyres (magic formula).
+    pub tyre_front: TyreConfig,
+    /// Rear tyres (magic formula).
+    pub tyre_rear: TyreConfig,
+    /// Steering actuator.
+    pub steering: SteeringConfig,
+}
+
+/// Pacejka magic-formula lateral tyre: Fy = D sin(C atan(B a - E (B a - atan(B a)))), D = mu Fz.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TyreConfig {
+    /// Stiffness factor B, 1/rad.
+    pub b: f64,
+    /// Shape factor C.
+    pub c: f64,
+    /// Curvature factor E.
+    pub e: f64,
+    /// Friction coefficient mu.
+    pub mu: f64,
+}
+
+/// Steering actuator: first-order lag, rate limit, saturation (road-wheel angle).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SteeringConfig {
+    /// Time constant of the lag, s.
+    pub time_constant: f64,
+    /// Maximum road-wheel angle rate, rad/s.
+    pub max_rate: f64,
+    /// Maximum road-wheel angle, rad.
+    pub max_angle: f64,
+}
+
+/// Integration and control timing.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationConfig {
+    /// RK4 integration step, s.
+    pub dt: f64,
+    /// Control period (zero-order hold of steering and drive commands), s.
+    pub control_period: f64,
+    /// Below this wheel speed, m/s, slip angles are computed with this speed in the denominator.
+    pub min_slip_speed: f64,
+}
+
+/// PI speed controller holding the reference speed.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedControlConfig {
+    /// Proportional gain, (m/s^2) per (m/s).
+    pub kp: f64,
+    /// Integral gain, (m/s^2) per m.
+    pub ki: f64,
+    /// Largest commanded acceleration, m/s^2.
+    pub max_accel: f64,
+    /// Largest commanded deceleration (positive number), m/s^2.
+    pub max_decel: f64,
+}
+
+/// When an episode counts as failed.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FailureConfig {
+    /// |e_y| beyond this (road half-width margin), m, is "off-road".
+    pub max_abs_ey: f64,
+    /// |atan(vy / vx)| beyond this, rad, is "sideslip".
+    pub max_sideslip: f64,
+    /// Time-out = factor * section length / reference speed + 10 s.
+    pub timeout_factor: f64,
+}
+
+/// Pure pursuit: delta = atan(2 L sin(alpha) / Ld), Ld = gain * v + min_lookahead.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PurePursuitConfig {
+    /// Lookahead gain k, s.
+    pub gain: f64,
+    /// Minimum lookahead L0, m.
+    pub min_lookahead: f64,
+}
+
+/// Dynamic MPC on the linear error-state bicycle model.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MpcConfig {
+    /// Prediction horizon N (steps).
+    pub horizon: usize,
+    /// Prediction step, s.
+    pub step: f64,
+    /// Weight on e_y^2.
+    pub q_ey: f64,
+    /// Weight on e_y'^2.
+    pub q_ey_rate: f64,
+    /// Weight on e_psi^2.
+    pub q_epsi: f64,
+    /// Weight on e_psi'^2.
+    pub q_epsi_rate: f64,
+    /// Weight on delta^2.
+    pub r_delta: f64,
+    /// Weight on (delta_k - delta_{k-1})^2.
+    pub r_rate: f64,
+    /// Constraint |delta| <= max_steer, rad.
+    pub max_steer: f64,
+    /// Constraint |delta rate| <= max_steer_rate, rad/s.
+    pub max_steer_rate: f64,
+}
+
+/// The closed-loop test episode (paper: S1 at 10 m/s).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluationConfig {
+    pub section: String,
+    pub speed: f64,
+    /// Speed profile name, see [`SpeedProfile`].
+    pub profile: String,
+}
+
+/// How driving experience becomes tasks.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TaskStreamConfig {
+    /// Hindsight preview distance along the driven path, m (paper: 2 m).
+    pub lookahead: f64,
+    /// Fraction of each task's samples held out for testing.
+    pub test_fraction: f64,
+    /// Number of contiguous test blocks the held-out fraction is split into.
+    pub test_blocks: usize,
+    /// Shuffle the task order with the seed (otherwise as listed).
+    pub shuffle: bool,
+    /// Largest random initial lateral offset of a run, m (repetitions differ by it).
+    pub initial_offset: f64,
+    /// What to drive: every (section, speed, profile, repetition) combination is one run.
+    pub entries: Vec<TaskEntry>,
+}
+
+/// A group of runs of the task stream.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TaskEntry {
+    pub section: String,
+    /// Reference speeds, m/s.
+    pub speeds: Vec<f64>,
+    /// Speed profiles, see [`SpeedProfile`].
+    pub profiles: Vec<String>,
+    /// Runs per (speed, profile), each with its own seeded initial offset.
+    pub repetitions: usize,
+}
+
+/// Policy and continual-learning settings.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerConfig {
+    /// Hidden layer widths of the MLP (paper: [64, 64]).
+    pub hidden: Vec<usize>,
+    /// Epochs over each task's training set.
+    pub epochs: usize,
+    /// Minibatch size.
+    pub batch_size: usize,
+    /// Adam learning rate.
+    pub learning_rate: f64,
+    /// Episodic memory capacity (samples).
+    pub memory_capacity: usize,
+    /// Samples offered to the memory per task (random quota for `agem`, `replay`, `gem`).
+    pub memory_per_task: usize,
+    /// Memory minibatch size for g_ref / replay.
+    pub memory_batch: usize,
+    /// Similarity threshold eta of eq. 8-10 (squared distance of standardised states).
+    pub eta: f64,
+    /// EWC penalty weight lambda.
+    pub ewc_lambda: f64,
+    /// GEM margin (gamma >= 0 in the dual QP).
+    pub gem_margin: f64,
+    /// Physical feature scales [x_ref, y_ref, vx, vy, r] and action scale: x / scale.
+    pub feature_scales: [f64; 5],
+    /// Action scale, rad: the network predicts delta / action_scale.
+    pub action_scale: f64,
+    /// Methods run by `lpt experiment` when `--methods` is not given.
+    pub methods: Vec<String>,
+}
+
+/// A reference-speed profile along a section, parsed from its name.
+///
+/// - `constant`: v(s) = V
+/// - `sine:AMP:WAVELENGTH`: v(s) = V + AMP sin(2 pi s / WAVELENGTH) (s from the section start)
+/// - `ramp:DELTA`: v(s) = V + DELTA * s / L (linear over the section length L)
+///
+/// The result is floored at 1 m/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedProfile {
+    Constant,
+    Sine { amplitude: f64, wavelength: f64 },
+    Ramp { delta: f64 },
+}
+
+impl SpeedProfile {
+    /// Parse `constant`, `sine:AMP:WAVELENGTH` or `ramp:DELTA`.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = text.split(':').collect();
+        let num = |s: &str| -> Result<f64, String> {
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("`{s}` is not a number in speed profile `{text}`"))
+        };
+        match parts.as_slice() {
+            ["constant"] => Ok(SpeedProfile::Constant),
+            ["sine", amp, wl] => {
+                let (amplitude, wavelength) = (num(amp)?, num(wl)?);
+                if wavelength <= 0.0 {
+                    return Err(format!("wavelength must be > 0 in `{text}`"));
+                }
+                Ok(SpeedProfile::Sine {
+                    amplitude,
+                    wavelength,
+                })
+            }
+            ["ramp", d] => Ok(SpeedProfile::Ramp { delta: num(d)? }),
+            _ => Err(format!(
+                "unknown speed profile `{text}` (expected constant, sine:AMP:WAVELENGTH or ramp:DELTA)"
+            )),
+        }
+    }
+
+    /// Reference speed at distance `s_rel` from the section start, section length `length`.
+    pub fn speed(&self, base: f64, s_rel: f64, length: f64) -> f64 {
+        let v = match *self {
+            SpeedProfile::Constant => base,
+            SpeedProfile::Sine {
+                amplitude,
+                wavelength,
+            } => base + amplitude * (2.0 * std::f64::consts::PI * s_rel / wavelength).sin(),
+            SpeedProfile::Ramp { delta } => {
+                base + delta * (s_rel / length.max(1e-9)).clamp(0.0, 1.0)
+            }
+        };
+        v.max(1.0)
+    }
+}
+
+/// A scenario error that names where it is: file, line, column and field.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}:{line}:{column}: field `{field}`: {message}")]
+    Invalid {
+        file: String,
+        line: usize,
+        column: usize,
+        field: String,
+        message: String,
+    },
+}
+
+impl Scenario {
+    /// The embedded default scenario (`scenarios/paper.toml`).
+    pub fn paper() -> Self {
+        Self::from_toml_str(PAPER_TOML, "scenarios/paper.toml")
+            .expect("embedded paper.toml is valid")
+    }
+
+    /// The embedded quick scenario (`scenarios/quick.toml`).
+    pub fn quick() -> Self {
+        Self::from_toml_str(QUICK_TOML, "scenarios/quick.toml")
+            .expect("embedded quick.toml is valid")
+    }
+
+    /// Read and validate a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &file)
+    }
+
+    /// Parse and validate TOML text; `file` names the source in errors.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
+        let deserializer = toml::Deserializer::parse(text).map_err(|e| {
+            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
+            ScenarioError::Invalid {
+                file: file.to_string(),
+                line,
+                column,
+                field: "(syntax)".into(),
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        let scenario: Scenario = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+            let field = e.path().to_string();
+            let inner = e.inner();
+            let (line, column) = match inner.span() {
+                Some(s) => line_col(text, s.start),
+                None => locate_field(text, &field),
+            };
+            ScenarioError::Invalid {
+                file: file.to_string(),
+                line,
+                column,
+                field,
+                message: inner.message().trim().to_string(),
+            }
+        })?;
+        scenario.validate().map_err(|(field, message)| {
+            let (line, column) = locate_field(text, &field);
+            ScenarioError::Invalid {
+                file: file.to_string(),
+                line,
+                column,
+                field,
+                message,
+            }
+        })?;
+        Ok(scenario)
+    }
+
+    /// Range checks. Returns the dotted field path and a message for the first bad value.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let mut c = Checker::default();
+        let r = &self.road;
+        c.check(
+            r.waypoints.len() >= 4,
+            "road.waypoints",
+            "needs at least 4 waypoints",
+        );
+        for (i, w) in r.waypoints.iter().enumerate() {
+            c.check(
+                w[0].is_finite() && w[1].is_finite(),
+                &format!("road.waypoints[{i}]"),
+                "must be finite",
+            );
+            if i > 0 {
+                let p = r.waypoints[i - 1];
+                let d = ((w[0] - p[0]).powi(2) + (w[1] - p[1]).powi(2)).sqrt();
+                c.check(
+                    d > 1e-6,
+                    &format!("road.waypoints[{i}]"),
+                    "repeats the previous waypoint",
+                );
+            }
+        }
+        c.range(r.sample_step, 0.001, 10.0, "road.sample_step");
+        c.check(
+            !r.sections.is_empty(),
+            "road.sections",
+            "needs at least one section",
+        );
+        for (i, s) in r.sections.iter().enumerate() {
+            c.check(
+                !s.name.is_empty(),
+                &format!("road.sections[{i}].name"),
+                "must not be empty",
+            );
+            c.range(s.start, 0.0, 1e7, &format!("road.sections[{i}].start"));
+            c.check(
+                s.end > s.start,
+                &format!("road.sections[{i}].end"),
+                "must be greater than start",
+            );
+            if r.sections[..i].iter().any(|o| o.name == s.name) {
+                c.fail(
+                    &format!("road.sections[{i}].name"),
+                    &format!("duplicate section name `{}`", s.name),
+                );
+            }
+        }
+        let v = &self.vehicle;
+        c.range(v.mass, 1.0, 1e5, "vehicle.mass");
+        c.range(v.yaw_inertia, 1.0, 1e6, "vehicle.yaw_inertia");
+        c.range(v.cg_to_front, 0.1, 10.0, "vehicle.cg_to_front");
+        c.range(v.cg_to_rear, 0.1, 10.0, "vehicle.cg_to_rear");
+        c.range(v.cg_height, 0.0, 5.0, "vehicle.cg_height");
+        c.range(v.track_front, 0.3, 5.0, "vehicle.track_front");
+        c.range(v.track_rear, 0.3, 5.0, "vehicle.track_rear");
+        c.range(v.drag_rho_cd_a, 0.0, 100.0, "vehicle.drag_rho_cd_a");
+        c.range(v.rolling_resistance, 0.0, 0.5, "vehicle.rolling_resistance");
+        for (name, t) in [("tyre_front", &v.tyre_front), ("tyre_rear", &v.tyre_rear)] {
+            c.range(t.b, 0.1, 100.0, &format!("vehicle.{name}.b"));
+            c.range(t.c, 0.1, 3.0, &format!("vehicle.{name}.c"));
+            c.range(t.e, -10.0, 1.0, &format!("vehicle.{name}.e"));
+            c.range(t.mu, 0.05, 2.0, &format!("vehicle.{name}.mu"));
+        }
+        c.range(
+            v.steering.time_constant,
+            1e-4,
+            2.0,
+            "vehicle.steering.time_constant",
+        );
+        c.range(v.steering.max_rate, 1e-3, 20.0, "vehicle.steering.max_rate");
+        c.range(
+            v.steering.max_angle,
+            1e-3,
+            1.2,
+            "vehicle.steering.max_angle",
+        );
+        let s = &self.simulation;
+        c.range(s.dt, 1e-5, 0.05, "simulation.dt");
+        c.range(s.control_period, 1e-4, 1.0, "simulation.control_period");
+        c.check(
+            s.control_period >= s.dt
+                && ((s.control_period / s.dt) - (s.control_period / s.dt).round()).abs() < 1e-6,
+            "simulation.control_period",
+            "must be a whole multiple of simulation.dt",
+        );
+        c.range(s.min_slip_speed, 0.01, 10.0, "simulation.min_slip_speed");
+        let sc = &self.speed_control;
+        c.range(sc.kp, 0.0, 100.0, "speed_control.kp");
+        c.range(sc.ki, 0.0, 100.0, "speed_control.ki");
+        c.range(sc.max_accel, 0.01, 30.0, "speed_control.max_accel");
+        c.range(sc.max_decel, 0.01, 30.0, "speed_control.max_decel");
+        let f = &self.failure;
+        c.range(f.max_abs_ey, 0.01, 100.0, "failure.max_abs_ey");
+        c.range(f.max_sideslip, 0.01, 1.5, "failure.max_sideslip");
+        c.range(f.timeout_factor, 1.0, 100.0, "failure.timeout_factor");
+        c.range(self.pure_pursuit.gain, 0.0, 10.0, "pure_pursuit.gain");
+        c.range(
+            self.pure_pursuit.min_lookahead,
+            0.1,
+            100.0,
+            "pure_pursuit.min_lookahead",
+        );
+        let m = &self.mpc;
+        c.check(
+            (1..=200).contains(&m.horizon),
+            "mpc.horizon",
+            "must be in 1..=200",
+        );
+        c.range(m.step, 1e-3, 1.0, "mpc.step");
+        for (name, w) in [
+            ("q_ey", m.q_ey),
+            ("q_ey_rate", m.q_ey_rate),
+            ("q_epsi", m.q_epsi),
+            ("q_epsi_rate", m.q_epsi_rate),
+            ("r_delta", m.r_delta),
+            ("r_rate", m.r_rate),
+        ] {
+            c.range(w, 0.0, 1e9, &format!("mpc.{name}"));
+        }
+        c.check(
+            m.r_delta + m.r_rate > 0.0,
+            "mpc.r_delta",
+            "r_delta + r_rate must be > 0 (the QP must be strictly convex)",
+        );
+        c.range(m.max_steer, 1e-3, 1.2, "mpc.max_steer");
+        c.range(m.max_steer_rate, 1e-3, 20.0, "mpc.max_steer_rate");
+        let e = &self.evaluation;
+        self.check_section(&mut c, &e.section, "evaluation.section");
+        c.range(e.speed, 0.5, 60.0, "evaluation.speed");
+        c.profile(&e.profile, "evaluation.profile");
+        let t = &self.tasks;
+        c.range(t.lookahead, 0.1, 50.0, "tasks.lookahead");
+        c.range(t.test_fraction, 0.01, 0.9, "tasks.test_fraction");
+        c.check(
+            (1..=100).contains(&t.test_blocks),
+            "tasks.test_blocks",
+            "must be in 1..=100",
+        );
+        c.range(t.initial_offset, 0.0, 5.0, "tasks.initial_offset");
+        for (i, en) in t.entries.iter().enumerate() {
+            self.check_section(&mut c, &en.section, &format!("tasks.entries[{i}].section"));
+            c.check(
+                !en.speeds.is_empty(),
+                &format!("tasks.entries[{i}].speeds"),
+                "needs at least one speed",
+            );
+            for (j, sp) in en.speeds.iter().enumerate() {
+                c.range(*sp, 0.5, 60.0, &format!("tasks.entries[{i}].speeds[{j}]"));
+            }
+            c.check(
+                !en.profiles.is_empty(),
+                &format!("tasks.entries[{i}].profiles"),
+                "needs at least one profile",
+            );
+            for (j, p) in en.profiles.iter().enumerate() {
+                c.profile(p, &format!("tasks.entries[{i}].profiles[{j}]"));
+            }
+            c.check(
+                (1..=1000).contains(&en.repetitions),
+                &format!("tasks.entries[{i}].repetitions"),
+                "must be in 1..=1000",
+            );
+        }
+        let l = &self.learner;
+        c.check(
+            !l.hidden.is_empty() && l.hidden.iter().all(|h| (1..=4096).contains(h)),
+            "learner.hidden",
+            "needs 1 or more widths in 1..=4096",
+        );
+        c.check(
+            (1..=10_000).contains(&l.epochs),
+            "learner.epochs",
+            "must be in 1..=10000",
+        );
+        c.check(
+            (1..=1_000_000).contains(&l.batch_size),
+            "learner.batch_size",
+            "must be in 1..=1000000",
+        );
+        c.range(l.learning_rate, 1e-8, 1.0, "learner.learning_rate");
+        c.check(
+            l.memory_capacity >= 1,
+            "learner.memory_capacity",
+            "must be >= 1",
+        );
+        c.check(
+            l.memory_per_task >= 1,
+            "learner.memory_per_task",
+            "must be >= 1",
+        );
+        c.check(l.memory_batch >= 1, "learner.memory_batch", "must be >= 1");
+        c.range(l.eta, 0.0, 1e6, "learner.eta");
+        c.range(l.ewc_lambda, 0.0, 1e9, "learner.ewc_lambda");
+        c.range(l.gem_margin, 0.0, 10.0, "learner.gem_margin");
+        for (i, sc) in l.feature_scales.iter().enumerate() {
+            c.range(*sc, 1e-6, 1e6, &format!("learner.feature_scales[{i}]"));
+        }
+        c.range(l.action_scale, 1e-6, 10.0, "learner.action_scale");
+        c.check(
+            !l.methods.is_empty(),
+            "learner.methods",
+            "needs at least one method",
+        );
+        c.done()
+    }
+
+    fn check_section(&self, c: &mut Checker, name: &str, field: &str) {
+        if !self.road.sections.iter().any(|s| s.name == name) {
+            let known: Vec<&str> = self.road.sections.iter().map(|s| s.name.as_str()).collect();
+            c.fail(
+                field,
+                &format!("unknown section `{name}` (known: {})", known.join(", ")),
+            );
+        }
+    }
+
+    /// The section with this name.
+    pub fn section(&self, name: &str) -> Option<&SectionConfig> {
+        self.road.sections.iter().find(|s| s.name == name)
+    }
+}
+
+/// Collects the first failed check.
+#[derive(Default)]
+struct Checker {
+    first: Option<(String, String)>,
+}
+
+impl Checker {
+    fn fail(&mut self, field: &str, message: &str) {
+        if self.first.is_none() {
+            self.first = Some((field.to_string(), message.to_string()));
+        }
+    }
+    fn check(&mut self, ok: bool, field: &str, message: &str) {
+        if !ok {
+            self.fail(field, message);
+        }
+    }
+    fn range(&mut self, v: f64, lo: f64, hi: f64, field: &str) {
+        if !(v.is_finite() && v >= lo && v <= hi) {
+            self.fail(field, &format!("{v} is out of range [{lo}, {hi}]"));
+        }
+    }
+    fn profile(&mut self, p: &str, field: &str) {
+        if let Err(m) = SpeedProfile::parse(p) {
+            self.fail(field, &m);
+        }
+    }
+    fn done(self) -> Result<(), (String, String)> {
+        match self.first {
+            None => Ok(()),
+            Some(e) => Err(e),
+        }
+    }
+}
+
+/// 1-based line and column of a byte offset.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before
+        .rsplit('\n')
+        .next()
+        .map(|l| l.chars().count())
+        .unwrap_or(0)
+        + 1;
+    (line, column)
+}
+
+/// Split a dotted field path such as `road.sections[2].end` into segments `road`, `sections[2]`, `end`.
+fn path_segments(path: &str) -> Vec<String> {
+    path.split('.')
+        .filter(|s| !s.is_empty())
+        .map(str::to_string)
+        .collect()
+}
+
+/// Segment without its index: `sections[2]` -> `sections`.
+fn base_name(seg: &str) -> &str {
+    seg.split('[').next().unwrap_or(seg)
+}
+
+/// Find the line and column of a field in TOML text by following table headers and keys.
+///
+/// Handles `[table]`, `[[array.of.tables]]` (counting elements) and `key = value` lines, which is
+/// what scenario files use. Returns the best (longest) match, or (1, 1).
+fn locate_field(text: &str, field: &str) -> (usize, usize) {
+    let want = path_segments(field);
+    let mut table: Vec<String> = Vec::new();
+    let mut array_counts: std::collections::HashMap<String, usize> =
+        std::collections::HashMap::new();
+    let mut best: (usize, (usize, usize)) = (0, (1, 1));
+    let score = |have: &[String]| -> usize {
+        let mut n = 0;
+        for (h, w) in have.iter().zip(want.iter()) {
+            if h == w || (!h.contains('[') && h == base_name(w)) {
+                n += 1;
+            } else {
+                return 0;
+            }
+        }
+        if n == have.len() { n } else { 0 }
+    };
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        let indent = raw.len() - raw.trim_start().len();
+        if line.starts_with("[[") {
+            let name = line
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_string();
+            let count = array_counts.entry(name.clone()).or_insert(0);
+            let mut segs = path_segments(&name);
+            if let Some(last) = segs.last_mut() {
+                *last = format!("{last}[{count}]");
+            }
+            *count += 1;
+            table = segs;
+            let s = score(&table);
+            if s > best.0 {
+                best = (s, (i + 1, indent + 1));
+            }
+        } else if line.starts_with('[') {
+            let name = line
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim();
+            table = path_segments(name);
+            let s = score(&table);
+            if s > best.0 {
+                best = (s, (i + 1, indent + 1));
+            }
+        } else if let Some((key, _)) = line.split_once('=') {
+            let key = key.trim().trim_matches('"');
+            if key.is_empty() || key.starts_with('#') {
+                continue;
+            }
+            let mut have = table.clone();
+            have.extend(path_segments(key));
+            let s = score(&have);
+            if s > best.0 {
+                best = (s, (i + 1, indent + 1));
+            }
+        }
+    }
+    best.1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_scenarios_are_valid() {
+        let p = Scenario::paper();
+        assert_eq!(p.name, "paper");
+        let q = Scenario::quick();
+        assert_eq!(q.name, "quick");
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_field() {
+        let text = PAPER_TOML.replace(
+            "[vehicle.tyre_front]\n",
+            "[vehicle.tyre_front]\nbogus = 1.0\n",
+        );
+        let err = Scenario::from_toml_str(&text, "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("bogus"), "{err}");
+        assert!(err.starts_with("x.toml:"), "{err}");
+        let line = text.lines().position(|l| l.starts_with("bogus")).unwrap() + 1;
+        assert!(
+            err.contains(&format!(":{line}:")),
+            "{err} (expected line {line})"
+        );
+    }
+
+    #[test]
+    fn out_of_range_value_names_line_and_field() {
+        let text = PAPER_TOML.replacen("mu = 1.0", "mu = -3.0", 1);
+        let err = Scenario::from_toml_str(&text, "x.toml")
+            .unwrap_err()
+            .to_string();
+        let line = text
+            .lines()
+            .position(|l| l.trim_start().starts_with("mu = -3.0"))
+            .unwrap()
+            + 1;
+        assert!(err.contains("vehicle.tyre_front.mu"), "{err}");
+        assert!(
+            err.contains(&format!("x.toml:{line}:")),
+            "{err} (expected line {line})"
+        );
+    }
+
+    #[test]
+    fn syntax_error_names_line() {
+        let text = "name = \"x\"\nseed = = 3\n";
+        let err = Scenario::from_toml_str(text, "bad.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("bad.toml:2:"), "{err}");
+    }
+
+    #[test]
+    fn wrong_type_names_field() {
+        let text = PAPER_TOML.replacen("seed = ", "seed = \"abc\" #", 1);
+        let err = Scenario::from_toml_str(&text, "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("`seed`"), "{err}");
+    }
+
+    #[test]
+    fn array_table_fields_are_located() {
+        let text = "[a]\nx = 1\n[[a.s]]\nend = 1\n[[a.s]]\nend = 2\n";
+        assert_eq!(locate_field(text, "a.s[1].end"), (6, 1));
+        assert_eq!(locate_field(text, "a.x"), (2, 1));
+    }
+
+    #[test]
+    fn speed_profiles_parse_and_evaluate() {
+        assert_eq!(
+            SpeedProfile::parse("constant").unwrap(),
+            SpeedProfile::Constant
+        );
+        let s = SpeedProfile::parse("sine:2:100").unwrap();
+        assert!((s.speed(10.0, 25.0, 200.0) - 12.0).abs() < 1e-12);
+        let r = SpeedProfile::parse("ramp:-4").unwrap();
+        assert!((r.speed(10.0, 100.0, 200.0) - 8.0).abs() < 1e-12);
+        assert!(SpeedProfile::parse("sine:2").is_err());
+        assert!(SpeedProfile::parse("warp").is_err());
+    }
+}
