@@ -1,1 +1,1256 @@
-//! (Skeleton: work package in progress.)
+//! The episodic memory of the continual learner, with a log of every decision it takes.
+//!
+//! A sample of driving experience is a state `s = [x_ref, y_ref, vx, vy, r]` and an action `a`
+//! (commanded steering, rad). The memory holds [`Entry`]s: such a sample plus the task it came
+//! from, its index in that task's training data, its EVAL score and a stable id (ids are never
+//! reused; entries are kept in id order, i.e. insertion order).
+//!
+//! Two selection rules ([`Selection`]), both applied once per learned task by
+//! [`EpisodicMemory::offer_task`]:
+//!
+//! * [`Selection::Random`]: A-GEM without memory evaluation ("LL-no-ME"; also what `replay` and
+//!   `gem` use). A seeded, uniformly random subset of `per_task` samples of the task's training
+//!   data is offered (in ascending sample order). While the memory has room every offered
+//!   sample enters. When it is full the memory is kept *balanced*: let `m` be the task other than
+//!   the offered one with the most entries (ties: the lowest task id); if the offered task
+//!   already holds at least as many entries as `m`, the sample is rejected
+//!   ([`RejectReason::QuotaReached`]); otherwise a uniformly random entry of `m` is evicted
+//!   ([`ReplaceCause::Balance`]). So after each task the per-task counts differ by at most one
+//!   (when every task offered enough samples), i.e. each holds about `capacity / tasks`.
+//!
+//! * [`Selection::Evaluated`]: memory evaluation ("LL-ME", paper eq. 8-11). The samples of the
+//!   new task are taken one by one, in order, and compared with the memory as it is at that
+//!   moment (which includes samples of the same task inserted just before). With the
+//!   standardised squared distance (`scales` fixed at construction)
+//!
+//!   ```text
+//!   sim(s_k, s_j) = || s_k / scales - s_j / scales ||_2^2
+//!   ```
+//!
+//!   - eq. 8: if `sim(s_k, s_j) > eta` for every entry `j`, the sample is novel and enters;
+//!   - eq. 10: otherwise `S_k = {(s_k, a_k)} U {(s_j, a_j) in M : sim(s_k, s_j) <= eta}`;
+//!   - eq. 9: `(s_o, a_o) = argmin_{S_k} EVAL(s, a)` stays and every other member of `S_k` leaves
+//!     the memory. If the winner is the new sample, it enters and all its similar entries are
+//!     evicted ([`Decision::Replaced`], cause [`ReplaceCause::Similar`]); if the winner is an old
+//!     entry, the new sample is rejected ([`RejectReason::Dominated`]) and the other similar old
+//!     entries are evicted in favour of the winner (listed in `collapsed`).
+//!   - eq. 11: `EVAL(s, a) = ||a||_2^2` ([`Eval::SteeringEffort`], minimal steering effort).
+//!
+//!   Rules where the paper is silent: ties in EVAL keep the incumbent (the new sample must be
+//!   *strictly* better to win; among old entries the oldest, lowest id, wins). A novel sample
+//!   that arrives when the memory is full replaces the entry with the highest EVAL (ties: the
+//!   oldest) if its own EVAL is strictly lower ([`ReplaceCause::Capacity`]); otherwise it is
+//!   rejected ([`RejectReason::Full`]). A consequence of these rules: any two entries inserted
+//!   by evaluated updates are always more than `eta` apart.
+//!
+//! Every offered sample gets exactly one [`Decision`]; an [`Update`] groups the decisions of one
+//! task with its [`Counts`], so `inserted + replaced + rejected == offered`. Samples with a
+//! non-finite state or action are rejected ([`RejectReason::NonFinite`]).
+//!
+//! EVAL is pluggable: [`Eval`] is the serialisable choice stored in the configuration, and any
+//! [`Evaluator`] can be passed to [`EpisodicMemory::offer_task_with`] (entries keep the score they
+//! were given when they entered; mixing evaluators in one memory is the caller's decision).
+//!
+//! Cost of an evaluated update: one linear scan of the memory per offered sample
+//! (O(samples x entries), about 4 million distance evaluations for 2,000 x 2,000), plus an O(entries)
+//! compaction only when entries are evicted. No per-sample allocation beyond the log.
+
+use std::collections::BTreeMap;
+
+use rand::{Rng, RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// A state of driving experience: `[x_ref, y_ref, vx, vy, r]`.
+pub type State = [f64; 5];
+
+/// Scores a sample; lower is better (eq. 9 keeps the argmin).
+pub trait Evaluator {
+    /// EVAL(s, a).
+    fn eval(&self, state: &State, action: f64) -> f64;
+}
+
+/// The built-in, serialisable evaluators.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Eval {
+    /// `EVAL(s, a) = ||a||_2^2 = a^2`: minimal steering effort (paper eq. 11).
+    #[default]
+    SteeringEffort,
+    /// Every sample scores 0: no preference (ties keep the incumbent).
+    Zero,
+}
+
+impl Evaluator for Eval {
+    fn eval(&self, _state: &State, action: f64) -> f64 {
+        match self {
+            Eval::SteeringEffort => action * action,
+            Eval::Zero => 0.0,
+        }
+    }
+}
+
+/// Anything that can hand out the samples of one task by index.
+///
+/// Implemented for slices and vectors of `(state, action)` pairs and for a pair of parallel
+/// slices `(&[State], &[f64])` (the shorter length counts).
+pub trait SampleSource {
+    /// Number of samples.
+    fn n_samples(&self) -> usize;
+    /// Sample `i` (`i < n_samples()`).
+    fn sample(&self, i: usize) -> (State, f64);
+}
+
+impl SampleSource for [(State, f64)] {
+    fn n_samples(&self) -> usize {
+        self.len()
+    }
+    fn sample(&self, i: usize) -> (State, f64) {
+        self[i]
+    }
+}
+
+impl SampleSource for Vec<(State, f64)> {
+    fn n_samples(&self) -> usize {
+        self.len()
+    }
+    fn sample(&self, i: usize) -> (State, f64) {
+        self[i]
+    }
+}
+
+impl SampleSource for (&[State], &[f64]) {
+    fn n_samples(&self) -> usize {
+        self.0.len().min(self.1.len())
+    }
+    fn sample(&self, i: usize) -> (State, f64) {
+        (self.0[i], self.1[i])
+    }
+}
+
+/// Identifies a memory entry (or a sample that became one): id, source task, sample index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EntryRef {
+    /// Stable entry id (never reused).
+    pub id: u64,
+    /// Task the sample came from.
+    pub task: usize,
+    /// Index of the sample in that task's training data.
+    pub sample: usize,
+}
+
+/// One sample held by the episodic memory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Entry {
+    /// Stable entry id (never reused).
+    pub id: u64,
+    /// Task the sample came from.
+    pub task: usize,
+    /// Index of the sample in that task's training data.
+    pub sample: usize,
+    /// `[x_ref, y_ref, vx, vy, r]`.
+    pub state: State,
+    /// Commanded steering (rad).
+    pub action: f64,
+    /// EVAL score given when the sample entered.
+    pub eval: f64,
+}
+
+impl Entry {
+    /// The identifying part of the entry.
+    pub fn reference(&self) -> EntryRef {
+        EntryRef {
+            id: self.id,
+            task: self.task,
+            sample: self.sample,
+        }
+    }
+}
+
+/// How the memory selects samples of a learned task.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum Selection {
+    /// A-GEM "LL-no-ME": a seeded uniform random subset of `per_task` samples per task, balanced
+    /// per-task quotas when full (see the module docs).
+    Random {
+        /// Samples offered per task.
+        per_task: usize,
+    },
+    /// A-GEM "LL-ME": memory evaluation, eq. 8-10 (see the module docs).
+    Evaluated {
+        /// Similarity threshold on the standardised squared distance.
+        eta: f64,
+        /// Standardisation: `s / scales` componentwise (all > 0).
+        scales: State,
+    },
+}
+
+/// Configuration of an [`EpisodicMemory`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MemoryConfig {
+    /// Maximum number of entries.
+    pub capacity: usize,
+    /// Selection rule.
+    pub selection: Selection,
+    /// EVAL used by [`EpisodicMemory::offer_task`] (random memories also score their entries,
+    /// for display).
+    pub eval: Eval,
+    /// Seed of the memory's own RNG (random subsets and evictions).
+    pub seed: u64,
+}
+
+/// Invalid memory configuration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MemoryError {
+    /// `eta` must be finite and >= 0.
+    #[error("memory: eta must be finite and >= 0, got {0}")]
+    BadEta(f64),
+    /// Every scale must be finite and > 0.
+    #[error("memory: scales must be finite and > 0, got {0:?}")]
+    BadScales(State),
+}
+
+/// Why an evicting insertion happened.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReplaceCause {
+    /// Eq. 9: the new sample has the lowest EVAL in `S_k`; its similar entries leave.
+    Similar,
+    /// Novel sample, memory full: it displaced the entry with the highest EVAL.
+    Capacity,
+    /// Random memory full: it displaced a random entry of the most-represented task.
+    Balance,
+}
+
+/// Why an offered sample did not enter the memory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum RejectReason {
+    /// Eq. 9: an old similar entry (`by`) has an EVAL lower than or equal to the sample's. The
+    /// other similar entries of `S_k` (`collapsed`) were evicted in favour of `by`.
+    Dominated {
+        /// The surviving entry.
+        by: EntryRef,
+        /// Entries evicted because `by` was better (may be empty).
+        collapsed: Vec<EntryRef>,
+    },
+    /// Novel sample, memory full, and its EVAL is not lower than the highest EVAL in memory
+    /// (`highest`; `None` when the capacity is 0).
+    Full {
+        /// The entry with the highest EVAL.
+        highest: Option<EntryRef>,
+    },
+    /// Random memory full and the sample's task already holds at least as many entries as any
+    /// other task.
+    QuotaReached,
+    /// Non-finite state or action.
+    NonFinite,
+}
+
+/// What happened to one offered sample.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "decision")]
+pub enum Decision {
+    /// The sample entered without evicting anything.
+    Inserted {
+        /// The new entry.
+        entry: EntryRef,
+    },
+    /// The sample entered and evicted `evicted` (the sample is the evictor).
+    Replaced {
+        /// The new entry (the evictor).
+        entry: EntryRef,
+        /// Why it could evict.
+        cause: ReplaceCause,
+        /// Entries it evicted (at least one).
+        evicted: Vec<EntryRef>,
+    },
+    /// The sample did not enter.
+    Rejected {
+        /// Task of the sample.
+        task: usize,
+        /// Index of the sample in the task's training data.
+        sample: usize,
+        /// Why, or by whom.
+        reason: RejectReason,
+    },
+}
+
+impl Decision {
+    /// Task of the offered sample.
+    pub fn task(&self) -> usize {
+        match self {
+            Decision::Inserted { entry } | Decision::Replaced { entry, .. } => entry.task,
+            Decision::Rejected { task, .. } => *task,
+        }
+    }
+
+    /// Index of the offered sample in its task's training data.
+    pub fn sample(&self) -> usize {
+        match self {
+            Decision::Inserted { entry } | Decision::Replaced { entry, .. } => entry.sample,
+            Decision::Rejected { sample, .. } => *sample,
+        }
+    }
+
+    /// Every eviction this decision caused, as `(evictor, evicted)`. The evictor is the new
+    /// entry for [`Decision::Replaced`] and the surviving old entry for a dominated rejection.
+    pub fn evictions(&self) -> Vec<(EntryRef, EntryRef)> {
+        match self {
+            Decision::Replaced { entry, evicted, .. } => {
+                evicted.iter().map(|e| (*entry, *e)).collect()
+            }
+            Decision::Rejected {
+                reason: RejectReason::Dominated { by, collapsed },
+                ..
+            } => collapsed.iter().map(|e| (*by, *e)).collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    fn n_evicted(&self) -> usize {
+        match self {
+            Decision::Replaced { evicted, .. } => evicted.len(),
+            Decision::Rejected {
+                reason: RejectReason::Dominated { collapsed, .. },
+                ..
+            } => collapsed.len(),
+            _ => 0,
+        }
+    }
+}
+
+/// Counts of one update (or summed over updates).
+///
+/// `inserted + replaced + rejected == offered`; `evicted` counts entries that left the memory
+/// (a replacing sample may evict several; a dominated rejection may collapse others).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Counts {
+    /// Samples offered to the memory (all of the task's data for evaluated memory, the random
+    /// subset for random memory).
+    pub offered: usize,
+    /// Offered samples that entered without evicting.
+    pub inserted: usize,
+    /// Offered samples that entered by evicting at least one entry.
+    pub replaced: usize,
+    /// Offered samples that did not enter.
+    pub rejected: usize,
+    /// Entries evicted.
+    pub evicted: usize,
+}
+
+impl Counts {
+    fn add(&mut self, d: &Decision) {
+        self.offered += 1;
+        match d {
+            Decision::Inserted { .. } => self.inserted += 1,
+            Decision::Replaced { .. } => self.replaced += 1,
+            Decision::Rejected { .. } => self.rejected += 1,
+        }
+        self.evicted += d.n_evicted();
+    }
+
+    fn merge(&mut self, o: &Counts) {
+        self.offered += o.offered;
+        self.inserted += o.inserted;
+        self.replaced += o.replaced;
+        self.rejected += o.rejected;
+        self.evicted += o.evicted;
+    }
+}
+
+/// The memory update after one learned task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Update {
+    /// The task offered.
+    pub task: usize,
+    /// Number of samples in the task's data.
+    pub available: usize,
+    /// Summary of `decisions`.
+    pub counts: Counts,
+    /// One decision per offered sample, in the order they were taken.
+    pub decisions: Vec<Decision>,
+    /// Memory size after the update.
+    pub len_after: usize,
+}
+
+/// Episodic memory with a decision log. See the module docs for the rules.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EpisodicMemory {
+    config: MemoryConfig,
+    entries: Vec<Entry>,
+    next_id: u64,
+    rng: ChaCha8Rng,
+    updates: Vec<Update>,
+}
+
+impl EpisodicMemory {
+    /// An empty memory. Validates `eta` and `scales` of an evaluated selection.
+    pub fn new(config: MemoryConfig) -> Result<Self, MemoryError> {
+        if let Selection::Evaluated { eta, scales } = config.selection {
+            if !(eta.is_finite() && eta >= 0.0) {
+                return Err(MemoryError::BadEta(eta));
+            }
+            if scales.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+                return Err(MemoryError::BadScales(scales));
+            }
+        }
+        Ok(Self {
+            config,
+            entries: Vec::new(),
+            next_id: 0,
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            updates: Vec::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MemoryConfig {
+        &self.config
+    }
+
+    /// Maximum number of entries.
+    pub fn capacity(&self) -> usize {
+        self.config.capacity
+    }
+
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// No entries.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// All entries, in id (insertion) order.
+    pub fn entries(&self) -> &[Entry] {
+        &self.entries
+    }
+
+    /// Entry at position `i` of [`entries`](Self::entries) (positions are what the batch
+    /// samplers return; they change when entries are evicted, ids do not).
+    pub fn entry(&self, i: usize) -> &Entry {
+        &self.entries[i]
+    }
+
+    /// Every update so far, oldest first.
+    pub fn updates(&self) -> &[Update] {
+        &self.updates
+    }
+
+    /// The update of the last offered task.
+    pub fn last_update(&self) -> Option<&Update> {
+        self.updates.last()
+    }
+
+    /// Counts summed over every update that offered `task`.
+    pub fn counts_for_task(&self, task: usize) -> Counts {
+        let mut c = Counts::default();
+        for u in self.updates.iter().filter(|u| u.task == task) {
+            c.merge(&u.counts);
+        }
+        c
+    }
+
+    /// Tasks with at least one entry, ascending.
+    pub fn tasks(&self) -> Vec<usize> {
+        self.composition().into_iter().map(|(t, _)| t).collect()
+    }
+
+    /// `(task, number of entries)` for every task present, ascending by task.
+    pub fn composition(&self) -> Vec<(usize, usize)> {
+        self.task_counts().into_iter().collect()
+    }
+
+    /// Positions (into [`entries`](Self::entries)) of the entries of `task`, ascending.
+    pub fn entries_of_task(&self, task: usize) -> Vec<usize> {
+        self.entries
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.task == task)
+            .map(|(i, _)| i)
+            .collect()
+    }
+
+    /// A minibatch of positions into [`entries`](Self::entries), drawn uniformly *without*
+    /// replacement (partial Fisher-Yates); if `n >= len()` every entry is returned once, in
+    /// random order. Empty memory or `n == 0`: empty.
+    pub fn sample_batch<R: Rng + ?Sized>(&self, n: usize, rng: &mut R) -> Vec<usize> {
+        let mut idx: Vec<usize> = (0..self.entries.len()).collect();
+        partial_shuffle(&mut idx, n, rng);
+        idx
+    }
+
+    /// Like [`sample_batch`](Self::sample_batch), restricted to the entries of `task` (for GEM's
+    /// per-task memory gradients).
+    pub fn sample_task_batch<R: Rng + ?Sized>(
+        &self,
+        task: usize,
+        n: usize,
+        rng: &mut R,
+    ) -> Vec<usize> {
+        let mut idx = self.entries_of_task(task);
+        partial_shuffle(&mut idx, n, rng);
+        idx
+    }
+
+    /// Offer the training data of a learned task, scored with the configured [`Eval`].
+    /// Returns the update (also kept in [`updates`](Self::updates)).
+    pub fn offer_task<S: SampleSource + ?Sized>(&mut self, task: usize, data: &S) -> &Update {
+        let eval = self.config.eval;
+        self.offer_task_with(task, data, &eval)
+    }
+
+    /// Offer the training data of a learned task, scored with any [`Evaluator`].
+    pub fn offer_task_with<S: SampleSource + ?Sized>(
+        &mut self,
+        task: usize,
+        data: &S,
+        evaluator: &dyn Evaluator,
+    ) -> &Update {
+        let available = data.n_samples();
+        let decisions = match self.config.selection {
+            Selection::Random { per_task } => self.update_random(task, data, per_task, evaluator),
+            Selection::Evaluated { eta, scales } => {
+                self.update_evaluated(task, data, eta, &scales, evaluator)
+            }
+        };
+        let mut counts = Counts::default();
+        for d in &decisions {
+            counts.add(d);
+        }
+        self.updates.push(Update {
+            task,
+            available,
+            counts,
+            decisions,
+            len_after: self.entries.len(),
+        });
+        self.updates.last().expect("just pushed")
+    }
+
+    fn task_counts(&self) -> BTreeMap<usize, usize> {
+        let mut m = BTreeMap::new();
+        for e in &self.entries {
+            *m.entry(e.task).or_insert(0) += 1;
+        }
+        m
+    }
+
+    fn make_entry(
+        &mut self,
+        task: usize,
+        sample: usize,
+        state: State,
+        action: f64,
+        eval: f64,
+    ) -> Entry {
+        let id = self.next_id;
+        self.next_id += 1;
+        Entry {
+            id,
+            task,
+            sample,
+            state,
+            action,
+            eval,
+        }
+    }
+
+    fn update_random<S: SampleSource + ?Sized>(
+        &mut self,
+        task: usize,
+        data: &S,
+        per_task: usize,
+        evaluator: &dyn Evaluator,
+    ) -> Vec<Decision> {
+        let n = data.n_samples();
+        let mut cand: Vec<usize> = (0..n).collect();
+        partial_shuffle(&mut cand, per_task, &mut self.rng);
+        cand.sort_unstable();
+
+        let mut counts = self.task_counts();
+        let mut decisions = Vec::with_capacity(cand.len());
+        for &i in &cand {
+            let (state, action) = data.sample(i);
+            if !finite(&state, action) {
+                decisions.push(Decision::Rejected {
+                    task,
+                    sample: i,
+                    reason: RejectReason::NonFinite,
+                });
+                continue;
+            }
+            if self.entries.len() < self.config.capacity {
+                let eval = evaluator.eval(&state, action);
+                let e = self.make_entry(task, i, state, action, eval);
+                decisions.push(Decision::Inserted {
+                    entry: e.reference(),
+                });
+                self.entries.push(e);
+                *counts.entry(task).or_insert(0) += 1;
+                continue;
+            }
+            // Full: balance. Most-represented other task (ties: lowest id).
+            let own = counts.get(&task).copied().unwrap_or(0);
+            let victim_task = counts.iter().filter(|(t, c)| **t != task && **c > 0).fold(
+                None::<(usize, usize)>,
+                |best, (&t, &c)| match best {
+                    Some((_, bc)) if bc >= c => best,
+                    _ => Some((t, c)),
+                },
+            );
+            match victim_task {
+                Some((vt, vc)) if own < vc => {
+                    let k = self.rng.random_range(0..vc);
+                    let pos = self
+                        .entries
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, e)| e.task == vt)
+                        .nth(k)
+                        .map(|(p, _)| p)
+                        .expect("count matches entries");
+                    let evicted = self.entries.remove(pos).reference();
+                    let eval = evaluator.eval(&state, action);
+                    let e = self.make_entry(task, i, state, action, eval);
+                    decisions.push(Decision::Replaced {
+                        entry: e.reference(),
+                        cause: ReplaceCause::Balance,
+                        evicted: vec![evicted],
+                    });
+                    self.entries.push(e);
+                    *counts.get_mut(&vt).expect("victim present") -= 1;
+                    *counts.entry(task).or_insert(0) += 1;
+                }
+                _ => decisions.push(Decision::Rejected {
+                    task,
+                    sample: i,
+                    reason: RejectReason::QuotaReached,
+                }),
+            }
+        }
+        decisions
+    }
+
+    fn update_evaluated<S: SampleSource + ?Sized>(
+        &mut self,
+        task: usize,
+        data: &S,
+        eta: f64,
+        scales: &State,
+        evaluator: &dyn Evaluator,
+    ) -> Vec<Decision> {
+        let w: State = std::array::from_fn(|k| 1.0 / (scales[k] * scales[k]));
+        let n = data.n_samples();
+        let mut decisions = Vec::with_capacity(n);
+        let mut similar: Vec<usize> = Vec::new();
+        for i in 0..n {
+            let (state, action) = data.sample(i);
+            let eval = evaluator.eval(&state, action);
+            if !finite(&state, action) || !eval.is_finite() {
+                decisions.push(Decision::Rejected {
+                    task,
+                    sample: i,
+                    reason: RejectReason::NonFinite,
+                });
+                continue;
+            }
+            // Eq. 8 / 10: similar entries (standardised squared distance <= eta).
+            similar.clear();
+            for (p, e) in self.entries.iter().enumerate() {
+                if sq_dist_weighted(&state, &e.state, &w) <= eta {
+                    similar.push(p);
+                }
+            }
+
+            if similar.is_empty() {
+                // Eq. 8: novel.
+                if self.entries.len() < self.config.capacity {
+                    let e = self.make_entry(task, i, state, action, eval);
+                    decisions.push(Decision::Inserted {
+                        entry: e.reference(),
+                    });
+                    self.entries.push(e);
+                    continue;
+                }
+                // Full: displace the highest-EVAL entry (ties: oldest) if strictly better.
+                let worst = self
+                    .entries
+                    .iter()
+                    .enumerate()
+                    .fold(None::<usize>, |best, (p, e)| match best {
+                        Some(b) if self.entries[b].eval >= e.eval => best,
+                        _ => Some(p),
+                    });
+                match worst {
+                    Some(p) if eval < self.entries[p].eval => {
+                        let evicted = self.entries.remove(p).reference();
+                        let e = self.make_entry(task, i, state, action, eval);
+                        decisions.push(Decision::Replaced {
+                            entry: e.reference(),
+                            cause: ReplaceCause::Capacity,
+                            evicted: vec![evicted],
+                        });
+                        self.entries.push(e);
+                    }
+                    _ => decisions.push(Decision::Rejected {
+                        task,
+                        sample: i,
+                        reason: RejectReason::Full {
+                            highest: worst.map(|p| self.entries[p].reference()),
+                        },
+                    }),
+                }
+                continue;
+            }
+
+            // Eq. 9: the best old member of S_k (lowest EVAL; ties: oldest = first position).
+            let best = similar.iter().copied().fold(similar[0], |b, p| {
+                if self.entries[p].eval < self.entries[b].eval {
+                    p
+                } else {
+                    b
+                }
+            });
+            if eval < self.entries[best].eval {
+                // The new sample wins: every similar entry leaves.
+                let evicted = self.remove_positions(&similar, None);
+                let e = self.make_entry(task, i, state, action, eval);
+                decisions.push(Decision::Replaced {
+                    entry: e.reference(),
+                    cause: ReplaceCause::Similar,
+                    evicted,
+                });
+                self.entries.push(e);
+            } else {
+                let by = self.entries[best].reference();
+                let collapsed = self.remove_positions(&similar, Some(best));
+                decisions.push(Decision::Rejected {
+                    task,
+                    sample: i,
+                    reason: RejectReason::Dominated { by, collapsed },
+                });
+            }
+        }
+        decisions
+    }
+
+    /// Remove the entries at the ascending `positions`, except `keep`; one O(len) pass.
+    fn remove_positions(&mut self, positions: &[usize], keep: Option<usize>) -> Vec<EntryRef> {
+        let mut removed = Vec::with_capacity(positions.len());
+        if positions.iter().all(|&p| Some(p) == keep) {
+            return removed;
+        }
+        let mut next = 0; // index into positions
+        let mut pos = 0; // position of the entry being visited
+        self.entries.retain(|e| {
+            let here = pos;
+            pos += 1;
+            if next < positions.len() && positions[next] == here {
+                next += 1;
+                if Some(here) != keep {
+                    removed.push(e.reference());
+                    return false;
+                }
+            }
+            true
+        });
+        removed
+    }
+}
+
+fn finite(state: &State, action: f64) -> bool {
+    action.is_finite() && state.iter().all(|x| x.is_finite())
+}
+
+/// `sum_k w_k (a_k - b_k)^2`, with `w_k = 1 / scale_k^2`: the standardised squared distance.
+#[inline]
+fn sq_dist_weighted(a: &State, b: &State, w: &State) -> f64 {
+    let mut d = 0.0;
+    for k in 0..5 {
+        let x = a[k] - b[k];
+        d += w[k] * x * x;
+    }
+    d
+}
+
+/// Shuffle the first `min(n, len)` positions of `v` uniformly (partial Fisher-Yates) and
+/// truncate to them.
+fn partial_shuffle<R: Rng + ?Sized>(v: &mut Vec<usize>, n: usize, rng: &mut R) {
+    let len = v.len();
+    let k = n.min(len);
+    for i in 0..k {
+        let j = rng.random_range(i..len);
+        v.swap(i, j);
+    }
+    v.truncate(k);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ONES: State = [1.0; 5];
+
+    fn evaluated(capacity: usize, eta: f64) -> EpisodicMemory {
+        EpisodicMemory::new(MemoryConfig {
+            capacity,
+            selection: Selection::Evaluated { eta, scales: ONES },
+            eval: Eval::SteeringEffort,
+            seed: 0,
+        })
+        .unwrap()
+    }
+
+    fn random(capacity: usize, per_task: usize, seed: u64) -> EpisodicMemory {
+        EpisodicMemory::new(MemoryConfig {
+            capacity,
+            selection: Selection::Random { per_task },
+            eval: Eval::SteeringEffort,
+            seed,
+        })
+        .unwrap()
+    }
+
+    fn at(x: f64) -> State {
+        [x, 0.0, 0.0, 0.0, 0.0]
+    }
+
+    /// Checks the bookkeeping of the last update against the memory size before it.
+    fn check_counts(m: &EpisodicMemory, len_before: usize) {
+        let u = m.last_update().unwrap();
+        let c = u.counts;
+        assert_eq!(c.inserted + c.replaced + c.rejected, c.offered);
+        assert_eq!(u.decisions.len(), c.offered);
+        let ev: usize = u.decisions.iter().map(|d| d.evictions().len()).sum();
+        assert_eq!(ev, c.evicted);
+        assert_eq!(len_before + c.inserted + c.replaced - c.evicted, m.len());
+        assert_eq!(u.len_after, m.len());
+        assert!(m.len() <= m.capacity());
+    }
+
+    #[test]
+    fn far_samples_are_inserted() {
+        let mut m = evaluated(10, 1.0);
+        // Neighbours are 1.01 apart: squared distance 1.0201 > eta = 1, so all three are novel.
+        let data = vec![(at(0.0), 0.1), (at(1.01), 0.2), (at(2.02), 0.3)];
+        m.offer_task(0, &data);
+        assert_eq!(m.len(), 3);
+        let u = m.last_update().unwrap();
+        assert!(
+            u.decisions
+                .iter()
+                .all(|d| matches!(d, Decision::Inserted { .. }))
+        );
+        assert_eq!(u.counts.inserted, 3);
+        check_counts(&m, 0);
+
+        // With scale 2 on x the same points are within eta = 1 of each other: standardisation
+        // is applied.
+        let mut m2 = EpisodicMemory::new(MemoryConfig {
+            capacity: 10,
+            selection: Selection::Evaluated {
+                eta: 1.0,
+                scales: [2.0, 1.0, 1.0, 1.0, 1.0],
+            },
+            eval: Eval::SteeringEffort,
+            seed: 0,
+        })
+        .unwrap();
+        m2.offer_task(0, &data);
+        assert_eq!(
+            m2.len(),
+            2,
+            "0.0 and 1.01 are similar after scaling; 2.02 is not similar to 0.0"
+        );
+    }
+
+    #[test]
+    fn close_new_better_replaces() {
+        let mut m = evaluated(10, 0.5);
+        m.offer_task(0, &vec![(at(0.0), 0.2)]);
+        let old = m.entries()[0].reference();
+        m.offer_task(1, &vec![(at(0.1), -0.1)]);
+        assert_eq!(m.len(), 1);
+        assert_eq!(m.entries()[0].task, 1);
+        assert_eq!(m.entries()[0].action, -0.1);
+        let u = m.last_update().unwrap();
+        match &u.decisions[0] {
+            Decision::Replaced {
+                entry,
+                cause,
+                evicted,
+            } => {
+                assert_eq!((entry.task, entry.sample), (1, 0));
+                assert_eq!(*cause, ReplaceCause::Similar);
+                assert_eq!(evicted, &vec![old]);
+            }
+            d => panic!("expected Replaced, got {d:?}"),
+        }
+        assert_eq!(
+            u.counts,
+            Counts {
+                offered: 1,
+                inserted: 0,
+                replaced: 1,
+                rejected: 0,
+                evicted: 1
+            }
+        );
+        let ev = u.decisions[0].evictions();
+        assert_eq!(ev.len(), 1);
+        assert_eq!(ev[0].0.task, 1);
+        assert_eq!(ev[0].1, old);
+        check_counts(&m, 1);
+    }
+
+    #[test]
+    fn close_old_better_rejects() {
+        let mut m = evaluated(10, 0.5);
+        m.offer_task(0, &vec![(at(0.0), 0.1)]);
+        let old = m.entries()[0].clone();
+        m.offer_task(1, &vec![(at(0.1), 0.3)]);
+        assert_eq!(m.entries(), std::slice::from_ref(&old));
+        let u = m.last_update().unwrap();
+        assert_eq!(
+            u.decisions[0],
+            Decision::Rejected {
+                task: 1,
+                sample: 0,
+                reason: RejectReason::Dominated {
+                    by: old.reference(),
+                    collapsed: vec![]
+                },
+            }
+        );
+        assert_eq!(u.counts.rejected, 1);
+        check_counts(&m, 1);
+
+        // A tie keeps the incumbent.
+        m.offer_task(2, &vec![(at(0.05), -0.1)]);
+        assert_eq!(m.entries(), &[old]);
+    }
+
+    #[test]
+    fn similar_entries_collapse_into_best() {
+        // Two entries at -0.8 and +0.8 (2.56 apart > eta = 1), one far away at 10.
+        let base = vec![(at(-0.8), 0.05), (at(0.8), 0.3), (at(10.0), 0.5)];
+
+        // (a) New sample at 0 (0.64 from both) is the best: it evicts both.
+        let mut m = evaluated(10, 1.0);
+        m.offer_task(0, &base);
+        assert_eq!(m.len(), 3);
+        let refs: Vec<EntryRef> = m.entries().iter().map(Entry::reference).collect();
+        m.offer_task(1, &vec![(at(0.0), 0.01)]);
+        assert_eq!(m.len(), 2);
+        assert_eq!(m.entries()[0].reference(), refs[2]);
+        assert_eq!(m.entries()[1].task, 1);
+        match &m.last_update().unwrap().decisions[0] {
+            Decision::Replaced {
+                evicted,
+                cause: ReplaceCause::Similar,
+                ..
+            } => {
+                assert_eq!(evicted, &vec![refs[0], refs[1]]);
+            }
+            d => panic!("expected Replaced, got {d:?}"),
+        }
+        check_counts(&m, 3);
+
+        // (b) The entry at -0.8 is the best: the new one is rejected, +0.8 collapses into it.
+        let mut m = evaluated(10, 1.0);
+        m.offer_task(0, &base);
+        m.offer_task(1, &vec![(at(0.0), 0.2)]);
+        assert_eq!(m.len(), 2);
+        assert_eq!(m.entries()[0].reference(), refs[0]);
+        assert_eq!(m.entries()[1].reference(), refs[2]);
+        let d = &m.last_update().unwrap().decisions[0];
+        assert_eq!(
+            d,
+            &Decision::Rejected {
+                task: 1,
+                sample: 0,
+                reason: RejectReason::Dominated {
+                    by: refs[0],
+                    collapsed: vec![refs[1]]
+                },
+            }
+        );
+        assert_eq!(d.evictions(), vec![(refs[0], refs[1])]);
+        let c = m.last_update().unwrap().counts;
+        assert_eq!((c.rejected, c.evicted), (1, 1));
+        check_counts(&m, 3);
+    }
+
+    #[test]
+    fn evaluated_capacity_rule() {
+        let mut m = evaluated(3, 0.1);
+        // Far apart samples with EVAL 0.09, 0.16, 0.04.
+        m.offer_task(0, &vec![(at(0.0), 0.3), (at(5.0), 0.4), (at(10.0), 0.2)]);
+        assert_eq!(m.len(), 3);
+        // Novel, EVAL 0.25 >= highest 0.16: rejected (Full). Novel, EVAL 0.01: replaces the 0.4.
+        m.offer_task(1, &vec![(at(15.0), 0.5), (at(20.0), 0.1)]);
+        assert_eq!(m.len(), 3);
+        let u = m.last_update().unwrap();
+        match &u.decisions[0] {
+            Decision::Rejected {
+                reason: RejectReason::Full { highest: Some(h) },
+                ..
+            } => {
+                assert_eq!((h.task, h.sample), (0, 1));
+            }
+            d => panic!("expected Full, got {d:?}"),
+        }
+        match &u.decisions[1] {
+            Decision::Replaced {
+                cause: ReplaceCause::Capacity,
+                evicted,
+                ..
+            } => {
+                assert_eq!((evicted[0].task, evicted[0].sample), (0, 1));
+            }
+            d => panic!("expected Capacity replacement, got {d:?}"),
+        }
+        let actions: Vec<f64> = m.entries().iter().map(|e| e.action).collect();
+        assert_eq!(actions, vec![0.3, 0.2, 0.1]);
+        check_counts(&m, 3);
+
+        // Capacity 0: everything rejected.
+        let mut z = evaluated(0, 0.1);
+        z.offer_task(0, &vec![(at(0.0), 0.3)]);
+        assert!(z.is_empty());
+        assert!(matches!(
+            z.last_update().unwrap().decisions[0],
+            Decision::Rejected {
+                reason: RejectReason::Full { highest: None },
+                ..
+            }
+        ));
+    }
+
+    /// Deterministic pseudo-random driving-like data.
+    fn synthetic_task(seed: u64, n: usize) -> Vec<(State, f64)> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| {
+                let s = [
+                    rng.random::<f64>() * 2.0,
+                    rng.random::<f64>() - 0.5,
+                    3.0 + 12.0 * rng.random::<f64>(),
+                    0.2 * rng.random::<f64>() - 0.1,
+                    rng.random::<f64>() - 0.5,
+                ];
+                (s, 0.6 * rng.random::<f64>() - 0.3)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn evaluated_invariants_on_a_stream() {
+        let scales = [2.0, 0.5, 10.0, 0.5, 0.5];
+        let eta = 0.05;
+        let mut m = EpisodicMemory::new(MemoryConfig {
+            capacity: 150,
+            selection: Selection::Evaluated { eta, scales },
+            eval: Eval::SteeringEffort,
+            seed: 0,
+        })
+        .unwrap();
+        let w: State = std::array::from_fn(|k| 1.0 / (scales[k] * scales[k]));
+        for t in 0..6 {
+            let before = m.len();
+            let data = synthetic_task(100 + t as u64, 400);
+            m.offer_task(t, &data);
+            check_counts(&m, before);
+            assert_eq!(m.last_update().unwrap().counts.offered, 400);
+            // Any two entries are more than eta apart; ids strictly increasing.
+            let e = m.entries();
+            for a in 0..e.len() {
+                for b in a + 1..e.len() {
+                    assert!(sq_dist_weighted(&e[a].state, &e[b].state, &w) > eta);
+                }
+                if a > 0 {
+                    assert!(e[a - 1].id < e[a].id);
+                }
+                assert_eq!(e[a].eval, e[a].action * e[a].action);
+            }
+        }
+        assert_eq!(
+            m.len(),
+            150,
+            "the stream is dense enough to fill the memory"
+        );
+        let sum: usize = m.composition().iter().map(|(_, c)| c).sum();
+        assert_eq!(sum, m.len());
+        let last = m.counts_for_task(5);
+        assert_eq!(last, m.last_update().unwrap().counts);
+        assert!(last.replaced > 0 && last.rejected > 0);
+    }
+
+    #[test]
+    fn random_memory_per_task_quota() {
+        let mut m = random(100, 20, 7);
+        for t in 0..3 {
+            let before = m.len();
+            m.offer_task(t, &synthetic_task(t as u64, 50));
+            check_counts(&m, before);
+        }
+        assert_eq!(m.composition(), vec![(0, 20), (1, 20), (2, 20)]);
+        for t in 0..3 {
+            let idx = m.entries_of_task(t);
+            let mut samples: Vec<usize> = idx.iter().map(|&i| m.entry(i).sample).collect();
+            samples.dedup();
+            assert_eq!(samples.len(), 20, "distinct, ascending samples");
+            assert!(samples.iter().all(|&s| s < 50));
+            let data = synthetic_task(t as u64, 50);
+            for &i in &idx {
+                let e = m.entry(i);
+                assert_eq!((e.state, e.action), data[e.sample]);
+            }
+        }
+        // A task shorter than per_task offers all of it.
+        m.offer_task(3, &synthetic_task(3, 5));
+        assert_eq!(m.last_update().unwrap().counts.offered, 5);
+        assert_eq!(m.entries_of_task(3).len(), 5);
+    }
+
+    #[test]
+    fn random_memory_capacity_is_balanced() {
+        let mut m = random(30, 20, 11);
+        m.offer_task(0, &synthetic_task(0, 50));
+        assert_eq!(m.composition(), vec![(0, 20)]);
+        m.offer_task(1, &synthetic_task(1, 50));
+        check_counts(&m, 20);
+        assert_eq!(m.composition(), vec![(0, 15), (1, 15)]);
+        let c = m.last_update().unwrap().counts;
+        assert_eq!(
+            (c.inserted, c.replaced, c.rejected, c.evicted),
+            (10, 5, 5, 5)
+        );
+        m.offer_task(2, &synthetic_task(2, 50));
+        check_counts(&m, 30);
+        assert_eq!(m.composition(), vec![(0, 10), (1, 10), (2, 10)]);
+        assert_eq!(m.len(), 30);
+        for t in 3..7 {
+            m.offer_task(t, &synthetic_task(t as u64, 50));
+            assert!(m.len() <= 30);
+            let comp = m.composition();
+            let max = comp.iter().map(|c| c.1).max().unwrap();
+            let min = comp.iter().map(|c| c.1).min().unwrap();
+            assert!(max - min <= 1, "{comp:?}");
+        }
+    }
+
+    #[test]
+    fn random_memory_is_seeded() {
+        let run = |seed| {
+            let mut m = random(40, 15, seed);
+            for t in 0..4 {
+                m.offer_task(t, &synthetic_task(t as u64, 60));
+            }
+            m.entries().to_vec()
+        };
+        assert_eq!(run(1), run(1));
+        assert_ne!(run(1), run(2));
+    }
+
+    #[test]
+    fn non_finite_samples_are_rejected() {
+        let data = vec![
+            (at(0.0), f64::NAN),
+            ([f64::INFINITY, 0.0, 0.0, 0.0, 0.0], 0.1),
+            (at(3.0), 0.1),
+        ];
+        for mut m in [evaluated(10, 0.1), random(10, 10, 0)] {
+            m.offer_task(0, &data);
+            assert_eq!(m.len(), 1);
+            let c = m.last_update().unwrap().counts;
+            assert_eq!((c.offered, c.inserted, c.rejected), (3, 1, 2));
+        }
+    }
+
+    #[test]
+    fn sample_batch_without_replacement() {
+        let mut m = random(100, 30, 3);
+        m.offer_task(0, &synthetic_task(0, 30));
+        m.offer_task(1, &synthetic_task(1, 30));
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let b = m.sample_batch(16, &mut rng);
+        assert_eq!(b.len(), 16);
+        let mut s = b.clone();
+        s.sort_unstable();
+        s.dedup();
+        assert_eq!(s.len(), 16);
+        assert!(s.iter().all(|&i| i < m.len()));
+        let mut all = m.sample_batch(1000, &mut rng);
+        all.sort_unstable();
+        assert_eq!(all, (0..60).collect::<Vec<_>>());
+        let tb = m.sample_task_batch(1, 10, &mut rng);
+        assert_eq!(tb.len(), 10);
+        assert!(tb.iter().all(|&i| m.entry(i).task == 1));
+        assert_eq!(m.tasks(), vec![0, 1]);
+        assert!(m.sample_batch(5, &mut rng).iter().all(|&i| i < 60));
+        // Uniformity, roughly: every entry gets drawn over many batches.
+        let mut hits = vec![0usize; 60];
+        for _ in 0..200 {
+            for i in m.sample_batch(8, &mut rng) {
+                hits[i] += 1;
+            }
+        }
+        assert!(hits.iter().all(|&h| h > 5), "{hits:?}");
+    }
+
+    #[test]
+    fn parallel_slices_and_custom_evaluator() {
+        struct Abs;
+        impl Evaluator for Abs {
+            fn eval(&self, _s: &State, a: f64) -> f64 {
+                a.abs()
+            }
+        }
+        let states = [at(0.0), at(0.01)];
+        let actions = [-0.5, 0.2];
+        let mut m = evaluated(10, 0.5);
+        m.offer_task_with(0, &(&states[..], &actions[..]), &Abs);
+        assert_eq!(m.len(), 1);
+        assert_eq!(m.entries()[0].eval, 0.2);
+        assert_eq!(m.entries()[0].sample, 1);
+    }
+
+    #[test]
+    fn serde_round_trip_continues_identically() {
+        let mut m = random(25, 10, 5);
+        m.offer_task(0, &synthetic_task(0, 40));
+        m.offer_task(1, &synthetic_task(1, 40));
+        let json = serde_json::to_string(&m).unwrap();
+        let mut back: EpisodicMemory = serde_json::from_str(&json).unwrap();
+        assert_eq!(serde_json::to_string(&back).unwrap(), json);
+        m.offer_task(2, &synthetic_task(2, 40));
+        back.offer_task(2, &synthetic_task(2, 40));
+        assert_eq!(m.entries(), back.entries());
+        assert_eq!(m.updates(), back.updates());
+    }
+
+    #[test]
+    fn bad_config_is_refused() {
+        let mk = |eta, scales| {
+            EpisodicMemory::new(MemoryConfig {
+                capacity: 1,
+                selection: Selection::Evaluated { eta, scales },
+                eval: Eval::Zero,
+                seed: 0,
+            })
+        };
+        assert!(matches!(mk(-1.0, ONES), Err(MemoryError::BadEta(_))));
+        assert!(matches!(mk(f64::NAN, ONES), Err(MemoryError::BadEta(_))));
+        assert!(matches!(
+            mk(1.0, [1.0, 0.0, 1.0, 1.0, 1.0]),
+            Err(MemoryError::BadScales(_))
+        ));
+        assert!(mk(0.0, ONES).is_ok());
+    }
+}
