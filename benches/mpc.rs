@@ -1,1 +1,54 @@
-fn main() {}
+//! One dynamic-MPC solve at the paper's horizon (N = 20): model, exact discretisation,
+//! condensing and the clarabel QP, for a typical curvy state and for a state with active
+//! steering / rate constraints, with the solver rebuilt each step or updated in place.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use lpt::control::mpc::{Mpc, QpMode};
+use lpt::scenario::Scenario;
+use std::hint::black_box;
+
+fn bench_mpc(c: &mut Criterion) {
+    let sc = Scenario::paper();
+    let n = sc.mpc.horizon;
+    let dt = sc.simulation.control_period;
+    // Curvature rising from 1/30 toward 1/20 1/m along the horizon.
+    let curvy: Vec<f64> = (0..n)
+        .map(|k| 1.0 / 30.0 + (1.0 / 20.0 - 1.0 / 30.0) * k as f64 / n as f64)
+        .collect();
+    let sharp = vec![1.0 / 15.0; n];
+    // (name, x0, vx, curvature preview, previous command)
+    type Case<'a> = (&'a str, [f64; 4], f64, &'a [f64], f64);
+    let cases: [Case; 2] = [
+        ("typical", [0.3, 0.0, 0.05, 0.0], 10.0, &curvy, 0.1),
+        ("saturated", [-1.5, 0.0, 0.3, 0.0], 12.0, &sharp, 0.0),
+    ];
+    let mut group = c.benchmark_group("mpc_solve_n20");
+    for (name, x0, vx, kappa, prev) in cases {
+        for (mode_name, mode) in [
+            ("update", QpMode::UpdateInPlace),
+            ("rebuild", QpMode::Rebuild),
+        ] {
+            let mut mpc = Mpc::new(&sc.mpc, &sc.vehicle);
+            mpc.mode = mode;
+            // Vary vx slightly so nothing can be cached between iterations.
+            let mut i = 0u32;
+            group.bench_function(format!("{name}/{mode_name}"), |bch| {
+                bch.iter(|| {
+                    i = i.wrapping_add(1);
+                    let v = vx + 1e-3 * (i % 7) as f64;
+                    black_box(mpc.solve(black_box(x0), v, black_box(kappa), prev, dt))
+                })
+            });
+            assert_eq!(mpc.fallbacks, 0, "{name}/{mode_name} fell back");
+        }
+        // The closed-form unconstrained solution, for scale.
+        let mpc = Mpc::new(&sc.mpc, &sc.vehicle);
+        group.bench_function(format!("{name}/closed_form"), |bch| {
+            bch.iter(|| black_box(mpc.unconstrained(black_box(x0), vx, black_box(kappa), prev, dt)))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_mpc);
+criterion_main!(benches);
