@@ -1,1 +1,898 @@
-//! (Skeleton: work package in progress.)
+//! A fully connected network: the policy pi_theta of eq. 1, trained with the MSE of eq. 6.
+//!
+//! Layer `l` (0-based, `l < L = sizes.len() - 1`) maps `sizes[l]` inputs to `sizes[l + 1]`
+//! outputs: `z_l = W_l a_{l-1} + b_l`, `a_l = tanh(z_l)` for hidden layers and `a_L = z_L`
+//! (linear output). All arithmetic is `f64`.
+//!
+//! # Parameter layout
+//!
+//! All parameters live in ONE flat vector; per layer, in order `l = 0, 1, ...`:
+//! `W_l` row-major (`sizes[l+1]` rows of `sizes[l]`: element `(o, i)` at `off_l + o * sizes[l] + i`),
+//! then `b_l` (`sizes[l+1]` entries). Gradients use exactly the same layout, so the A-GEM and GEM
+//! projections work on plain slices.
+//!
+//! # Batches
+//!
+//! Batched calls take inputs `n x d` row-major (one sample after another) and targets `n x out`.
+//! Internally activations are stored the same way (sample-contiguous, i.e. feature x batch
+//! column-major), the wide products go through nalgebra's `gemm` (which dispatches to
+//! `matrixmultiply`), thin layers (a dimension <= 5, such as the 5-wide input and the 1-wide
+//! output) through hand-written loops that vectorise. `tanh` is a vectorisable polynomial
+//! version accurate to about 1e-16 absolute ([`tanh`]).
+
+use std::cell::RefCell;
+
+use nalgebra::{DMatrixView, DMatrixViewMut};
+use rand::{Rng, RngExt};
+use serde::{Deserialize, Serialize};
+
+/// Why a set of layer sizes or a parameter vector does not make a network.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum MlpError {
+    #[error("an MLP needs at least two layer sizes (input and output), got {0}")]
+    TooFewLayers(usize),
+    #[error("layer size {index} is zero")]
+    ZeroWidth { index: usize },
+    #[error("expected {expected} parameters for these sizes, found {found}")]
+    ParamCount { expected: usize, found: usize },
+}
+
+/// A fully connected tanh network with a linear output; see the module docs for the layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "MlpRepr", into = "MlpRepr")]
+pub struct Mlp {
+    sizes: Vec<usize>,
+    params: Vec<f64>,
+    /// Offset of `W_l` in `params` for each layer, plus the total count at the end.
+    offsets: Vec<usize>,
+}
+
+/// The serialised form: sizes and the flat parameters (offsets are derived and validated).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MlpRepr {
+    sizes: Vec<usize>,
+    params: Vec<f64>,
+}
+
+impl TryFrom<MlpRepr> for Mlp {
+    type Error = MlpError;
+    fn try_from(r: MlpRepr) -> Result<Self, MlpError> {
+        Mlp::from_params(&r.sizes, r.params)
+    }
+}
+
+impl From<Mlp> for MlpRepr {
+    fn from(m: Mlp) -> Self {
+        MlpRepr {
+            sizes: m.sizes,
+            params: m.params,
+        }
+    }
+}
+
+/// Largest layer width [`Mlp::forward_one`] handles on the stack (wider nets use the heap).
+const STACK_WIDTH: usize = 256;
+
+thread_local! {
+    static WORKSPACE: RefCell<Workspace> = RefCell::new(Workspace::default());
+}
+
+/// Reusable buffers for batched forward and backward passes. Grows to the largest batch seen and
+/// never shrinks; holding one avoids all allocation in a training loop. The convenience methods
+/// without `_with` use a thread-local one.
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    /// `acts[l]`: output of layer `l`, `sizes[l+1] x n` sample-contiguous.
+    acts: Vec<Vec<f64>>,
+    /// Back-propagated error `dL/dz` of the current and previous layer.
+    delta: Vec<f64>,
+    delta_prev: Vec<f64>,
+    /// Scratch for a transposed weight matrix or gradient (thin layers).
+    scratch: Vec<f64>,
+}
+
+impl Workspace {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn prepare(&mut self, sizes: &[usize], n: usize) {
+        let layers = sizes.len() - 1;
+        self.acts.resize_with(layers, Vec::new);
+        for (l, a) in self.acts.iter_mut().enumerate() {
+            a.resize(sizes[l + 1] * n, 0.0);
+        }
+    }
+}
+
+fn validate_sizes(sizes: &[usize]) -> Result<Vec<usize>, MlpError> {
+    if sizes.len() < 2 {
+        return Err(MlpError::TooFewLayers(sizes.len()));
+    }
+    if let Some(index) = sizes.iter().position(|&s| s == 0) {
+        return Err(MlpError::ZeroWidth { index });
+    }
+    let mut offsets = Vec::with_capacity(sizes.len());
+    let mut off = 0;
+    for w in sizes.windows(2) {
+        offsets.push(off);
+        off += w[1] * w[0] + w[1];
+    }
+    offsets.push(off);
+    Ok(offsets)
+}
+
+impl Mlp {
+    /// A network with Xavier/Glorot uniform weights, `W ~ U(-a, a)`, `a = sqrt(6 / (in + out))`,
+    /// drawn in parameter order from `rng`, and zero biases.
+    ///
+    /// # Panics
+    /// If `sizes` has fewer than two entries or a zero entry.
+    pub fn new(sizes: &[usize], rng: &mut impl Rng) -> Mlp {
+        let offsets = validate_sizes(sizes).unwrap_or_else(|e| panic!("Mlp::new: {e}"));
+        let mut params = vec![0.0; *offsets.last().expect("offsets non-empty")];
+        for l in 0..sizes.len() - 1 {
+            let (n_in, n_out) = (sizes[l], sizes[l + 1]);
+            let limit = (6.0 / (n_in + n_out) as f64).sqrt();
+            let w = &mut params[offsets[l]..offsets[l] + n_in * n_out];
+            for p in w {
+                *p = (2.0 * rng.random::<f64>() - 1.0) * limit;
+            }
+        }
+        Mlp {
+            sizes: sizes.to_vec(),
+            params,
+            offsets,
+        }
+    }
+
+    /// A network from given parameters (layout in the module docs).
+    pub fn from_params(sizes: &[usize], params: Vec<f64>) -> Result<Mlp, MlpError> {
+        let offsets = validate_sizes(sizes)?;
+        let expected = *offsets.last().expect("offsets non-empty");
+        if params.len() != expected {
+            return Err(MlpError::ParamCount {
+                expected,
+                found: params.len(),
+            });
+        }
+        Ok(Mlp {
+            sizes: sizes.to_vec(),
+            params,
+            offsets,
+        })
+    }
+
+    /// Layer sizes, input first.
+    pub fn sizes(&self) -> &[usize] {
+        &self.sizes
+    }
+
+    pub fn input_dim(&self) -> usize {
+        self.sizes[0]
+    }
+
+    pub fn output_dim(&self) -> usize {
+        self.sizes[self.sizes.len() - 1]
+    }
+
+    /// Number of affine layers `L`.
+    pub fn n_layers(&self) -> usize {
+        self.sizes.len() - 1
+    }
+
+    /// Total number of parameters (length of [`Mlp::params`] and of every gradient).
+    pub fn n_params(&self) -> usize {
+        self.params.len()
+    }
+
+    /// Flat parameters (layout in the module docs).
+    pub fn params(&self) -> &[f64] {
+        &self.params
+    }
+
+    pub fn params_mut(&mut self) -> &mut [f64] {
+        &mut self.params
+    }
+
+    /// Index ranges of `W_l` and `b_l` in the flat vector.
+    pub fn layer_ranges(&self, l: usize) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+        let w0 = self.offsets[l];
+        let b0 = w0 + self.sizes[l] * self.sizes[l + 1];
+        (w0..b0, b0..self.offsets[l + 1])
+    }
+
+    fn layer(&self, l: usize) -> (&[f64], &[f64]) {
+        let (w, b) = self.layer_ranges(l);
+        (&self.params[w], &self.params[b])
+    }
+
+    /// One forward pass for a single input of a network with one output. Allocation-free for
+    /// layers up to 256 wide.
+    ///
+    /// # Panics
+    /// If the output is not one-dimensional or `x` has the wrong length.
+    pub fn forward_one(&self, x: &[f64]) -> f64 {
+        assert_eq!(self.output_dim(), 1, "forward_one needs a single output");
+        assert_eq!(x.len(), self.input_dim(), "forward_one: input length");
+        let widest = self.sizes.iter().copied().max().unwrap_or(0);
+        if widest > STACK_WIDTH {
+            let mut out = [0.0];
+            self.forward_batch(x, &mut out);
+            return out[0];
+        }
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            return unsafe { self.forward_one_avx2(x) };
+        }
+        self.forward_one_impl(x)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn forward_one_avx2(&self, x: &[f64]) -> f64 {
+        self.forward_one_impl(x)
+    }
+
+    #[inline(always)]
+    fn forward_one_impl(&self, x: &[f64]) -> f64 {
+        let mut buf_a = [0.0; STACK_WIDTH];
+        let mut buf_b = [0.0; STACK_WIDTH];
+        buf_a[..x.len()].copy_from_slice(x);
+        let (mut cur, mut next) = (&mut buf_a, &mut buf_b);
+        let last = self.n_layers() - 1;
+        for l in 0..=last {
+            let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, b) = self.layer(l);
+            affine_one(w, b, n_in, &cur[..n_in], &mut next[..n_out]);
+            if l < last {
+                tanh_slice(&mut next[..n_out]);
+            }
+            std::mem::swap(&mut cur, &mut next);
+        }
+        cur[0]
+    }
+
+    /// Forward pass of `n` inputs (`n x d` row-major) into `out` (`n x out_dim`).
+    pub fn forward_batch(&self, inputs: &[f64], out: &mut [f64]) {
+        WORKSPACE.with_borrow_mut(|ws| self.forward_batch_with(ws, inputs, out));
+    }
+
+    /// [`Mlp::forward_batch`] with an explicit workspace.
+    pub fn forward_batch_with(&self, ws: &mut Workspace, inputs: &[f64], out: &mut [f64]) {
+        let n = self.batch_len(inputs);
+        assert_eq!(
+            out.len(),
+            n * self.output_dim(),
+            "forward_batch: output length"
+        );
+        self.forward_ws(ws, inputs, n);
+        out.copy_from_slice(&ws.acts[self.n_layers() - 1]);
+    }
+
+    fn batch_len(&self, inputs: &[f64]) -> usize {
+        let d = self.input_dim();
+        assert_eq!(inputs.len() % d, 0, "inputs must be n x {d} row-major");
+        inputs.len() / d
+    }
+
+    /// Runs the forward pass, leaving every layer's output in `ws.acts`.
+    fn forward_ws(&self, ws: &mut Workspace, inputs: &[f64], n: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            return unsafe { self.forward_ws_avx2(ws, inputs, n) };
+        }
+        self.forward_ws_impl(ws, inputs, n)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn forward_ws_avx2(&self, ws: &mut Workspace, inputs: &[f64], n: usize) {
+        self.forward_ws_impl(ws, inputs, n)
+    }
+
+    #[inline(always)]
+    fn forward_ws_impl(&self, ws: &mut Workspace, inputs: &[f64], n: usize) {
+        ws.prepare(&self.sizes, n);
+        let last = self.n_layers() - 1;
+        for l in 0..=last {
+            let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, b) = self.layer(l);
+            let (before, rest) = ws.acts.split_at_mut(l);
+            let x: &[f64] = if l == 0 { inputs } else { &before[l - 1] };
+            let z = &mut rest[0];
+            affine_batch(w, b, n_in, n_out, n, x, z, &mut ws.scratch);
+            if l < last {
+                tanh_slice(z);
+            }
+        }
+    }
+
+    /// The MSE of eq. 6, `(1/N) sum_k ||pi(s_k) - a_k||^2`, over `n` samples (`inputs` `n x d`
+    /// row-major, `targets` `n x out`).
+    pub fn loss(&self, inputs: &[f64], targets: &[f64]) -> f64 {
+        WORKSPACE.with_borrow_mut(|ws| self.loss_with(ws, inputs, targets))
+    }
+
+    /// [`Mlp::loss`] with an explicit workspace.
+    pub fn loss_with(&self, ws: &mut Workspace, inputs: &[f64], targets: &[f64]) -> f64 {
+        let n = self.batch_len(inputs);
+        assert_eq!(targets.len(), n * self.output_dim(), "loss: targets length");
+        if n == 0 {
+            return 0.0;
+        }
+        self.forward_ws(ws, inputs, n);
+        let out = &ws.acts[self.n_layers() - 1];
+        let sse: f64 = out
+            .iter()
+            .zip(targets)
+            .map(|(p, t)| (p - t) * (p - t))
+            .sum();
+        sse / n as f64
+    }
+
+    /// The MSE of eq. 6 (as [`Mlp::loss`]); its gradient with respect to every parameter is
+    /// written (not added) into `grad` (length [`Mlp::n_params`], same layout).
+    pub fn loss_and_grad(&self, inputs: &[f64], targets: &[f64], grad: &mut [f64]) -> f64 {
+        WORKSPACE.with_borrow_mut(|ws| self.loss_and_grad_with(ws, inputs, targets, grad))
+    }
+
+    /// [`Mlp::loss_and_grad`] with an explicit workspace.
+    pub fn loss_and_grad_with(
+        &self,
+        ws: &mut Workspace,
+        inputs: &[f64],
+        targets: &[f64],
+        grad: &mut [f64],
+    ) -> f64 {
+        let n = self.batch_len(inputs);
+        let n_outs = self.output_dim();
+        assert_eq!(targets.len(), n * n_outs, "loss_and_grad: targets length");
+        assert_eq!(
+            grad.len(),
+            self.n_params(),
+            "loss_and_grad: gradient length"
+        );
+        if n == 0 {
+            grad.fill(0.0);
+            return 0.0;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            return unsafe { self.loss_and_grad_avx2(ws, inputs, targets, grad, n) };
+        }
+        self.loss_and_grad_impl(ws, inputs, targets, grad, n)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn loss_and_grad_avx2(
+        &self,
+        ws: &mut Workspace,
+        inputs: &[f64],
+        targets: &[f64],
+        grad: &mut [f64],
+        n: usize,
+    ) -> f64 {
+        self.loss_and_grad_impl(ws, inputs, targets, grad, n)
+    }
+
+    /// Forward pass, then back-propagation of eq. 6 through every layer.
+    #[inline(always)]
+    fn loss_and_grad_impl(
+        &self,
+        ws: &mut Workspace,
+        inputs: &[f64],
+        targets: &[f64],
+        grad: &mut [f64],
+        n: usize,
+    ) -> f64 {
+        self.forward_ws_impl(ws, inputs, n);
+        let last = self.n_layers() - 1;
+
+        // dL/dz_L = (2/N) (a_L - y)
+        let scale = 2.0 / n as f64;
+        ws.delta.clear();
+        let mut sse = 0.0;
+        for (p, t) in ws.acts[last].iter().zip(targets) {
+            let e = p - t;
+            sse += e * e;
+            ws.delta.push(scale * e);
+        }
+
+        for l in (0..=last).rev() {
+            let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, _) = self.layer(l);
+            let (gw_r, gb_r) = self.layer_ranges(l);
+            let x: &[f64] = if l == 0 { inputs } else { &ws.acts[l - 1] };
+            let (gw, gb) = grad[gw_r.start..gb_r.end].split_at_mut(gw_r.len());
+            weight_grad(&ws.delta, x, n_in, n_out, n, gw, gb, &mut ws.scratch);
+            if l > 0 {
+                ws.delta_prev.resize(n_in * n, 0.0);
+                input_grad(
+                    w,
+                    &ws.delta,
+                    n_in,
+                    n_out,
+                    n,
+                    &mut ws.delta_prev,
+                    &mut ws.scratch,
+                );
+                // dL/dz_{l-1} = dL/da_{l-1} * (1 - a_{l-1}^2)
+                for (d, a) in ws.delta_prev.iter_mut().zip(x) {
+                    *d *= 1.0 - a * a;
+                }
+                std::mem::swap(&mut ws.delta, &mut ws.delta_prev);
+            }
+        }
+        sse / n as f64
+    }
+}
+
+/// Whether a product with these three dimensions goes through nalgebra's `gemm`, which hands it
+/// to `matrixmultiply` exactly when all of them exceed 5 (below that it falls back to slow
+/// column-wise products, which the hand-written thin-layer loops beat).
+fn wide(a: usize, b: usize, c: usize) -> bool {
+    a > 5 && b > 5 && c > 5
+}
+
+/// `z = W x + b` for one sample.
+#[inline(always)]
+fn affine_one(w: &[f64], b: &[f64], n_in: usize, x: &[f64], z: &mut [f64]) {
+    if n_in >= 8 {
+        for (o, zo) in z.iter_mut().enumerate() {
+            *zo = b[o] + dot(&w[o * n_in..(o + 1) * n_in], x);
+        }
+    } else {
+        // Thin input: accumulate column by column (independent chains over the outputs).
+        z.copy_from_slice(b);
+        for (i, &xi) in x.iter().enumerate() {
+            for (o, zo) in z.iter_mut().enumerate() {
+                *zo += w[o * n_in + i] * xi;
+            }
+        }
+    }
+}
+
+/// `Z = W X + b 1^T` for `n` samples (`X`: `n_in x n`, `Z`: `n_out x n`, sample-contiguous).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn affine_batch(
+    w: &[f64],
+    b: &[f64],
+    n_in: usize,
+    n_out: usize,
+    n: usize,
+    x: &[f64],
+    z: &mut [f64],
+    scratch: &mut Vec<f64>,
+) {
+    if wide(n_out, n_in, n) {
+        for col in z.chunks_exact_mut(n_out) {
+            col.copy_from_slice(b);
+        }
+        let wv = DMatrixView::from_slice_with_strides(w, n_out, n_in, n_in, 1);
+        let xv = DMatrixView::from_slice(x, n_in, n);
+        let mut zv = DMatrixViewMut::from_slice(z, n_out, n);
+        zv.gemm(1.0, &wv, &xv, 1.0);
+    } else if n_out < 8 {
+        for (xj, zj) in x.chunks_exact(n_in).zip(z.chunks_exact_mut(n_out)) {
+            for (o, zo) in zj.iter_mut().enumerate() {
+                *zo = b[o] + dot(&w[o * n_in..(o + 1) * n_in], xj);
+            }
+        }
+    } else {
+        // Wide output, thin input or batch: axpy over the outputs with W^T rows.
+        transpose(w, n_out, n_in, scratch);
+        for (xj, zj) in x.chunks_exact(n_in).zip(z.chunks_exact_mut(n_out)) {
+            zj.copy_from_slice(b);
+            for (i, &xi) in xj.iter().enumerate() {
+                axpy(xi, &scratch[i * n_out..(i + 1) * n_out], zj);
+            }
+        }
+    }
+}
+
+/// `dW = D X^T` (row-major into `gw`) and `db = D 1` for `D` (`n_out x n`) and `X` (`n_in x n`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn weight_grad(
+    delta: &[f64],
+    x: &[f64],
+    n_in: usize,
+    n_out: usize,
+    n: usize,
+    gw: &mut [f64],
+    gb: &mut [f64],
+    scratch: &mut Vec<f64>,
+) {
+    gb.fill(0.0);
+    for dj in delta.chunks_exact(n_out) {
+        for (g, d) in gb.iter_mut().zip(dj) {
+            *g += d;
+        }
+    }
+    if wide(n_out, n_in, n) {
+        let dv = DMatrixView::from_slice(delta, n_out, n);
+        let xtv = DMatrixView::from_slice_with_strides(x, n, n_in, n_in, 1);
+        let mut gv = DMatrixViewMut::from_slice_with_strides_mut(gw, n_out, n_in, n_in, 1);
+        gv.gemm(1.0, &dv, &xtv, 0.0);
+    } else if n_in >= n_out {
+        gw.fill(0.0);
+        for (dj, xj) in delta.chunks_exact(n_out).zip(x.chunks_exact(n_in)) {
+            for (o, &d) in dj.iter().enumerate() {
+                axpy(d, xj, &mut gw[o * n_in..(o + 1) * n_in]);
+            }
+        }
+    } else {
+        // Accumulate dW^T (n_in x n_out) with contiguous axpys over the outputs, then transpose.
+        scratch.clear();
+        scratch.resize(n_in * n_out, 0.0);
+        for (dj, xj) in delta.chunks_exact(n_out).zip(x.chunks_exact(n_in)) {
+            for (i, &xi) in xj.iter().enumerate() {
+                axpy(xi, dj, &mut scratch[i * n_out..(i + 1) * n_out]);
+            }
+        }
+        for o in 0..n_out {
+            for i in 0..n_in {
+                gw[o * n_in + i] = scratch[i * n_out + o];
+            }
+        }
+    }
+}
+
+/// `dX = W^T D` (`n_in x n`) for `D` (`n_out x n`).
+#[inline(always)]
+fn input_grad(
+    w: &[f64],
+    delta: &[f64],
+    n_in: usize,
+    n_out: usize,
+    n: usize,
+    dx: &mut [f64],
+    scratch: &mut Vec<f64>,
+) {
+    if wide(n_in, n_out, n) {
+        // Row-major W (n_out x n_in) read column-major is W^T (n_in x n_out).
+        let wtv = DMatrixView::from_slice(w, n_in, n_out);
+        let dv = DMatrixView::from_slice(delta, n_out, n);
+        let mut dxv = DMatrixViewMut::from_slice(dx, n_in, n);
+        dxv.gemm(1.0, &wtv, &dv, 0.0);
+    } else if n_out <= n_in {
+        for (dj, dxj) in delta.chunks_exact(n_out).zip(dx.chunks_exact_mut(n_in)) {
+            dxj.fill(0.0);
+            for (o, &d) in dj.iter().enumerate() {
+                axpy(d, &w[o * n_in..(o + 1) * n_in], dxj);
+            }
+        }
+    } else {
+        transpose(w, n_out, n_in, scratch);
+        for (dj, dxj) in delta.chunks_exact(n_out).zip(dx.chunks_exact_mut(n_in)) {
+            for (i, v) in dxj.iter_mut().enumerate() {
+                *v = dot(&scratch[i * n_out..(i + 1) * n_out], dj);
+            }
+        }
+    }
+}
+
+/// Row-major `rows x cols` into row-major `cols x rows`.
+#[inline(always)]
+fn transpose(a: &[f64], rows: usize, cols: usize, out: &mut Vec<f64>) {
+    out.clear();
+    out.resize(rows * cols, 0.0);
+    for r in 0..rows {
+        for c in 0..cols {
+            out[c * rows + r] = a[r * cols + c];
+        }
+    }
+}
+
+/// `y += a x`.
+#[inline(always)]
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// Dot product with eight independent partial sums in two 4-lane groups (vectorises; fixed
+/// summation order).
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut lo = [0.0f64; 4];
+    let mut hi = [0.0f64; 4];
+    let mut ca = a.chunks_exact(8);
+    let mut cb = b.chunks_exact(8);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        let x: &[f64; 8] = x.try_into().expect("chunk of 8");
+        let y: &[f64; 8] = y.try_into().expect("chunk of 8");
+        for k in 0..4 {
+            lo[k] += x[k] * y[k];
+            hi[k] += x[k + 4] * y[k + 4];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        tail += x * y;
+    }
+    let s: [f64; 4] = std::array::from_fn(|k| lo[k] + hi[k]);
+    ((s[0] + s[2]) + (s[1] + s[3])) + tail
+}
+
+/// Applies [`tanh`] to every element (vectorised, with AVX2 where the CPU has it; the result is
+/// bitwise the same either way).
+pub fn tanh_in_place(z: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2 (checked at run time).
+        return unsafe { tanh_slice_avx2(z) };
+    }
+    tanh_slice(z)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn tanh_slice_avx2(z: &mut [f64]) {
+    tanh_slice(z)
+}
+
+#[inline(always)]
+fn tanh_slice(z: &mut [f64]) {
+    for v in z {
+        *v = tanh(*v);
+    }
+}
+
+/// Whether the AVX2 builds of the hot loops can run. Those builds compute exactly the same
+/// floating-point operations in the same order (Rust never contracts `a * b + c` into an FMA),
+/// so results do not depend on it; only the vector width does.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub(crate) fn has_avx2() -> bool {
+    std::arch::is_x86_feature_detected!("avx2")
+}
+
+/// Hyperbolic tangent, `1 - 2 / (exp(2|x|) + 1)` with the sign of `x`, using a branch-free
+/// `exp` (range reduction by ln 2, degree-13 Taylor polynomial, exponent by bit manipulation)
+/// so that loops over it vectorise. Absolute error about 1e-16 everywhere (relative accuracy is
+/// lost only for |x| < 1e-8 or so, where the absolute error is still ~1e-16); NaN propagates.
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    // tanh(|x|) rounds to 1 for |x| > 19.06.
+    let ax = x.abs();
+    let ax = if ax > 20.0 { 20.0 } else { ax };
+    let e = exp_small(2.0 * ax);
+    (1.0 - 2.0 / (e + 1.0)).copysign(x)
+}
+
+/// `exp(y)` for `0 <= y <= 40` (or NaN), branch-free.
+#[inline(always)]
+fn exp_small(y: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer
+    // ln 2 split as in fdlibm: LN2_HI has its low 32 bits zero, so k * LN2_HI is exact.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    let kf = y * std::f64::consts::LOG2_E + SHIFT;
+    let k = kf - SHIFT;
+    let r = (y - k * LN2_HI) - k * LN2_LO; // |r| <= ln2 / 2
+    // exp(r) = sum r^i / i!, i <= 13 (truncation < 5e-18 relative).
+    let mut p = 1.0 / 6_227_020_800.0;
+    p = p * r + 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // 2^k from the integer sitting in the low mantissa bits of kf.
+    let ki = kf.to_bits().wrapping_sub(SHIFT.to_bits());
+    let scale = f64::from_bits(ki.wrapping_add(1023) << 52);
+    p * scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_batch(rng: &mut ChaCha8Rng, n: usize, d: usize, o: usize) -> (Vec<f64>, Vec<f64>) {
+        let x = (0..n * d)
+            .map(|_| 2.0 * rng.random::<f64>() - 1.0)
+            .collect();
+        let y = (0..n * o)
+            .map(|_| 2.0 * rng.random::<f64>() - 1.0)
+            .collect();
+        (x, y)
+    }
+
+    fn rel_err(a: f64, b: f64) -> f64 {
+        (a - b).abs() / (a.abs() + b.abs()).max(1e-8)
+    }
+
+    /// Central difference of the loss at parameter `p`.
+    fn fd(net: &Mlp, x: &[f64], y: &[f64], p: usize) -> f64 {
+        let h = 1e-5 * (1.0 + net.params()[p].abs());
+        let mut plus = net.clone();
+        plus.params_mut()[p] += h;
+        let mut minus = net.clone();
+        minus.params_mut()[p] -= h;
+        (plus.loss(x, y) - minus.loss(x, y)) / (2.0 * h)
+    }
+
+    /// Largest relative error of the analytic gradient over the given parameters.
+    fn max_grad_error(net: &Mlp, x: &[f64], y: &[f64], which: &[usize]) -> f64 {
+        let mut g = vec![f64::NAN; net.n_params()];
+        let loss = net.loss_and_grad(x, y, &mut g);
+        assert!((loss - net.loss(x, y)).abs() <= 1e-15 * loss.max(1.0));
+        which
+            .iter()
+            .map(|&p| rel_err(g[p], fd(net, x, y, p)))
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences_every_parameter() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        // Batch 13 takes the gemm path for the 8x7 layer; batch 3 the thin loops everywhere;
+        // [5, 3, 9, 2] exercises thin-hidden and multi-output branches.
+        for (sizes, n) in [
+            (vec![5, 8, 7, 1], 13),
+            (vec![5, 8, 7, 1], 3),
+            (vec![5, 3, 9, 2], 11),
+            (vec![6, 12, 10, 7], 9),
+        ] {
+            let mut net = Mlp::new(&sizes, &mut rng);
+            // Non-zero biases so their gradients are exercised away from the init.
+            for p in net.params_mut() {
+                *p += 0.1 * (2.0 * rng.random::<f64>() - 1.0);
+            }
+            let (x, y) = random_batch(&mut rng, n, sizes[0], *sizes.last().unwrap());
+            let all: Vec<usize> = (0..net.n_params()).collect();
+            let err = max_grad_error(&net, &x, &y, &all);
+            eprintln!("sizes {sizes:?} batch {n}: max rel err {err:.3e}");
+            assert!(err < 1e-5, "sizes {sizes:?} batch {n}: max rel err {err}");
+        }
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences_paper_size() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let net = Mlp::new(&[5, 64, 64, 1], &mut rng);
+        let (x, y) = random_batch(&mut rng, 64, 5, 1);
+        let mut which: Vec<usize> = (0..300)
+            .map(|_| rng.random_range(0..net.n_params()))
+            .collect();
+        // Always include the output bias and the first input weight.
+        which.push(net.n_params() - 1);
+        which.push(0);
+        let err = max_grad_error(&net, &x, &y, &which);
+        eprintln!("[5, 64, 64, 1] batch 64: max rel err {err:.3e}");
+        assert!(err < 1e-5, "max rel err {err}");
+    }
+
+    #[test]
+    fn forward_one_equals_batched_forward() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let net = Mlp::new(&[5, 64, 64, 1], &mut rng);
+        let (x, _) = random_batch(&mut rng, 40, 5, 1);
+        let mut out = vec![0.0; 40];
+        net.forward_batch(&x, &mut out);
+        for (j, xj) in x.chunks_exact(5).enumerate() {
+            let one = net.forward_one(xj);
+            assert!((one - out[j]).abs() <= 1e-12, "{one} vs {}", out[j]);
+        }
+        // A net wider than the stack buffers goes through the heap path.
+        let wide = Mlp::new(&[5, 300, 1], &mut rng);
+        let mut o = [0.0];
+        wide.forward_batch(&x[..5], &mut o);
+        assert!((wide.forward_one(&x[..5]) - o[0]).abs() <= 1e-12);
+    }
+
+    #[test]
+    fn loss_is_mse_of_forward() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let net = Mlp::new(&[5, 16, 1], &mut rng);
+        let (x, y) = random_batch(&mut rng, 7, 5, 1);
+        let mse: f64 = x
+            .chunks_exact(5)
+            .zip(&y)
+            .map(|(xj, yj)| (net.forward_one(xj) - yj).powi(2))
+            .sum::<f64>()
+            / 7.0;
+        assert!((net.loss(&x, &y) - mse).abs() < 1e-14);
+    }
+
+    #[test]
+    fn fast_tanh_matches_std() {
+        let mut worst: f64 = 0.0;
+        for k in -400_000..=400_000 {
+            let x = k as f64 * 5e-5;
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+        }
+        for x in [
+            25.0,
+            -25.0,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e-12,
+            -0.0,
+        ] {
+            assert!((tanh(x) - x.tanh()).abs() <= 2e-16, "x = {x}");
+        }
+        assert!(tanh(f64::NAN).is_nan());
+        assert!(worst <= 3e-16, "worst abs error {worst:e}");
+    }
+
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_builds_are_bitwise_identical_to_portable() {
+        if !has_avx2() {
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(10);
+        let net = Mlp::new(&[5, 64, 64, 1], &mut rng);
+        let (x, y) = random_batch(&mut rng, 64, 5, 1);
+        let (mut ws1, mut ws2) = (Workspace::new(), Workspace::new());
+        let (mut g1, mut g2) = (vec![0.0; net.n_params()], vec![0.0; net.n_params()]);
+        let l1 = net.loss_and_grad_impl(&mut ws1, &x, &y, &mut g1, 64);
+        // SAFETY: AVX2 checked above.
+        let l2 = unsafe { net.loss_and_grad_avx2(&mut ws2, &x, &y, &mut g2, 64) };
+        assert_eq!(l1.to_bits(), l2.to_bits());
+        assert_eq!(g1, g2);
+        let o1 = net.forward_one_impl(&x[..5]);
+        // SAFETY: AVX2 checked above.
+        let o2 = unsafe { net.forward_one_avx2(&x[..5]) };
+        assert_eq!(o1.to_bits(), o2.to_bits());
+        let mut t1: Vec<f64> = (0..1001).map(|k| (k as f64 - 500.0) * 0.013).collect();
+        let mut t2 = t1.clone();
+        tanh_slice(&mut t1);
+        // SAFETY: AVX2 checked above.
+        unsafe { tanh_slice_avx2(&mut t2) };
+        assert_eq!(t1, t2);
+    }
+
+    #[test]
+    fn init_is_seeded_and_xavier() {
+        let a = Mlp::new(&[5, 64, 64, 1], &mut ChaCha8Rng::seed_from_u64(7));
+        let b = Mlp::new(&[5, 64, 64, 1], &mut ChaCha8Rng::seed_from_u64(7));
+        let c = Mlp::new(&[5, 64, 64, 1], &mut ChaCha8Rng::seed_from_u64(8));
+        assert_eq!(a.n_params(), 5 * 64 + 64 + 64 * 64 + 64 + 64 + 1);
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        let (w, bias) = a.layer_ranges(1);
+        let limit = (6.0f64 / 128.0).sqrt();
+        assert!(a.params()[w.clone()].iter().all(|p| p.abs() <= limit));
+        let max = a.params()[w].iter().fold(0.0f64, |m, p| m.max(p.abs()));
+        assert!(max > 0.9 * limit);
+        assert!(a.params()[bias].iter().all(|&p| p == 0.0));
+    }
+
+    #[test]
+    fn serde_round_trip_and_validation() {
+        let net = Mlp::new(&[5, 4, 1], &mut ChaCha8Rng::seed_from_u64(9));
+        let json = serde_json::to_string(&net).unwrap();
+        let back: Mlp = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.sizes(), net.sizes());
+        for (a, b) in back.params().iter().zip(net.params()) {
+            assert!((a - b).abs() <= 1e-15 * a.abs().max(1e-300));
+        }
+        let bad = r#"{"sizes":[5,4,1],"params":[0.0]}"#;
+        assert!(serde_json::from_str::<Mlp>(bad).is_err());
+        assert!(Mlp::from_params(&[5], vec![]).is_err());
+        assert!(Mlp::from_params(&[5, 0, 1], vec![]).is_err());
+    }
+}

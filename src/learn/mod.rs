@@ -2,6 +2,7 @@
 //! strategies and the paper's metrics.
 
 pub mod adam;
+pub mod dataset;
 pub mod memory;
 pub mod metrics;
 pub mod mlp;

@@ -1,0 +1,418 @@
+//! Driving experience as supervised data (paper eq. 5), fixed feature scaling, minibatch packing,
+//! the policy (network + scaling), and the contiguous-block train/test split.
+
+use serde::{Deserialize, Serialize};
+
+use super::mlp::{Mlp, Workspace};
+use crate::scenario::LearnerConfig;
+
+/// Number of state features: `[x_ref, y_ref, vx, vy, r]`.
+pub const STATE_DIM: usize = 5;
+
+/// One relabelled sample `(s_k, a_k)`: the preview point `(x_ref, y_ref)` in the vehicle frame
+/// (m), the body velocities `vx`, `vy` (m/s), the yaw rate `r` (rad/s), and the commanded
+/// steering angle (rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sample {
+    pub state: [f64; STATE_DIM],
+    pub action: f64,
+}
+
+/// A time-ordered set of samples (one task's log, a train or test part of it, or a memory).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Dataset {
+    pub samples: Vec<Sample>,
+}
+
+impl Dataset {
+    pub fn new(samples: Vec<Sample>) -> Self {
+        Dataset { samples }
+    }
+
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    pub fn push(&mut self, s: Sample) {
+        self.samples.push(s);
+    }
+
+    pub fn iter(&self) -> std::slice::Iter<'_, Sample> {
+        self.samples.iter()
+    }
+
+    /// The samples at `indices`, in that order.
+    pub fn subset(&self, indices: &[usize]) -> Dataset {
+        Dataset {
+            samples: indices.iter().map(|&i| self.samples[i]).collect(),
+        }
+    }
+
+    /// Train and test parts by [`split_blocks`].
+    pub fn split(&self, test_fraction: f64, test_blocks: usize) -> (Dataset, Dataset) {
+        let (train, test) = split_blocks(self.len(), test_fraction, test_blocks);
+        (self.subset(&train), self.subset(&test))
+    }
+
+    /// Appends all samples of `other`.
+    pub fn extend_from(&mut self, other: &Dataset) {
+        self.samples.extend_from_slice(&other.samples);
+    }
+}
+
+impl FromIterator<Sample> for Dataset {
+    fn from_iter<I: IntoIterator<Item = Sample>>(iter: I) -> Self {
+        Dataset {
+            samples: iter.into_iter().collect(),
+        }
+    }
+}
+
+/// Fixed physical feature scaling: the network sees `state[i] / state_scales[i]` and predicts
+/// `action / action_scale`. Set once from the scenario (`learner.feature_scales`,
+/// `learner.action_scale`) before the first task and stored with the policy; never refitted.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeatureScaling {
+    pub state_scales: [f64; STATE_DIM],
+    pub action_scale: f64,
+}
+
+impl FeatureScaling {
+    pub fn new(state_scales: [f64; STATE_DIM], action_scale: f64) -> Self {
+        FeatureScaling {
+            state_scales,
+            action_scale,
+        }
+    }
+
+    /// The scales of a (validated) learner configuration.
+    pub fn from_config(cfg: &LearnerConfig) -> Self {
+        Self::new(cfg.feature_scales, cfg.action_scale)
+    }
+
+    /// Network input for a physical state.
+    #[inline]
+    pub fn scale_state(&self, state: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
+        std::array::from_fn(|i| state[i] / self.state_scales[i])
+    }
+
+    /// Network target for a physical action (rad).
+    #[inline]
+    pub fn scale_action(&self, action: f64) -> f64 {
+        action / self.action_scale
+    }
+
+    /// Physical action (rad) for a network output.
+    #[inline]
+    pub fn unscale_action(&self, y: f64) -> f64 {
+        y * self.action_scale
+    }
+
+    /// Packs `samples[indices]` into scaled flat buffers: `inputs` (`n x 5` row-major) and
+    /// `targets` (`n`). The buffers are cleared first and reuse their capacity.
+    pub fn pack(
+        &self,
+        samples: &[Sample],
+        indices: &[usize],
+        inputs: &mut Vec<f64>,
+        targets: &mut Vec<f64>,
+    ) {
+        inputs.clear();
+        targets.clear();
+        for &i in indices {
+            let s = &samples[i];
+            inputs.extend_from_slice(&self.scale_state(&s.state));
+            targets.push(self.scale_action(s.action));
+        }
+    }
+
+    /// Packs every sample of `samples`, in order.
+    pub fn pack_all(&self, samples: &[Sample], inputs: &mut Vec<f64>, targets: &mut Vec<f64>) {
+        inputs.clear();
+        targets.clear();
+        for s in samples {
+            inputs.extend_from_slice(&self.scale_state(&s.state));
+            targets.push(self.scale_action(s.action));
+        }
+    }
+}
+
+/// Reusable minibatch buffers (scaled inputs `n x 5` and targets `n`).
+#[derive(Debug, Clone, Default)]
+pub struct MiniBatch {
+    pub inputs: Vec<f64>,
+    pub targets: Vec<f64>,
+}
+
+impl MiniBatch {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Fills the buffers with `data[indices]`, scaled.
+    pub fn fill(&mut self, scaling: &FeatureScaling, data: &[Sample], indices: &[usize]) {
+        scaling.pack(data, indices, &mut self.inputs, &mut self.targets);
+    }
+
+    pub fn len(&self) -> usize {
+        self.targets.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.targets.is_empty()
+    }
+}
+
+/// The learned steering policy: a network on scaled features plus its fixed scaling.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Policy {
+    pub mlp: Mlp,
+    pub scaling: FeatureScaling,
+}
+
+/// Samples per chunk when evaluating a dataset (bounds the workspace).
+const EVAL_CHUNK: usize = 512;
+
+impl Policy {
+    /// # Panics
+    /// If the network is not `5 -> ... -> 1`.
+    pub fn new(mlp: Mlp, scaling: FeatureScaling) -> Self {
+        assert_eq!(mlp.input_dim(), STATE_DIM, "policy network input must be 5");
+        assert_eq!(mlp.output_dim(), 1, "policy network output must be 1");
+        Policy { mlp, scaling }
+    }
+
+    /// A freshly initialised `5 -> hidden... -> 1` policy from the learner configuration.
+    pub fn from_config(cfg: &LearnerConfig, rng: &mut impl rand::Rng) -> Self {
+        let mut sizes = vec![STATE_DIM];
+        sizes.extend_from_slice(&cfg.hidden);
+        sizes.push(1);
+        Self::new(Mlp::new(&sizes, rng), FeatureScaling::from_config(cfg))
+    }
+
+    /// Commanded steering (rad) for a physical state.
+    #[inline]
+    pub fn predict(&self, state: &[f64; STATE_DIM]) -> f64 {
+        let x = self.scaling.scale_state(state);
+        self.scaling.unscale_action(self.mlp.forward_one(&x))
+    }
+
+    /// Test MSE in physical units (rad^2): `(1/N) sum (predict(s) - a)^2`; 0 for empty data.
+    /// This is the `b[k][j]` of the metrics.
+    pub fn mse(&self, data: &Dataset) -> f64 {
+        if data.is_empty() {
+            return 0.0;
+        }
+        let mut ws = Workspace::new();
+        let (mut inputs, mut targets, mut out) = (Vec::new(), Vec::new(), Vec::new());
+        let mut sse = 0.0;
+        for chunk in data.samples.chunks(EVAL_CHUNK) {
+            self.scaling.pack_all(chunk, &mut inputs, &mut targets);
+            out.resize(chunk.len(), 0.0);
+            self.mlp.forward_batch_with(&mut ws, &inputs, &mut out);
+            for (y, s) in out.iter().zip(chunk) {
+                let e = self.scaling.unscale_action(*y) - s.action;
+                sse += e * e;
+            }
+        }
+        sse / data.len() as f64
+    }
+}
+
+/// Train/test split of a time series of `n_samples` by contiguous blocks: the test set is
+/// `test_blocks` contiguous blocks, one centred in each of `test_blocks` equal segments of the
+/// series, `round(test_fraction * n_samples)` samples in all (sizes differ by at most one).
+/// Returns `(train, test)` indices, each ascending; together they are `0..n_samples`.
+/// Deterministic. With fewer test samples than blocks, each test sample is its own block.
+pub fn split_blocks(
+    n_samples: usize,
+    test_fraction: f64,
+    test_blocks: usize,
+) -> (Vec<usize>, Vec<usize>) {
+    let n = n_samples;
+    let n_test = if test_fraction.is_finite() {
+        ((test_fraction.clamp(0.0, 1.0) * n as f64).round() as usize).min(n)
+    } else {
+        0
+    };
+    let m = test_blocks.min(n_test);
+    let mut is_test = vec![false; n];
+    for b in 0..m {
+        let seg_start = b * n / m;
+        let seg_len = (b + 1) * n / m - seg_start;
+        let size = ((b + 1) * n_test / m - b * n_test / m).min(seg_len);
+        let start = seg_start + (seg_len - size) / 2;
+        is_test[start..start + size].fill(true);
+    }
+    let (mut train, mut test) = (Vec::with_capacity(n - n_test), Vec::with_capacity(n_test));
+    for (i, t) in is_test.into_iter().enumerate() {
+        if t { test.push(i) } else { train.push(i) }
+    }
+    (train, test)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::adam::Adam;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Maximal runs of consecutive indices.
+    fn runs(idx: &[usize]) -> usize {
+        idx.windows(2).filter(|w| w[1] != w[0] + 1).count() + usize::from(!idx.is_empty())
+    }
+
+    #[test]
+    fn split_blocks_properties() {
+        for &(n, f, m) in &[
+            (1000, 0.2, 4),
+            (1001, 0.2, 5),
+            (97, 0.15, 3),
+            (10, 0.3, 5),
+            (7, 0.5, 1),
+            (500, 0.01, 10),
+            (3, 0.9, 100),
+            (0, 0.2, 4),
+        ] {
+            let (train, test) = split_blocks(n, f, m);
+            assert_eq!(train.len() + test.len(), n, "n {n}");
+            assert!(
+                (test.len() as f64 - f * n as f64).abs() <= 1.0,
+                "n {n} f {f}"
+            );
+            let mut all: Vec<usize> = train.iter().chain(&test).copied().collect();
+            all.sort_unstable();
+            assert_eq!(all, (0..n).collect::<Vec<_>>(), "disjoint and covering");
+            assert!(train.windows(2).all(|w| w[0] < w[1]));
+            assert!(test.windows(2).all(|w| w[0] < w[1]));
+            // Blocks contiguous: at most `m` runs (fewer only when blocks touch), exactly
+            // `m` when the test set is a small part of a long series.
+            let expected = m.min(test.len());
+            assert!(runs(&test) <= expected, "n {n} f {f} m {m}");
+            if f <= 0.3 && n >= 10 * m {
+                assert_eq!(runs(&test), expected, "n {n} f {f} m {m}");
+            }
+            assert_eq!(split_blocks(n, f, m), (train, test), "deterministic");
+        }
+        // Spread through the series: with 4 blocks of 1000, one block in each quarter.
+        let (_, test) = split_blocks(1000, 0.2, 4);
+        for q in 0..4 {
+            let c = test.iter().filter(|&&i| i / 250 == q).count();
+            assert_eq!(c, 50);
+        }
+        assert_eq!(split_blocks(10, 0.0, 3).1, Vec::<usize>::new());
+    }
+
+    #[test]
+    fn scaling_round_trip_and_pack() {
+        let sc = FeatureScaling::new([10.0, 2.0, 15.0, 1.0, 0.5], 0.3);
+        let s = [4.0, -1.0, 7.5, 0.2, -0.1];
+        let x = sc.scale_state(&s);
+        assert_eq!(x, [0.4, -0.5, 0.5, 0.2, -0.2]);
+        for a in [-0.5, -0.01, 0.0, 0.123, 0.6] {
+            assert!((sc.unscale_action(sc.scale_action(a)) - a).abs() <= 1e-16);
+        }
+        let data = [
+            Sample {
+                state: s,
+                action: 0.15,
+            },
+            Sample {
+                state: [1.0; 5],
+                action: -0.3,
+            },
+        ];
+        let mut batch = MiniBatch::new();
+        batch.fill(&sc, &data, &[1, 0, 1]);
+        assert_eq!(batch.len(), 3);
+        assert_eq!(&batch.inputs[5..10], &x);
+        assert_eq!(batch.targets, vec![-1.0, 0.5, -1.0]);
+    }
+
+    #[test]
+    fn policy_predict_and_mse_are_physical() {
+        let sc = FeatureScaling::new([10.0, 2.0, 15.0, 1.0, 0.5], 0.3);
+        let mlp = Mlp::new(&[5, 16, 1], &mut ChaCha8Rng::seed_from_u64(5));
+        let policy = Policy::new(mlp.clone(), sc);
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let data: Dataset = (0..1100)
+            .map(|_| Sample {
+                state: std::array::from_fn(|_| 3.0 * (rng.random::<f64>() - 0.5)),
+                action: 0.2 * (rng.random::<f64>() - 0.5),
+            })
+            .collect();
+        let s = data.samples[3].state;
+        let direct = 0.3 * mlp.forward_one(&sc.scale_state(&s));
+        assert!((policy.predict(&s) - direct).abs() < 1e-15);
+        let mse: f64 = data
+            .iter()
+            .map(|smp| (policy.predict(&smp.state) - smp.action).powi(2))
+            .sum::<f64>()
+            / data.len() as f64;
+        assert!((policy.mse(&data) - mse).abs() < 1e-12 * mse);
+        // = scaled training loss times action_scale^2.
+        let (mut xi, mut yi) = (Vec::new(), Vec::new());
+        sc.pack_all(&data.samples, &mut xi, &mut yi);
+        assert!((mlp.loss(&xi, &yi) * 0.09 - mse).abs() < 1e-12 * mse);
+        let json = serde_json::to_string(&policy).unwrap();
+        let back: Policy = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.scaling, sc);
+    }
+
+    /// Trains `[5, 32, 32, 1]` on `0.3 tanh(x0 - x1) + 0.1 x2` with Adam; returns final params
+    /// and test MSE.
+    fn train_known_function(seed: u64) -> (Vec<f64>, f64) {
+        let f = |x: &[f64; 5]| 0.3 * (x[0] - x[1]).tanh() + 0.1 * x[2];
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut gen_data = |n: usize| -> Dataset {
+            (0..n)
+                .map(|_| {
+                    let state = std::array::from_fn(|_| 2.0 * rng.random::<f64>() - 1.0);
+                    Sample {
+                        state,
+                        action: f(&state),
+                    }
+                })
+                .collect()
+        };
+        let train = gen_data(2000);
+        let test = gen_data(500);
+        let sc = FeatureScaling::new([1.0; 5], 1.0);
+        let mut policy = Policy::new(Mlp::new(&[5, 32, 32, 1], &mut rng), sc);
+        let mut adam = Adam::with_lr(policy.mlp.n_params(), 3e-3);
+        let mut grad = vec![0.0; policy.mlp.n_params()];
+        let mut batch = MiniBatch::new();
+        let mut ws = Workspace::new();
+        let mut idx = vec![0usize; 64];
+        for _ in 0..3000 {
+            for i in idx.iter_mut() {
+                *i = rng.random_range(0..train.len());
+            }
+            batch.fill(&sc, &train.samples, &idx);
+            policy
+                .mlp
+                .loss_and_grad_with(&mut ws, &batch.inputs, &batch.targets, &mut grad);
+            adam.step(policy.mlp.params_mut(), &grad);
+        }
+        (policy.mlp.params().to_vec(), policy.mse(&test))
+    }
+
+    #[test]
+    fn training_learns_a_known_function_deterministically() {
+        let (p1, mse1) = train_known_function(11);
+        eprintln!("known-function test MSE {mse1:.3e}");
+        assert!(mse1 < 1e-3, "test MSE {mse1}");
+        let (p2, mse2) = train_known_function(11);
+        assert_eq!(p1, p2, "same seed, bitwise same parameters");
+        assert_eq!(mse1.to_bits(), mse2.to_bits());
+    }
+}
