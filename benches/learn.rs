@@ -57,12 +57,7 @@ fn bench_train_step(c: &mut Criterion) {
     });
     g.bench_function("loss_and_grad_b64_5x64x64x1", |b| {
         b.iter(|| {
-            black_box(mlp.loss_and_grad_with(
-                &mut ws,
-                black_box(&batch.inputs),
-                &batch.targets,
-                &mut grad,
-            ))
+            black_box(mlp.loss_and_grad_with(&mut ws, black_box(&batch.inputs), &batch.targets, &mut grad))
         })
     });
     g.finish();

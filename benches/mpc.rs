@@ -12,9 +12,8 @@ fn bench_mpc(c: &mut Criterion) {
     let n = sc.mpc.horizon;
     let dt = sc.simulation.control_period;
     // Curvature rising from 1/30 toward 1/20 1/m along the horizon.
-    let curvy: Vec<f64> = (0..n)
-        .map(|k| 1.0 / 30.0 + (1.0 / 20.0 - 1.0 / 30.0) * k as f64 / n as f64)
-        .collect();
+    let curvy: Vec<f64> =
+        (0..n).map(|k| 1.0 / 30.0 + (1.0 / 20.0 - 1.0 / 30.0) * k as f64 / n as f64).collect();
     let sharp = vec![1.0 / 15.0; n];
     // (name, x0, vx, curvature preview, previous command)
     type Case<'a> = (&'a str, [f64; 4], f64, &'a [f64], f64);
@@ -24,10 +23,7 @@ fn bench_mpc(c: &mut Criterion) {
     ];
     let mut group = c.benchmark_group("mpc_solve_n20");
     for (name, x0, vx, kappa, prev) in cases {
-        for (mode_name, mode) in [
-            ("update", QpMode::UpdateInPlace),
-            ("rebuild", QpMode::Rebuild),
-        ] {
+        for (mode_name, mode) in [("update", QpMode::UpdateInPlace), ("rebuild", QpMode::Rebuild)] {
             let mut mpc = Mpc::new(&sc.mpc, &sc.vehicle);
             mpc.mode = mode;
             // Vary vx slightly so nothing can be cached between iterations.

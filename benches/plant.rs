@@ -18,10 +18,7 @@ fn steady_turn() -> (Plant, VehicleState, PlantInput, f64) {
     let mut speed = SpeedController::new(&sc.speed_control);
     let dt = sc.simulation.dt;
     let cp = sc.simulation.control_period;
-    let mut s = VehicleState {
-        vx: 10.0,
-        ..VehicleState::default()
-    };
+    let mut s = VehicleState { vx: 10.0, ..VehicleState::default() };
     let mut u = PlantInput::default();
     for _ in 0..(5.0 / cp) as usize {
         u = PlantInput {

@@ -1,1 +1,397 @@
-//! Closed-loop episodes. (Skeleton.)
+//! Closed-loop episodes: the plant, a steering controller and the PI speed controller driving
+//! one road section at a reference speed, with a trace and the paper's tracking metrics.
+//!
+//! One control step (period `Tc`):
+//! 1. project the CG on the road: s, e_y (positive left), e_psi = wrap(psi - heading(s));
+//! 2. check failure (non-finite state, |e_y| > limit, |beta| = |atan(vy/vx)| > limit, time-out)
+//!    and completion (s >= section end);
+//! 3. v_ref = profile(s - start); the controller returns delta_cmd; the speed controller returns
+//!    the longitudinal force;
+//! 4. record the trace row, then integrate the plant with RK4 for `Tc / dt` steps, inputs held.
+
+use crate::control::{Controller, Observation, SolveStatus};
+use crate::road::{Road, Section, wrap_angle};
+use crate::scenario::{FailureConfig, Scenario, SpeedProfile};
+use crate::vehicle::speed::SpeedController;
+use crate::vehicle::{Plant, PlantInput, VehicleState};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// What to drive.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSpec {
+    /// Section name.
+    pub section: String,
+    /// Base reference speed, m/s.
+    pub speed: f64,
+    /// Speed profile text (see [`SpeedProfile`]).
+    pub profile: String,
+    /// Initial lateral offset from the road, m (positive left).
+    pub initial_offset: f64,
+}
+
+impl EpisodeSpec {
+    /// A constant-speed run from the road centre.
+    pub fn constant(section: &str, speed: f64) -> Self {
+        EpisodeSpec { section: section.to_string(), speed, profile: "constant".into(), initial_offset: 0.0 }
+    }
+}
+
+/// Why an episode failed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Failure {
+    /// A state variable became NaN or infinite.
+    NonFinite,
+    /// |atan(vy / vx)| exceeded the limit (rad).
+    Sideslip { beta: f64 },
+    /// |e_y| exceeded the road half-width margin (m).
+    OffRoad { e_y: f64 },
+    /// The section was not finished in time (s).
+    Timeout { t: f64 },
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Failure::NonFinite => write!(f, "non-finite state"),
+            Failure::Sideslip { beta } => write!(f, "sideslip {:.1} deg", beta.to_degrees()),
+            Failure::OffRoad { e_y } => write!(f, "off-road e_y {e_y:.2} m"),
+            Failure::Timeout { t } => write!(f, "time-out at {t:.1} s"),
+        }
+    }
+}
+
+/// One trace row, recorded at the start of each control step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TraceRow {
+    pub t: f64,
+    pub s: f64,
+    pub x: f64,
+    pub y: f64,
+    pub psi: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub r: f64,
+    /// Steering command, rad.
+    pub delta_cmd: f64,
+    /// Road-wheel angle after the actuator, rad.
+    pub delta: f64,
+    pub e_y: f64,
+    pub e_psi: f64,
+    /// Reference speed, m/s.
+    pub v_ref: f64,
+    /// Preview/target point of the controller (NaN when it has none).
+    pub preview_x: f64,
+    pub preview_y: f64,
+    /// QP solve time, us (NaN when the controller solves none). Wall clock: not deterministic.
+    pub solve_us: f64,
+    /// Whether this step's QP fell back.
+    pub fallback: bool,
+}
+
+/// Tracking metrics of an episode (paper Fig. 4-5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeMetrics {
+    pub completed: bool,
+    /// Failure reason, `None` when completed.
+    pub failure: Option<String>,
+    /// Mean |e_y| over control steps, m.
+    pub mean_abs_ey: f64,
+    /// Max |e_y|, m.
+    pub max_abs_ey: f64,
+    /// sqrt(mean e_y^2), m.
+    pub rms_ey: f64,
+    /// Max |e_psi|, rad.
+    pub max_abs_epsi: f64,
+    /// Steering smoothness: mean |delta_cmd[k] - delta_cmd[k-1]| / Tc, rad/s.
+    pub mean_abs_steer_rate: f64,
+    /// Arc length driven within the section, m.
+    pub distance: f64,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Control steps.
+    pub steps: usize,
+    /// QP solves that fell back.
+    pub fallbacks: usize,
+}
+
+/// A running (or finished) closed-loop episode.
+#[derive(Debug, Clone)]
+pub struct Episode {
+    pub spec: EpisodeSpec,
+    road: Arc<Road>,
+    section: Section,
+    profile: SpeedProfile,
+    plant: Plant,
+    speed: SpeedController,
+    failure_cfg: FailureConfig,
+    state: VehicleState,
+    t: f64,
+    dt: f64,
+    control_period: f64,
+    substeps: usize,
+    timeout: f64,
+    s_hint: f64,
+    prev_cmd: f64,
+    trace: Vec<TraceRow>,
+    outcome: Option<Result<(), Failure>>,
+}
+
+impl Episode {
+    /// Place the vehicle at the section start (offset to the left by `initial_offset`),
+    /// heading along the road, at the profile's initial reference speed.
+    pub fn new(scenario: &Scenario, road: Arc<Road>, spec: EpisodeSpec) -> Result<Self, String> {
+        let section = road
+            .section(&spec.section)
+            .cloned()
+            .ok_or_else(|| format!("unknown section `{}`", spec.section))?;
+        let profile = SpeedProfile::parse(&spec.profile)?;
+        if !(spec.speed.is_finite() && spec.speed > 0.0) {
+            return Err(format!("speed must be > 0, got {}", spec.speed));
+        }
+        let length = section.end - section.start;
+        let start = road.sample(section.start);
+        let (sin, cos) = start.heading.sin_cos();
+        let state = VehicleState {
+            x: start.x - sin * spec.initial_offset,
+            y: start.y + cos * spec.initial_offset,
+            psi: start.heading,
+            vx: profile.speed(spec.speed, 0.0, length),
+            ..VehicleState::default()
+        };
+        let sim = &scenario.simulation;
+        let substeps = (sim.control_period / sim.dt).round() as usize;
+        let min_speed = (spec.speed - speed_dip(&profile)).max(1.0);
+        Ok(Episode {
+            timeout: scenario.failure.timeout_factor * length / min_speed + 10.0,
+            profile,
+            plant: Plant::new(&scenario.vehicle, sim.min_slip_speed),
+            speed: SpeedController::new(&scenario.speed_control),
+            failure_cfg: scenario.failure.clone(),
+            state,
+            t: 0.0,
+            dt: sim.control_period / substeps as f64,
+            control_period: sim.control_period,
+            substeps,
+            s_hint: section.start,
+            prev_cmd: 0.0,
+            trace: Vec::new(),
+            outcome: None,
+            spec,
+            road,
+            section,
+        })
+    }
+
+    /// Advance one control step. Returns `true` once the episode has ended.
+    pub fn step(&mut self, controller: &mut dyn Controller) -> bool {
+        if self.outcome.is_some() {
+            return true;
+        }
+        let st = self.state;
+        let finite = [st.x, st.y, st.psi, st.vx, st.vy, st.r, st.delta].iter().all(|v| v.is_finite());
+        if !finite {
+            self.outcome = Some(Err(Failure::NonFinite));
+            return true;
+        }
+        let projection = self.road.project(st.x, st.y, Some(self.s_hint));
+        self.s_hint = projection.s;
+        let e_psi = wrap_angle(st.psi - self.road.sample(projection.s).heading);
+        let beta = st.vy.atan2(st.vx.abs().max(0.1));
+        if projection.s >= self.section.end {
+            self.outcome = Some(Ok(()));
+            return true;
+        }
+        let failure = if projection.e_y.abs() > self.failure_cfg.max_abs_ey {
+            Some(Failure::OffRoad { e_y: projection.e_y })
+        } else if beta.abs() > self.failure_cfg.max_sideslip {
+            Some(Failure::Sideslip { beta })
+        } else if self.t > self.timeout {
+            Some(Failure::Timeout { t: self.t })
+        } else {
+            None
+        };
+        if let Some(f) = failure {
+            self.outcome = Some(Err(f));
+            return true;
+        }
+        let length = self.section.end - self.section.start;
+        let v_ref = self.profile.speed(self.spec.speed, projection.s - self.section.start, length);
+        let obs = Observation {
+            t: self.t,
+            state: &st,
+            road: &self.road,
+            projection,
+            e_psi,
+            prev_delta_cmd: self.prev_cmd,
+            speed_ref: v_ref,
+            dt: self.control_period,
+        };
+        let decision = controller.steer(&obs);
+        let delta_cmd = if decision.delta_cmd.is_finite() { decision.delta_cmd } else { 0.0 };
+        let force = self.speed.force(
+            v_ref,
+            st.vx,
+            self.control_period,
+            self.plant.cfg.mass,
+            self.plant.resistance(st.vx),
+        );
+        let [preview_x, preview_y] = decision.preview.unwrap_or([f64::NAN, f64::NAN]);
+        self.trace.push(TraceRow {
+            t: self.t,
+            s: projection.s,
+            x: st.x,
+            y: st.y,
+            psi: st.psi,
+            vx: st.vx,
+            vy: st.vy,
+            r: st.r,
+            delta_cmd,
+            delta: st.delta,
+            e_y: projection.e_y,
+            e_psi,
+            v_ref,
+            preview_x,
+            preview_y,
+            solve_us: decision.solve.map(|s| s.micros).unwrap_or(f64::NAN),
+            fallback: decision.solve.is_some_and(|s| s.status == SolveStatus::Fallback),
+        });
+        let input = PlantInput { delta_cmd, force_cmd: force };
+        for _ in 0..self.substeps {
+            self.plant.step(&mut self.state, &input, self.dt);
+        }
+        self.t += self.control_period;
+        self.prev_cmd = delta_cmd;
+        false
+    }
+
+    /// Advance up to `n` control steps; returns `true` once the episode has ended.
+    pub fn tick(&mut self, controller: &mut dyn Controller, n: usize) -> bool {
+        for _ in 0..n {
+            if self.step(controller) {
+                return true;
+            }
+        }
+        self.is_done()
+    }
+
+    /// Run to the end (completion or failure).
+    pub fn run(&mut self, controller: &mut dyn Controller) -> EpisodeMetrics {
+        while !self.step(controller) {}
+        self.metrics()
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.outcome.is_some()
+    }
+
+    /// `None` while running, `Some(Ok(()))` when completed, `Some(Err(f))` when failed.
+    pub fn outcome(&self) -> Option<Result<(), Failure>> {
+        self.outcome
+    }
+
+    pub fn trace(&self) -> &[TraceRow] {
+        &self.trace
+    }
+
+    pub fn state(&self) -> &VehicleState {
+        &self.state
+    }
+
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    pub fn section(&self) -> &Section {
+        &self.section
+    }
+
+    pub fn road(&self) -> &Arc<Road> {
+        &self.road
+    }
+
+    /// Metrics of the trace so far.
+    pub fn metrics(&self) -> EpisodeMetrics {
+        let tr = &self.trace;
+        let n = tr.len().max(1) as f64;
+        let mean_abs_ey = tr.iter().map(|r| r.e_y.abs()).sum::<f64>() / n;
+        let max_abs_ey = tr.iter().map(|r| r.e_y.abs()).fold(0.0, f64::max);
+        let rms_ey = (tr.iter().map(|r| r.e_y * r.e_y).sum::<f64>() / n).sqrt();
+        let max_abs_epsi = tr.iter().map(|r| r.e_psi.abs()).fold(0.0, f64::max);
+        let rates: Vec<f64> =
+            tr.windows(2).map(|w| (w[1].delta_cmd - w[0].delta_cmd).abs() / self.control_period).collect();
+        let mean_abs_steer_rate =
+            if rates.is_empty() { 0.0 } else { rates.iter().sum::<f64>() / rates.len() as f64 };
+        let (completed, failure) = match self.outcome {
+            Some(Ok(())) => (true, None),
+            Some(Err(f)) => (false, Some(f.to_string())),
+            None => (false, Some("running".to_string())),
+        };
+        EpisodeMetrics {
+            completed,
+            failure,
+            mean_abs_ey,
+            max_abs_ey,
+            rms_ey,
+            max_abs_epsi,
+            mean_abs_steer_rate,
+            distance: tr.last().map(|r| r.s - self.section.start).unwrap_or(0.0),
+            duration: self.t,
+            steps: tr.len(),
+            fallbacks: tr.iter().filter(|r| r.fallback).count(),
+        }
+    }
+
+    /// Median and 99th percentile of the QP solve times, us (`None` without solves).
+    pub fn solve_time_stats(&self) -> Option<(f64, f64)> {
+        let mut v: Vec<f64> = self.trace.iter().map(|r| r.solve_us).filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        Some((percentile(&v, 0.5), percentile(&v, 0.99)))
+    }
+}
+
+/// How far below its base a profile can take the reference speed (for the time-out).
+fn speed_dip(profile: &SpeedProfile) -> f64 {
+    match *profile {
+        SpeedProfile::Constant => 0.0,
+        SpeedProfile::Sine { amplitude, .. } => amplitude.abs(),
+        SpeedProfile::Ramp { delta } => (-delta).max(0.0),
+    }
+}
+
+/// Percentile of sorted data by the nearest-rank method.
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    let idx = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
+    sorted[idx]
+}
+
+/// Write a trace as CSV with a header.
+pub fn write_trace_csv(w: &mut impl std::io::Write, trace: &[TraceRow]) -> std::io::Result<()> {
+    writeln!(w, "t,s,x,y,psi,vx,vy,r,delta_cmd,delta,e_y,e_psi,v_ref,preview_x,preview_y,solve_us")?;
+    for r in trace {
+        writeln!(
+            w,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.t,
+            r.s,
+            r.x,
+            r.y,
+            r.psi,
+            r.vx,
+            r.vy,
+            r.r,
+            r.delta_cmd,
+            r.delta,
+            r.e_y,
+            r.e_psi,
+            r.v_ref,
+            r.preview_x,
+            r.preview_y,
+            r.solve_us
+        )?;
+    }
+    Ok(())
+}

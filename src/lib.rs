@@ -9,4 +9,6 @@ pub mod episode;
 pub mod learn;
 pub mod road;
 pub mod scenario;
+pub mod seed;
 pub mod vehicle;
+pub mod world;

@@ -83,8 +83,8 @@ impl Road {
     pub fn from_config(cfg: &RoadConfig) -> Result<Road, (String, String)> {
         validate_step(cfg.sample_step)?;
         validate_waypoints(&cfg.waypoints)?;
-        let mut road = Road::build(&cfg.waypoints, cfg.sample_step)
-            .map_err(|m| ("road.waypoints".to_string(), m))?;
+        let mut road =
+            Road::build(&cfg.waypoints, cfg.sample_step).map_err(|m| ("road.waypoints".to_string(), m))?;
         let length = road.length();
         for (i, sc) in cfg.sections.iter().enumerate() {
             if !(sc.start.is_finite() && sc.start >= 0.0) {
@@ -96,10 +96,7 @@ impl Road {
             if !(sc.end.is_finite() && sc.end > sc.start) {
                 return Err((
                     format!("road.sections[{i}].end"),
-                    format!(
-                        "{} must be finite and greater than start {}",
-                        sc.end, sc.start
-                    ),
+                    format!("{} must be finite and greater than start {}", sc.end, sc.start),
                 ));
             }
             if sc.end > length + 1e-9 {
@@ -108,11 +105,7 @@ impl Road {
                     format!("{} m is beyond road length {length:.3} m", sc.end),
                 ));
             }
-            road.sections.push(Section {
-                name: sc.name.clone(),
-                start: sc.start,
-                end: sc.end,
-            });
+            road.sections.push(Section { name: sc.name.clone(), start: sc.start, end: sc.end });
         }
         Ok(road)
     }
@@ -132,11 +125,7 @@ impl Road {
     fn build(waypoints: &[[f64; 2]], step: f64) -> Result<Road, String> {
         let spline = Spline::natural(waypoints);
         let samples = spline.tabulate(step)?;
-        Ok(Road {
-            samples,
-            step,
-            sections: Vec::new(),
-        })
+        Ok(Road { samples, step, sections: Vec::new() })
     }
 
     /// Total arc length, m.
@@ -191,18 +180,15 @@ impl Road {
     pub fn project(&self, x: f64, y: f64, hint: Option<f64>) -> Projection {
         let p = [x, y];
         let k = match hint {
-            Some(h) if h.is_finite() => self
-                .nearest_row_windowed(p, h)
-                .unwrap_or_else(|| self.nearest_row_global(p)),
+            Some(h) if h.is_finite() => {
+                self.nearest_row_windowed(p, h).unwrap_or_else(|| self.nearest_row_global(p))
+            }
             _ => self.nearest_row_global(p),
         };
         let s = self.refine_foot(p, k);
         let r = self.sample(s);
         let n = r.left_normal();
-        Projection {
-            s,
-            e_y: (x - r.x) * n[0] + (y - r.y) * n[1],
-        }
+        Projection { s, e_y: (x - r.x) * n[0] + (y - r.y) * n[1] }
     }
 
     /// Squared distance from `p` to table row `i`.
@@ -213,9 +199,7 @@ impl Road {
 
     /// Index of the nearest row among `lo..=hi`.
     fn nearest_row_in(&self, p: [f64; 2], lo: usize, hi: usize) -> usize {
-        (lo..=hi)
-            .min_by(|&i, &j| self.row_dist2(p, i).total_cmp(&self.row_dist2(p, j)))
-            .unwrap_or(lo)
+        (lo..=hi).min_by(|&i, &j| self.row_dist2(p, i).total_cmp(&self.row_dist2(p, j))).unwrap_or(lo)
     }
 
     /// Nearest row of the whole table.
@@ -279,11 +263,7 @@ impl Road {
                 hi = s;
             }
             let newton = s - f / fp;
-            let next = if fp < 0.0 && newton > lo && newton < hi {
-                newton
-            } else {
-                0.5 * (lo + hi)
-            };
+            let next = if fp < 0.0 && newton > lo && newton < hi { newton } else { 0.5 * (lo + hi) };
             let done = (next - s).abs() < 1e-10 || hi - lo < 1e-10;
             s = next;
             if done {
@@ -310,20 +290,9 @@ impl Road {
     pub fn min_radius(&self, start: f64, end: f64) -> f64 {
         let (lo, hi) = (start.min(end), start.max(end));
         let ends = [self.sample(lo).curvature, self.sample(hi).curvature];
-        let inside = self
-            .samples
-            .iter()
-            .filter(|r| r.s >= lo && r.s <= hi)
-            .map(|r| r.curvature);
-        let kappa = ends
-            .into_iter()
-            .chain(inside)
-            .fold(0.0_f64, |m, k| m.max(k.abs()));
-        if kappa > 0.0 {
-            1.0 / kappa
-        } else {
-            f64::INFINITY
-        }
+        let inside = self.samples.iter().filter(|r| r.s >= lo && r.s <= hi).map(|r| r.curvature);
+        let kappa = ends.into_iter().chain(inside).fold(0.0_f64, |m, k| m.max(k.abs()));
+        if kappa > 0.0 { 1.0 / kappa } else { f64::INFINITY }
     }
 
     /// The dense table (spacing [`Road::step`]).
@@ -342,30 +311,21 @@ fn validate_step(step: f64) -> Result<(), (String, String)> {
     if step.is_finite() && step > 0.0 {
         Ok(())
     } else {
-        Err((
-            "road.sample_step".into(),
-            format!("{step} must be a finite value > 0 m"),
-        ))
+        Err(("road.sample_step".into(), format!("{step} must be a finite value > 0 m")))
     }
 }
 
 /// At least 4 waypoints, all finite, none repeating its predecessor (closer than 1 um).
 fn validate_waypoints(w: &[[f64; 2]]) -> Result<(), (String, String)> {
     if w.len() < 4 {
-        return Err((
-            "road.waypoints".into(),
-            format!("needs at least 4 waypoints, got {}", w.len()),
-        ));
+        return Err(("road.waypoints".into(), format!("needs at least 4 waypoints, got {}", w.len())));
     }
     for (i, p) in w.iter().enumerate() {
         if !(p[0].is_finite() && p[1].is_finite()) {
             return Err((format!("road.waypoints[{i}]"), "must be finite".into()));
         }
         if i > 0 && dist(w[i - 1], *p) <= 1e-6 {
-            return Err((
-                format!("road.waypoints[{i}]"),
-                "repeats the previous waypoint".into(),
-            ));
+            return Err((format!("road.waypoints[{i}]"), "repeats the previous waypoint".into()));
         }
     }
     Ok(())
@@ -376,19 +336,11 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// 8-point Gauss-Legendre nodes on [-1, 1] (positive half; the rule is symmetric).
-const GL_NODES: [f64; 4] = [
-    0.183_434_642_495_649_8,
-    0.525_532_409_916_329,
-    0.796_666_477_413_626_7,
-    0.960_289_856_497_536_3,
-];
+const GL_NODES: [f64; 4] =
+    [0.183_434_642_495_649_8, 0.525_532_409_916_329, 0.796_666_477_413_626_7, 0.960_289_856_497_536_3];
 /// Weights matching [`GL_NODES`].
-const GL_WEIGHTS: [f64; 4] = [
-    0.362_683_783_378_362,
-    0.313_706_645_877_887_3,
-    0.222_381_034_453_374_5,
-    0.101_228_536_290_376_3,
-];
+const GL_WEIGHTS: [f64; 4] =
+    [0.362_683_783_378_362, 0.313_706_645_877_887_3, 0.222_381_034_453_374_5, 0.101_228_536_290_376_3];
 /// Sub-intervals of the composite quadrature over one (part of a) spline segment.
 const GL_PIECES: usize = 4;
 
@@ -446,11 +398,7 @@ impl Segment {
             }
             let speed = self.speed(u);
             let newton = u - g / speed;
-            let next = if speed > 0.0 && newton >= lo && newton <= hi {
-                newton
-            } else {
-                0.5 * (lo + hi)
-            };
+            let next = if speed > 0.0 && newton >= lo && newton <= hi { newton } else { 0.5 * (lo + hi) };
             let done = (next - u).abs() < 1e-13 * self.h.max(1.0) || g.abs() < 1e-12;
             u = next;
             if done {
@@ -513,12 +461,7 @@ fn natural_second_derivatives(h: &[f64], v: &[f64]) -> Vec<f64> {
 /// `c0 = v_i`, `c1 = (v_{i+1} - v_i)/h - h (2 M_i + M_{i+1})/6`, `c2 = M_i/2`,
 /// `c3 = (M_{i+1} - M_i)/(6 h)`.
 fn cubic_coefficients(h: f64, v0: f64, v1: f64, m0: f64, m1: f64) -> [f64; 4] {
-    [
-        v0,
-        (v1 - v0) / h - h * (2.0 * m0 + m1) / 6.0,
-        0.5 * m0,
-        (m1 - m0) / (6.0 * h),
-    ]
+    [v0, (v1 - v0) / h - h * (2.0 * m0 + m1) / 6.0, 0.5 * m0, (m1 - m0) / (6.0 * h)]
 }
 
 impl Spline {
@@ -527,10 +470,7 @@ impl Spline {
         let h: Vec<f64> = w.windows(2).map(|p| dist(p[0], p[1])).collect();
         let xs: Vec<f64> = w.iter().map(|p| p[0]).collect();
         let ys: Vec<f64> = w.iter().map(|p| p[1]).collect();
-        let (mx, my) = (
-            natural_second_derivatives(&h, &xs),
-            natural_second_derivatives(&h, &ys),
-        );
+        let (mx, my) = (natural_second_derivatives(&h, &xs), natural_second_derivatives(&h, &ys));
         let segments = (0..h.len())
             .map(|i| Segment {
                 h: h[i],
@@ -635,10 +575,7 @@ mod tests {
         let road = Road::from_waypoints(&circle(true), 0.1).unwrap();
         let exact = R * 1.5 * PI;
         let rel = (road.length() - exact).abs() / exact;
-        eprintln!(
-            "circle length {} vs {exact}: rel err {rel:e}",
-            road.length()
-        );
+        eprintln!("circle length {} vs {exact}: rel err {rel:e}", road.length());
         assert!(rel < 1e-3, "relative arc-length error {rel}");
     }
 
@@ -672,11 +609,7 @@ mod tests {
         // In the interior the heading is the circle's tangent, atan2(y, x) + pi / 2.
         for r in rows.iter().filter(|r| r.s > 50.0 && r.s < 185.0) {
             let tangent = r.y.atan2(r.x) + 0.5 * PI;
-            assert!(
-                wrap_angle(r.heading - tangent).abs() < 1e-3,
-                "heading at s={}",
-                r.s
-            );
+            assert!(wrap_angle(r.heading - tangent).abs() < 1e-3, "heading at s={}", r.s);
             assert!((r.x.hypot(r.y) - R).abs() < 1e-3, "radius at s={}", r.s);
         }
     }
@@ -708,26 +641,14 @@ mod tests {
             let global = road.project(x, y, None);
             worst_s = worst_s.max((windowed.s - s).abs());
             worst_e = worst_e.max((windowed.e_y - n).abs());
-            worst_agree = worst_agree
-                .max((windowed.s - global.s).abs())
-                .max((windowed.e_y - global.e_y).abs());
-            assert!(
-                (windowed.s - s).abs() < 1e-3,
-                "s {s} n {n}: got {windowed:?}"
-            );
-            assert!(
-                (windowed.e_y - n).abs() < 1e-3,
-                "s {s} n {n}: got {windowed:?}"
-            );
-            assert!(
-                (global.s - windowed.s).abs() < 1e-6,
-                "{global:?} vs {windowed:?}"
-            );
+            worst_agree =
+                worst_agree.max((windowed.s - global.s).abs()).max((windowed.e_y - global.e_y).abs());
+            assert!((windowed.s - s).abs() < 1e-3, "s {s} n {n}: got {windowed:?}");
+            assert!((windowed.e_y - n).abs() < 1e-3, "s {s} n {n}: got {windowed:?}");
+            assert!((global.s - windowed.s).abs() < 1e-6, "{global:?} vs {windowed:?}");
             assert!((global.e_y - windowed.e_y).abs() < 1e-6);
         }
-        eprintln!(
-            "projection: max |ds| {worst_s:e}, max |de_y| {worst_e:e}, agree {worst_agree:e}"
-        );
+        eprintln!("projection: max |ds| {worst_s:e}, max |de_y| {worst_e:e}, agree {worst_agree:e}");
     }
 
     #[test]
@@ -741,31 +662,24 @@ mod tests {
 
     #[test]
     fn straight_road_lateral_error_sign() {
-        let road = Road::from_waypoints(&[[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0]], 0.1)
-            .unwrap();
+        let road = Road::from_waypoints(&[[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0]], 0.1).unwrap();
         assert!((road.length() - 30.0).abs() < 1e-9);
         assert_eq!(road.min_radius(0.0, 30.0), f64::INFINITY);
         let left = road.project(12.34, 2.0, Some(12.0));
-        assert!(
-            (left.s - 12.34).abs() < 1e-9 && (left.e_y - 2.0).abs() < 1e-9,
-            "{left:?}"
-        );
+        assert!((left.s - 12.34).abs() < 1e-9 && (left.e_y - 2.0).abs() < 1e-9, "{left:?}");
         let right = road.project(12.34, -1.5, None);
         assert!((right.e_y + 1.5).abs() < 1e-9, "{right:?}");
         // Beyond the ends: clamped to the end points.
         assert_eq!(road.project(-3.0, 1.0, None).s, 0.0);
         assert_eq!(road.project(40.0, 1.0, Some(29.0)).s, 30.0);
         // Driving in -x: left is -y.
-        let back = Road::from_waypoints(&[[30.0, 0.0], [20.0, 0.0], [10.0, 0.0], [0.0, 0.0]], 0.1)
-            .unwrap();
+        let back = Road::from_waypoints(&[[30.0, 0.0], [20.0, 0.0], [10.0, 0.0], [0.0, 0.0]], 0.1).unwrap();
         assert!(back.project(15.0, -1.0, None).e_y > 0.0);
     }
 
     /// Min radius of a named section of the paper road, printing where it occurs.
     fn section_min_radius(road: &Road, name: &str) -> f64 {
-        let sec = road
-            .section(name)
-            .unwrap_or_else(|| panic!("section {name}"));
+        let sec = road.section(name).unwrap_or_else(|| panic!("section {name}"));
         let r = road.min_radius(sec.start, sec.end);
         let tightest = road
             .samples()
@@ -788,10 +702,7 @@ mod tests {
         let names: Vec<&str> = road.sections().iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["S1", "S2", "S3"]);
         for s in road.sections() {
-            assert!(
-                0.0 <= s.start && s.start < s.end && s.end <= road.length(),
-                "{s:?}"
-            );
+            assert!(0.0 <= s.start && s.start < s.end && s.end <= road.length(), "{s:?}");
         }
         // S1, the test section, holds the tightest turn of the road.
         let r1 = section_min_radius(&road, "S1");
@@ -799,12 +710,8 @@ mod tests {
         assert!(r1 < section_min_radius(&road, "S3"));
     }
 
-    /// The design targets of DESIGN.md section 2. Ignored: with the current waypoints of
-    /// `scenarios/paper.toml` the spline overshoots at the curvature steps (S1: 12.1 m at the
-    /// R15 -> R22 reverse-curve junction; S3: 21.5 m at the entry of the R26 hairpin).
-    /// Run with `cargo test -- --ignored` once the waypoints are revised.
+    /// The design targets of DESIGN.md section 2: S1 holds a ~15 m turn, S2 and S3 are gentler.
     #[test]
-    #[ignore = "paper.toml waypoints give S1 12.1 m and S3 21.5 m (spline overshoot)"]
     fn paper_road_meets_its_radius_design() {
         let road = paper_road();
         let r1 = section_min_radius(&road, "S1");
@@ -829,32 +736,18 @@ mod tests {
     fn repeated_or_non_finite_waypoints_are_errors() {
         let w = [[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [3.0, 0.0]];
         let err = Road::from_waypoints(&w, 0.1).unwrap_err();
-        assert!(
-            err.contains("road.waypoints[2]") && err.contains("repeats"),
-            "{err}"
-        );
+        assert!(err.contains("road.waypoints[2]") && err.contains("repeats"), "{err}");
         let w = [[0.0, 0.0], [1.0, f64::NAN], [2.0, 0.0], [3.0, 0.0]];
         let err = Road::from_waypoints(&w, 0.1).unwrap_err();
-        assert!(
-            err.contains("road.waypoints[1]") && err.contains("finite"),
-            "{err}"
-        );
+        assert!(err.contains("road.waypoints[1]") && err.contains("finite"), "{err}");
         let w = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]];
-        assert!(
-            Road::from_waypoints(&w, 0.0)
-                .unwrap_err()
-                .contains("sample_step")
-        );
+        assert!(Road::from_waypoints(&w, 0.0).unwrap_err().contains("sample_step"));
     }
 
     #[test]
     fn section_beyond_road_end_names_its_field() {
         let mut cfg = Scenario::paper().road;
-        cfg.sections.push(SectionConfig {
-            name: "far".into(),
-            start: 10.0,
-            end: 1e6,
-        });
+        cfg.sections.push(SectionConfig { name: "far".into(), start: 10.0, end: 1e6 });
         let i = cfg.sections.len() - 1;
         let (field, msg) = Road::from_config(&cfg).unwrap_err();
         assert_eq!(field, format!("road.sections[{i}].end"));

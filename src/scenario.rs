@@ -290,10 +290,7 @@ impl SpeedProfile {
                 if wavelength <= 0.0 {
                     return Err(format!("wavelength must be > 0 in `{text}`"));
                 }
-                Ok(SpeedProfile::Sine {
-                    amplitude,
-                    wavelength,
-                })
+                Ok(SpeedProfile::Sine { amplitude, wavelength })
             }
             ["ramp", d] => Ok(SpeedProfile::Ramp { delta: num(d)? }),
             _ => Err(format!(
@@ -306,13 +303,10 @@ impl SpeedProfile {
     pub fn speed(&self, base: f64, s_rel: f64, length: f64) -> f64 {
         let v = match *self {
             SpeedProfile::Constant => base,
-            SpeedProfile::Sine {
-                amplitude,
-                wavelength,
-            } => base + amplitude * (2.0 * std::f64::consts::PI * s_rel / wavelength).sin(),
-            SpeedProfile::Ramp { delta } => {
-                base + delta * (s_rel / length.max(1e-9)).clamp(0.0, 1.0)
+            SpeedProfile::Sine { amplitude, wavelength } => {
+                base + amplitude * (2.0 * std::f64::consts::PI * s_rel / wavelength).sin()
             }
+            SpeedProfile::Ramp { delta } => base + delta * (s_rel / length.max(1e-9)).clamp(0.0, 1.0),
         };
         v.max(1.0)
     }
@@ -328,35 +322,25 @@ pub enum ScenarioError {
         source: std::io::Error,
     },
     #[error("{file}:{line}:{column}: field `{field}`: {message}")]
-    Invalid {
-        file: String,
-        line: usize,
-        column: usize,
-        field: String,
-        message: String,
-    },
+    Invalid { file: String, line: usize, column: usize, field: String, message: String },
 }
 
 impl Scenario {
     /// The embedded default scenario (`scenarios/paper.toml`).
     pub fn paper() -> Self {
-        Self::from_toml_str(PAPER_TOML, "scenarios/paper.toml")
-            .expect("embedded paper.toml is valid")
+        Self::from_toml_str(PAPER_TOML, "scenarios/paper.toml").expect("embedded paper.toml is valid")
     }
 
     /// The embedded quick scenario (`scenarios/quick.toml`).
     pub fn quick() -> Self {
-        Self::from_toml_str(QUICK_TOML, "scenarios/quick.toml")
-            .expect("embedded quick.toml is valid")
+        Self::from_toml_str(QUICK_TOML, "scenarios/quick.toml").expect("embedded quick.toml is valid")
     }
 
     /// Read and validate a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            file: file.clone(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ScenarioError::Io { file: file.clone(), source })?;
         Self::from_toml_str(&text, &file)
     }
 
@@ -389,13 +373,7 @@ impl Scenario {
         })?;
         scenario.validate().map_err(|(field, message)| {
             let (line, column) = locate_field(text, &field);
-            ScenarioError::Invalid {
-                file: file.to_string(),
-                line,
-                column,
-                field,
-                message,
-            }
+            ScenarioError::Invalid { file: file.to_string(), line, column, field, message }
         })?;
         Ok(scenario)
     }
@@ -404,50 +382,23 @@ impl Scenario {
     pub fn validate(&self) -> Result<(), (String, String)> {
         let mut c = Checker::default();
         let r = &self.road;
-        c.check(
-            r.waypoints.len() >= 4,
-            "road.waypoints",
-            "needs at least 4 waypoints",
-        );
+        c.check(r.waypoints.len() >= 4, "road.waypoints", "needs at least 4 waypoints");
         for (i, w) in r.waypoints.iter().enumerate() {
-            c.check(
-                w[0].is_finite() && w[1].is_finite(),
-                &format!("road.waypoints[{i}]"),
-                "must be finite",
-            );
+            c.check(w[0].is_finite() && w[1].is_finite(), &format!("road.waypoints[{i}]"), "must be finite");
             if i > 0 {
                 let p = r.waypoints[i - 1];
                 let d = ((w[0] - p[0]).powi(2) + (w[1] - p[1]).powi(2)).sqrt();
-                c.check(
-                    d > 1e-6,
-                    &format!("road.waypoints[{i}]"),
-                    "repeats the previous waypoint",
-                );
+                c.check(d > 1e-6, &format!("road.waypoints[{i}]"), "repeats the previous waypoint");
             }
         }
         c.range(r.sample_step, 0.001, 10.0, "road.sample_step");
-        c.check(
-            !r.sections.is_empty(),
-            "road.sections",
-            "needs at least one section",
-        );
+        c.check(!r.sections.is_empty(), "road.sections", "needs at least one section");
         for (i, s) in r.sections.iter().enumerate() {
-            c.check(
-                !s.name.is_empty(),
-                &format!("road.sections[{i}].name"),
-                "must not be empty",
-            );
+            c.check(!s.name.is_empty(), &format!("road.sections[{i}].name"), "must not be empty");
             c.range(s.start, 0.0, 1e7, &format!("road.sections[{i}].start"));
-            c.check(
-                s.end > s.start,
-                &format!("road.sections[{i}].end"),
-                "must be greater than start",
-            );
+            c.check(s.end > s.start, &format!("road.sections[{i}].end"), "must be greater than start");
             if r.sections[..i].iter().any(|o| o.name == s.name) {
-                c.fail(
-                    &format!("road.sections[{i}].name"),
-                    &format!("duplicate section name `{}`", s.name),
-                );
+                c.fail(&format!("road.sections[{i}].name"), &format!("duplicate section name `{}`", s.name));
             }
         }
         let v = &self.vehicle;
@@ -466,19 +417,9 @@ impl Scenario {
             c.range(t.e, -10.0, 1.0, &format!("vehicle.{name}.e"));
             c.range(t.mu, 0.05, 2.0, &format!("vehicle.{name}.mu"));
         }
-        c.range(
-            v.steering.time_constant,
-            1e-4,
-            2.0,
-            "vehicle.steering.time_constant",
-        );
+        c.range(v.steering.time_constant, 1e-4, 2.0, "vehicle.steering.time_constant");
         c.range(v.steering.max_rate, 1e-3, 20.0, "vehicle.steering.max_rate");
-        c.range(
-            v.steering.max_angle,
-            1e-3,
-            1.2,
-            "vehicle.steering.max_angle",
-        );
+        c.range(v.steering.max_angle, 1e-3, 1.2, "vehicle.steering.max_angle");
         let s = &self.simulation;
         c.range(s.dt, 1e-5, 0.05, "simulation.dt");
         c.range(s.control_period, 1e-4, 1.0, "simulation.control_period");
@@ -499,18 +440,9 @@ impl Scenario {
         c.range(f.max_sideslip, 0.01, 1.5, "failure.max_sideslip");
         c.range(f.timeout_factor, 1.0, 100.0, "failure.timeout_factor");
         c.range(self.pure_pursuit.gain, 0.0, 10.0, "pure_pursuit.gain");
-        c.range(
-            self.pure_pursuit.min_lookahead,
-            0.1,
-            100.0,
-            "pure_pursuit.min_lookahead",
-        );
+        c.range(self.pure_pursuit.min_lookahead, 0.1, 100.0, "pure_pursuit.min_lookahead");
         let m = &self.mpc;
-        c.check(
-            (1..=200).contains(&m.horizon),
-            "mpc.horizon",
-            "must be in 1..=200",
-        );
+        c.check((1..=200).contains(&m.horizon), "mpc.horizon", "must be in 1..=200");
         c.range(m.step, 1e-3, 1.0, "mpc.step");
         for (name, w) in [
             ("q_ey", m.q_ey),
@@ -536,19 +468,11 @@ impl Scenario {
         let t = &self.tasks;
         c.range(t.lookahead, 0.1, 50.0, "tasks.lookahead");
         c.range(t.test_fraction, 0.01, 0.9, "tasks.test_fraction");
-        c.check(
-            (1..=100).contains(&t.test_blocks),
-            "tasks.test_blocks",
-            "must be in 1..=100",
-        );
+        c.check((1..=100).contains(&t.test_blocks), "tasks.test_blocks", "must be in 1..=100");
         c.range(t.initial_offset, 0.0, 5.0, "tasks.initial_offset");
         for (i, en) in t.entries.iter().enumerate() {
             self.check_section(&mut c, &en.section, &format!("tasks.entries[{i}].section"));
-            c.check(
-                !en.speeds.is_empty(),
-                &format!("tasks.entries[{i}].speeds"),
-                "needs at least one speed",
-            );
+            c.check(!en.speeds.is_empty(), &format!("tasks.entries[{i}].speeds"), "needs at least one speed");
             for (j, sp) in en.speeds.iter().enumerate() {
                 c.range(*sp, 0.5, 60.0, &format!("tasks.entries[{i}].speeds[{j}]"));
             }
@@ -572,27 +496,11 @@ impl Scenario {
             "learner.hidden",
             "needs 1 or more widths in 1..=4096",
         );
-        c.check(
-            (1..=10_000).contains(&l.epochs),
-            "learner.epochs",
-            "must be in 1..=10000",
-        );
-        c.check(
-            (1..=1_000_000).contains(&l.batch_size),
-            "learner.batch_size",
-            "must be in 1..=1000000",
-        );
+        c.check((1..=10_000).contains(&l.epochs), "learner.epochs", "must be in 1..=10000");
+        c.check((1..=1_000_000).contains(&l.batch_size), "learner.batch_size", "must be in 1..=1000000");
         c.range(l.learning_rate, 1e-8, 1.0, "learner.learning_rate");
-        c.check(
-            l.memory_capacity >= 1,
-            "learner.memory_capacity",
-            "must be >= 1",
-        );
-        c.check(
-            l.memory_per_task >= 1,
-            "learner.memory_per_task",
-            "must be >= 1",
-        );
+        c.check(l.memory_capacity >= 1, "learner.memory_capacity", "must be >= 1");
+        c.check(l.memory_per_task >= 1, "learner.memory_per_task", "must be >= 1");
         c.check(l.memory_batch >= 1, "learner.memory_batch", "must be >= 1");
         c.range(l.eta, 0.0, 1e6, "learner.eta");
         c.range(l.ewc_lambda, 0.0, 1e9, "learner.ewc_lambda");
@@ -601,21 +509,14 @@ impl Scenario {
             c.range(*sc, 1e-6, 1e6, &format!("learner.feature_scales[{i}]"));
         }
         c.range(l.action_scale, 1e-6, 10.0, "learner.action_scale");
-        c.check(
-            !l.methods.is_empty(),
-            "learner.methods",
-            "needs at least one method",
-        );
+        c.check(!l.methods.is_empty(), "learner.methods", "needs at least one method");
         c.done()
     }
 
     fn check_section(&self, c: &mut Checker, name: &str, field: &str) {
         if !self.road.sections.iter().any(|s| s.name == name) {
             let known: Vec<&str> = self.road.sections.iter().map(|s| s.name.as_str()).collect();
-            c.fail(
-                field,
-                &format!("unknown section `{name}` (known: {})", known.join(", ")),
-            );
+            c.fail(field, &format!("unknown section `{name}` (known: {})", known.join(", ")));
         }
     }
 
@@ -664,21 +565,13 @@ impl Checker {
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
-    let column = before
-        .rsplit('\n')
-        .next()
-        .map(|l| l.chars().count())
-        .unwrap_or(0)
-        + 1;
+    let column = before.rsplit('\n').next().map(|l| l.chars().count()).unwrap_or(0) + 1;
     (line, column)
 }
 
 /// Split a dotted field path such as `road.sections[2].end` into segments `road`, `sections[2]`, `end`.
 fn path_segments(path: &str) -> Vec<String> {
-    path.split('.')
-        .filter(|s| !s.is_empty())
-        .map(str::to_string)
-        .collect()
+    path.split('.').filter(|s| !s.is_empty()).map(str::to_string).collect()
 }
 
 /// Segment without its index: `sections[2]` -> `sections`.
@@ -693,8 +586,7 @@ fn base_name(seg: &str) -> &str {
 fn locate_field(text: &str, field: &str) -> (usize, usize) {
     let want = path_segments(field);
     let mut table: Vec<String> = Vec::new();
-    let mut array_counts: std::collections::HashMap<String, usize> =
-        std::collections::HashMap::new();
+    let mut array_counts: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     let mut best: (usize, (usize, usize)) = (0, (1, 1));
     let score = |have: &[String]| -> usize {
         let mut n = 0;
@@ -711,13 +603,7 @@ fn locate_field(text: &str, field: &str) -> (usize, usize) {
         let line = raw.trim();
         let indent = raw.len() - raw.trim_start().len();
         if line.starts_with("[[") {
-            let name = line
-                .trim_start_matches('[')
-                .split(']')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .to_string();
+            let name = line.trim_start_matches('[').split(']').next().unwrap_or("").trim().to_string();
             let count = array_counts.entry(name.clone()).or_insert(0);
             let mut segs = path_segments(&name);
             if let Some(last) = segs.last_mut() {
@@ -730,12 +616,7 @@ fn locate_field(text: &str, field: &str) -> (usize, usize) {
                 best = (s, (i + 1, indent + 1));
             }
         } else if line.starts_with('[') {
-            let name = line
-                .trim_start_matches('[')
-                .split(']')
-                .next()
-                .unwrap_or("")
-                .trim();
+            let name = line.trim_start_matches('[').split(']').next().unwrap_or("").trim();
             table = path_segments(name);
             let s = score(&table);
             if s > best.0 {
@@ -771,55 +652,34 @@ mod tests {
 
     #[test]
     fn unknown_key_names_line_and_field() {
-        let text = PAPER_TOML.replace(
-            "[vehicle.tyre_front]\n",
-            "[vehicle.tyre_front]\nbogus = 1.0\n",
-        );
-        let err = Scenario::from_toml_str(&text, "x.toml")
-            .unwrap_err()
-            .to_string();
+        let text = PAPER_TOML.replace("[vehicle.tyre_front]\n", "[vehicle.tyre_front]\nbogus = 1.0\n");
+        let err = Scenario::from_toml_str(&text, "x.toml").unwrap_err().to_string();
         assert!(err.contains("bogus"), "{err}");
         assert!(err.starts_with("x.toml:"), "{err}");
         let line = text.lines().position(|l| l.starts_with("bogus")).unwrap() + 1;
-        assert!(
-            err.contains(&format!(":{line}:")),
-            "{err} (expected line {line})"
-        );
+        assert!(err.contains(&format!(":{line}:")), "{err} (expected line {line})");
     }
 
     #[test]
     fn out_of_range_value_names_line_and_field() {
         let text = PAPER_TOML.replacen("mu = 1.0", "mu = -3.0", 1);
-        let err = Scenario::from_toml_str(&text, "x.toml")
-            .unwrap_err()
-            .to_string();
-        let line = text
-            .lines()
-            .position(|l| l.trim_start().starts_with("mu = -3.0"))
-            .unwrap()
-            + 1;
+        let err = Scenario::from_toml_str(&text, "x.toml").unwrap_err().to_string();
+        let line = text.lines().position(|l| l.trim_start().starts_with("mu = -3.0")).unwrap() + 1;
         assert!(err.contains("vehicle.tyre_front.mu"), "{err}");
-        assert!(
-            err.contains(&format!("x.toml:{line}:")),
-            "{err} (expected line {line})"
-        );
+        assert!(err.contains(&format!("x.toml:{line}:")), "{err} (expected line {line})");
     }
 
     #[test]
     fn syntax_error_names_line() {
         let text = "name = \"x\"\nseed = = 3\n";
-        let err = Scenario::from_toml_str(text, "bad.toml")
-            .unwrap_err()
-            .to_string();
+        let err = Scenario::from_toml_str(text, "bad.toml").unwrap_err().to_string();
         assert!(err.starts_with("bad.toml:2:"), "{err}");
     }
 
     #[test]
     fn wrong_type_names_field() {
         let text = PAPER_TOML.replacen("seed = ", "seed = \"abc\" #", 1);
-        let err = Scenario::from_toml_str(&text, "x.toml")
-            .unwrap_err()
-            .to_string();
+        let err = Scenario::from_toml_str(&text, "x.toml").unwrap_err().to_string();
         assert!(err.contains("`seed`"), "{err}");
     }
 
@@ -832,10 +692,7 @@ mod tests {
 
     #[test]
     fn speed_profiles_parse_and_evaluate() {
-        assert_eq!(
-            SpeedProfile::parse("constant").unwrap(),
-            SpeedProfile::Constant
-        );
+        assert_eq!(SpeedProfile::parse("constant").unwrap(), SpeedProfile::Constant);
         let s = SpeedProfile::parse("sine:2:100").unwrap();
         assert!((s.speed(10.0, 25.0, 200.0) - 12.0).abs() < 1e-12);
         let r = SpeedProfile::parse("ramp:-4").unwrap();

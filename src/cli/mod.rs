@@ -1,6 +1,109 @@
-//! Command-line interface. (Skeleton.)
+//! Command-line interface: `lpt track`, `lpt sim`, `lpt scenario check`, ...
+//!
+//! Each subcommand lives in its own file; this one holds the argument definitions and the
+//! dispatch. Errors print `error: ...` on stderr and exit with code 1 (usage errors: 2).
+
+mod collect;
+mod experiment;
+mod scenario_check;
+mod sim;
+mod track;
+
+use crate::scenario::{PAPER_TOML, QUICK_TOML, Scenario};
+use clap::{Parser, Subcommand};
+use std::path::Path;
+
+#[derive(Parser, Debug)]
+#[command(name = "lpt", version, about = "Life-long path-tracking workbench (Gong et al.)")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Drive one section closed loop with a baseline controller and print the tracking metrics.
+    Track(track::TrackArgs),
+    /// Run the plant open loop with a steering profile and write its states as CSV.
+    Sim(sim::SimArgs),
+    /// Drive the task stream with MPC and write tasks.json plus per-task CSVs.
+    Collect(collect::CollectArgs),
+    /// Run the continual-learning protocol for several methods and write results.json.
+    Experiment(experiment::ExperimentArgs),
+    /// Scenario files.
+    Scenario {
+        #[command(subcommand)]
+        action: ScenarioAction,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ScenarioAction {
+    /// Validate a scenario file and print a summary.
+    Check {
+        /// Scenario file (or the built-in name `paper` / `quick`).
+        file: String,
+    },
+}
 
 /// Entry point; returns the process exit code.
 pub fn main() -> i32 {
-    0
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { 2 } else { 0 };
+        }
+    };
+    match run(cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            1
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        None => {
+            use clap::CommandFactory;
+            Cli::command().print_help()?;
+            println!();
+            Ok(())
+        }
+        Some(Command::Track(a)) => track::run(a),
+        Some(Command::Sim(a)) => sim::run(a),
+        Some(Command::Collect(a)) => collect::run(a),
+        Some(Command::Experiment(a)) => experiment::run(a),
+        Some(Command::Scenario { action: ScenarioAction::Check { file } }) => scenario_check::run(&file),
+    }
+}
+
+/// Load a scenario: a file path, or the built-in names `paper` (the default) and `quick`.
+pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
+    let name = name.unwrap_or("paper");
+    let path = Path::new(name);
+    if path.exists() {
+        return Ok(Scenario::load(path)?);
+    }
+    match name {
+        "paper" => Ok(Scenario::from_toml_str(PAPER_TOML, "scenarios/paper.toml (built in)")?),
+        "quick" => Ok(Scenario::from_toml_str(QUICK_TOML, "scenarios/quick.toml (built in)")?),
+        _ => anyhow::bail!("{name}: no such scenario file (built-in names: paper, quick)"),
+    }
+}
+
+/// Load a scenario and build its world.
+pub fn load_world(name: Option<&str>) -> anyhow::Result<crate::world::World> {
+    load_world_seeded(name, None)
+}
+
+/// Load a scenario, optionally override its seed, and build its world.
+pub fn load_world_seeded(name: Option<&str>, seed: Option<u64>) -> anyhow::Result<crate::world::World> {
+    let mut scenario = load_scenario(name)?;
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
+    crate::world::World::new(scenario).map_err(|e| anyhow::anyhow!("{}: {e}", name.unwrap_or("paper")))
 }

@@ -67,8 +67,7 @@ use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
-    SolverStatus,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
@@ -155,12 +154,7 @@ pub fn error_model(p: &LinearBicycle, vx: f64) -> ErrorModel {
         -(cf * a * a + cr * b * b) / (iz * vx),
     );
     let b1 = Vec4::new(0.0, cf / m, 0.0, cf * a / iz);
-    let b2 = Vec4::new(
-        0.0,
-        -(cf * a - cr * b) / (m * vx) - vx,
-        0.0,
-        -(cf * a * a + cr * b * b) / (iz * vx),
-    );
+    let b2 = Vec4::new(0.0, -(cf * a - cr * b) / (m * vx) - vx, 0.0, -(cf * a * a + cr * b * b) / (iz * vx));
     ErrorModel { a: a_mat, b1, b2 }
 }
 
@@ -278,20 +272,13 @@ impl Mpc {
 
     /// Diagonal of Q.
     fn q_diag(&self) -> [f64; 4] {
-        [
-            self.cfg.q_ey,
-            self.cfg.q_ey_rate,
-            self.cfg.q_epsi,
-            self.cfg.q_epsi_rate,
-        ]
+        [self.cfg.q_ey, self.cfg.q_ey_rate, self.cfg.q_epsi, self.cfg.q_epsi_rate]
     }
 
     /// Curvature preview disturbance w_k = max(vx, 1) kappa_k.
     fn disturbance(vx: f64, kappa: &[f64], n: usize) -> DVector<f64> {
         let vx = vx.max(MIN_MODEL_SPEED);
-        DVector::from_fn(n, |k, _| {
-            vx * kappa.get(k).or(kappa.last()).copied().unwrap_or(0.0)
-        })
+        DVector::from_fn(n, |k, _| vx * kappa.get(k).or(kappa.last()).copied().unwrap_or(0.0))
     }
 
     /// Build the condensed QP for state `x0`, speed `vx`, curvature preview `kappa`
@@ -379,23 +366,13 @@ impl Mpc {
             Some(u) => (u, SolveStatus::Solved),
             None => {
                 self.fallbacks += 1;
-                (
-                    self.fallback(&qp, prev_delta, control_dt),
-                    SolveStatus::Fallback,
-                )
+                (self.fallback(&qp, prev_delta, control_dt), SolveStatus::Fallback)
             }
         };
         let uv = DVector::from_column_slice(&u);
         let xs = &qp.free + &cond.gamma * uv;
-        let x = (0..n)
-            .map(|k| [xs[4 * k], xs[4 * k + 1], xs[4 * k + 2], xs[4 * k + 3]])
-            .collect();
-        MpcSolution {
-            u,
-            x,
-            status,
-            micros: start.elapsed().as_secs_f64() * 1e6,
-        }
+        let x = (0..n).map(|k| [xs[4 * k], xs[4 * k + 1], xs[4 * k + 2], xs[4 * k + 3]]).collect();
+        MpcSolution { u, x, status, micros: start.elapsed().as_secs_f64() * 1e6 }
     }
 
     /// The defined fallback: the unconstrained minimiser with its first move clipped to the
@@ -404,11 +381,7 @@ impl Mpc {
     fn fallback(&self, qp: &Qp, prev_delta: f64, control_dt: f64) -> Vec<f64> {
         let mut u: Vec<f64> = solve_unconstrained(qp).iter().copied().collect();
         if let Some(u0) = u.first_mut() {
-            let prev = if prev_delta.is_finite() {
-                prev_delta
-            } else {
-                0.0
-            };
+            let prev = if prev_delta.is_finite() { prev_delta } else { 0.0 };
             let r0 = (self.cfg.max_steer_rate * control_dt).abs();
             let r0 = if r0.is_finite() { r0 } else { 0.0 };
             let m = self.cfg.max_steer.abs();
@@ -439,22 +412,15 @@ impl Mpc {
         let n = self.cfg.horizon;
         let p_vals = upper_values(&qp.h);
         let q: Vec<f64> = qp.f.iter().map(|v| 2.0 * v).collect();
-        if !p_vals
-            .iter()
-            .chain(&q)
-            .chain(&qp.g_rhs)
-            .all(|v| v.is_finite())
-        {
+        if !p_vals.iter().chain(&q).chain(&qp.g_rhs).all(|v| v.is_finite()) {
             return None;
         }
-        let reuse = self.mode == QpMode::UpdateInPlace
-            && self.cache.as_ref().is_some_and(|c| c.n == n)
-            && {
-                let c = self.cache.as_mut().expect("checked");
-                c.solver.update_P(&p_vals).is_ok()
-                    && c.solver.update_q(&q).is_ok()
-                    && c.solver.update_b(&qp.g_rhs).is_ok()
-            };
+        let reuse = self.mode == QpMode::UpdateInPlace && self.cache.as_ref().is_some_and(|c| c.n == n) && {
+            let c = self.cache.as_mut().expect("checked");
+            c.solver.update_P(&p_vals).is_ok()
+                && c.solver.update_q(&q).is_ok()
+                && c.solver.update_b(&qp.g_rhs).is_ok()
+        };
         if !reuse {
             let p = upper_csc(n, p_vals);
             let a = constraint_matrix(n);
@@ -480,10 +446,7 @@ fn solve_unconstrained(qp: &Qp) -> DVector<f64> {
     if let Some(ch) = qp.h.clone().cholesky() {
         return ch.solve(&neg_f);
     }
-    qp.h.clone()
-        .lu()
-        .solve(&neg_f)
-        .unwrap_or_else(|| DVector::zeros(qp.f.len()))
+    qp.h.clone().lu().solve(&neg_f).unwrap_or_else(|| DVector::zeros(qp.f.len()))
 }
 
 /// Upper-triangle values of 2H, column by column (the CSC order of [`upper_csc`]).
@@ -551,23 +514,11 @@ impl Controller for Mpc {
         let s = obs.projection.s;
         let vm = st.vx.max(MIN_MODEL_SPEED);
         let ds = vm * self.cfg.step;
-        let kappa: Vec<f64> = (0..n)
-            .map(|k| obs.road.sample(s + ds * k as f64).curvature)
-            .collect();
+        let kappa: Vec<f64> = (0..n).map(|k| obs.road.sample(s + ds * k as f64).curvature).collect();
         let kappa0 = kappa.first().copied().unwrap_or(0.0);
-        let x0 = [
-            obs.projection.e_y,
-            st.vy + st.vx * obs.e_psi.sin(),
-            obs.e_psi,
-            st.r - st.vx * kappa0,
-        ];
+        let x0 = [obs.projection.e_y, st.vy + st.vx * obs.e_psi.sin(), obs.e_psi, st.r - st.vx * kappa0];
         let sol = self.solve(x0, st.vx, &kappa, obs.prev_delta_cmd, obs.dt);
-        let delta = sol
-            .u
-            .first()
-            .copied()
-            .unwrap_or(0.0)
-            .clamp(-self.cfg.max_steer, self.cfg.max_steer);
+        let delta = sol.u.first().copied().unwrap_or(0.0).clamp(-self.cfg.max_steer, self.cfg.max_steer);
         // Preview: the predicted CG position half-way along the horizon.
         let preview = (n > 0).then(|| {
             let k = n / 2;
@@ -578,10 +529,7 @@ impl Controller for Mpc {
         SteerDecision {
             delta_cmd: delta,
             preview,
-            solve: Some(SolveInfo {
-                status: sol.status,
-                micros: sol.micros,
-            }),
+            solve: Some(SolveInfo { status: sol.status, micros: sol.micros }),
         }
     }
 }
@@ -724,9 +672,7 @@ mod tests {
             } else {
                 (u[k - 1], c.max_steer_rate * c.step)
             };
-            util = util
-                .max(d.abs() / c.max_steer)
-                .max((d - prev_k).abs() / lim);
+            util = util.max(d.abs() / c.max_steer).max((d - prev_k).abs() / lim);
         }
         util
     }
@@ -741,11 +687,7 @@ mod tests {
             } else {
                 (u[k - 1], c.max_steer_rate * c.step)
             };
-            assert!(
-                (d - prev_k).abs() <= lim + tol,
-                "rate at {k}: {} > {lim}",
-                (d - prev_k).abs()
-            );
+            assert!((d - prev_k).abs() <= lim + tol, "rate at {k}: {} > {lim}", (d - prev_k).abs());
             if d.abs() > c.max_steer - 1e-6 || (d - prev_k).abs() > lim - 1e-6 {
                 active += 1;
             }
@@ -802,16 +744,10 @@ mod tests {
         let mut max_diff: f64 = 0.0;
         for i in 0..30 {
             let t = i as f64;
-            let x0 = [
-                0.8 * (0.3 * t).sin(),
-                0.2 * (0.7 * t).cos(),
-                0.1 * (0.5 * t).sin(),
-                0.05 * (0.9 * t).cos(),
-            ];
+            let x0 =
+                [0.8 * (0.3 * t).sin(), 0.2 * (0.7 * t).cos(), 0.1 * (0.5 * t).sin(), 0.05 * (0.9 * t).cos()];
             let vx = 2.0 + 0.45 * t;
-            let kappa: Vec<f64> = (0..n)
-                .map(|k| 0.06 * (0.2 * t + 0.1 * k as f64).sin())
-                .collect();
+            let kappa: Vec<f64> = (0..n).map(|k| 0.06 * (0.2 * t + 0.1 * k as f64).sin()).collect();
             let prev = 0.3 * (0.4 * t).sin();
             let a = upd.solve(x0, vx, &kappa, prev, 0.02);
             let b = reb.solve(x0, vx, &kappa, prev, 0.02);
@@ -842,9 +778,7 @@ mod tests {
                 0.5 * (0.91 * t).cos(),
             ];
             let vx = 0.5 + 24.5 * (0.5 + 0.5 * (0.23 * t).sin());
-            let kappa: Vec<f64> = (0..n)
-                .map(|k| 0.1 * (0.11 * t + 0.2 * k as f64).sin())
-                .collect();
+            let kappa: Vec<f64> = (0..n).map(|k| 0.1 * (0.11 * t + 0.2 * k as f64).sin()).collect();
             let prev = 0.6 * (0.53 * t).sin();
             let dt = if i % 3 == 0 { 0.01 } else { 0.02 };
             let sol = mpc.solve(x0, vx, &kappa, prev, dt);
@@ -898,10 +832,7 @@ mod tests {
             let expected = l * kappa + k_us * vx * vx * kappa;
             let (e_psi, delta_ss) = model_steady_state(&p, vx, kappa);
             // The model's steady state is the bicycle's steady-state steer (exactly).
-            assert!(
-                (delta_ss - expected).abs() < 1e-9 * expected.abs(),
-                "{delta_ss} vs {expected}"
-            );
+            assert!((delta_ss - expected).abs() < 1e-9 * expected.abs(), "{delta_ss} vs {expected}");
             // And its sideslip-induced heading error: e_psi = -b kappa + a m vx^2 kappa / (Cr L).
             let e_psi_th = -p.b * kappa + p.a * p.mass * vx * vx * kappa / (p.cr * l);
             assert!((e_psi - e_psi_th).abs() < 1e-9 * e_psi_th.abs().max(1e-3));

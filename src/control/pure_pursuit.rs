@@ -70,19 +70,12 @@ impl Controller for PurePursuit {
         let st = obs.state;
         let b = self.cg_to_rear;
         let rear = [st.x - b * st.psi.cos(), st.y - b * st.psi.sin()];
-        let s_rear = obs
-            .road
-            .project(rear[0], rear[1], Some(obs.projection.s - b))
-            .s;
+        let s_rear = obs.road.project(rear[0], rear[1], Some(obs.projection.s - b)).s;
         let target = obs.road.sample(s_rear + self.lookahead(st.vx));
         let target = [target.x, target.y];
-        let delta = pure_pursuit_angle(rear, st.psi, target, self.wheelbase)
-            .clamp(-self.max_steer, self.max_steer);
-        SteerDecision {
-            delta_cmd: delta,
-            preview: Some(target),
-            solve: None,
-        }
+        let delta =
+            pure_pursuit_angle(rear, st.psi, target, self.wheelbase).clamp(-self.max_steer, self.max_steer);
+        SteerDecision { delta_cmd: delta, preview: Some(target), solve: None }
     }
 }
 
@@ -101,19 +94,13 @@ mod tests {
             let rear = [cx + r * f64::cos(theta0), cy + r * f64::sin(theta0)];
             let psi = theta0 + std::f64::consts::FRAC_PI_2;
             let dtheta = 2.0 * (ld / (2.0 * r)).asin();
-            let target = [
-                cx + r * f64::cos(theta0 + dtheta),
-                cy + r * f64::sin(theta0 + dtheta),
-            ];
+            let target = [cx + r * f64::cos(theta0 + dtheta), cy + r * f64::sin(theta0 + dtheta)];
             let d = pure_pursuit_angle(rear, psi, target, L);
             assert!((d - (L / r).atan()).abs() < 1e-9, "R {r}: {d}");
             // The mirrored (clockwise) circle gives the negative angle.
             let rear_m = [cx + r * f64::cos(theta0), cy + r * f64::sin(theta0)];
             let psi_m = theta0 - std::f64::consts::FRAC_PI_2;
-            let target_m = [
-                cx + r * f64::cos(theta0 - dtheta),
-                cy + r * f64::sin(theta0 - dtheta),
-            ];
+            let target_m = [cx + r * f64::cos(theta0 - dtheta), cy + r * f64::sin(theta0 - dtheta)];
             let dm = pure_pursuit_angle(rear_m, psi_m, target_m, L);
             assert!((dm + (L / r).atan()).abs() < 1e-9, "R {r} mirrored: {dm}");
         }
@@ -126,15 +113,9 @@ mod tests {
         let ahead = [rear[0] + 5.0 * psi.cos(), rear[1] + 5.0 * psi.sin()];
         assert!(pure_pursuit_angle(rear, psi, ahead, L).abs() < 1e-12);
         // Left of the heading: rotate the heading by +0.2 rad.
-        let left = [
-            rear[0] + 5.0 * (psi + 0.2).cos(),
-            rear[1] + 5.0 * (psi + 0.2).sin(),
-        ];
+        let left = [rear[0] + 5.0 * (psi + 0.2).cos(), rear[1] + 5.0 * (psi + 0.2).sin()];
         assert!(pure_pursuit_angle(rear, psi, left, L) > 0.0);
-        let right = [
-            rear[0] + 5.0 * (psi - 0.2).cos(),
-            rear[1] + 5.0 * (psi - 0.2).sin(),
-        ];
+        let right = [rear[0] + 5.0 * (psi - 0.2).cos(), rear[1] + 5.0 * (psi - 0.2).sin()];
         assert!(pure_pursuit_angle(rear, psi, right, L) < 0.0);
         // Degenerate target at the rear axle.
         assert_eq!(pure_pursuit_angle(rear, psi, rear, L), 0.0);

@@ -23,12 +23,7 @@ pub struct AdamConfig {
 impl AdamConfig {
     /// The usual defaults `b1 = 0.9`, `b2 = 0.999`, `eps = 1e-8` with the given learning rate.
     pub fn with_lr(lr: f64) -> Self {
-        AdamConfig {
-            lr,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-        }
+        AdamConfig { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
     }
 }
 
@@ -56,14 +51,7 @@ pub struct Adam {
 impl Adam {
     /// Fresh state (zero moments, `t = 0`) for `n_params` parameters.
     pub fn new(n_params: usize, config: AdamConfig) -> Self {
-        Adam {
-            config,
-            t: 0,
-            beta1_pow: 1.0,
-            beta2_pow: 1.0,
-            m: vec![0.0; n_params],
-            v: vec![0.0; n_params],
-        }
+        Adam { config, t: 0, beta1_pow: 1.0, beta2_pow: 1.0, m: vec![0.0; n_params], v: vec![0.0; n_params] }
     }
 
     /// Fresh state with the default betas and eps and learning rate `lr`.
@@ -119,24 +107,14 @@ impl Adam {
 
     #[inline(always)]
     fn step_impl(&mut self, params: &mut [f64], grad: &[f64]) {
-        let AdamConfig {
-            lr,
-            beta1,
-            beta2,
-            eps,
-        } = self.config;
+        let AdamConfig { lr, beta1, beta2, eps } = self.config;
         self.t += 1;
         self.beta1_pow *= beta1;
         self.beta2_pow *= beta2;
         let inv_bc1 = 1.0 / (1.0 - self.beta1_pow);
         let inv_bc2 = 1.0 / (1.0 - self.beta2_pow);
         let (c1, c2) = (1.0 - beta1, 1.0 - beta2);
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grad)
-            .zip(self.m.iter_mut())
-            .zip(self.v.iter_mut())
-        {
+        for (((p, &g), m), v) in params.iter_mut().zip(grad).zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
             *m = beta1 * *m + c1 * g;
             *v = beta2 * *v + c2 * (g * g);
             let m_hat = *m * inv_bc1;
@@ -162,10 +140,7 @@ mod tests {
         for i in 0..5 {
             let moved = p[i] - before[i];
             let expected = -lr * g[i].signum() * (g[i].abs() / (g[i].abs() + 1e-8));
-            assert!(
-                (moved - expected).abs() < 1e-12,
-                "i {i}: {moved} vs {expected}"
-            );
+            assert!((moved - expected).abs() < 1e-12, "i {i}: {moved} vs {expected}");
             if g[i] != 0.0 {
                 assert!((moved.abs() - lr).abs() < 1e-6 * lr / g[i].abs().min(1.0));
                 assert_eq!(moved.signum(), -g[i].signum());

@@ -49,9 +49,7 @@ impl Dataset {
 
     /// The samples at `indices`, in that order.
     pub fn subset(&self, indices: &[usize]) -> Dataset {
-        Dataset {
-            samples: indices.iter().map(|&i| self.samples[i]).collect(),
-        }
+        Dataset { samples: indices.iter().map(|&i| self.samples[i]).collect() }
     }
 
     /// Train and test parts by [`split_blocks`].
@@ -68,9 +66,7 @@ impl Dataset {
 
 impl FromIterator<Sample> for Dataset {
     fn from_iter<I: IntoIterator<Item = Sample>>(iter: I) -> Self {
-        Dataset {
-            samples: iter.into_iter().collect(),
-        }
+        Dataset { samples: iter.into_iter().collect() }
     }
 }
 
@@ -86,10 +82,7 @@ pub struct FeatureScaling {
 
 impl FeatureScaling {
     pub fn new(state_scales: [f64; STATE_DIM], action_scale: f64) -> Self {
-        FeatureScaling {
-            state_scales,
-            action_scale,
-        }
+        FeatureScaling { state_scales, action_scale }
     }
 
     /// The scales of a (validated) learner configuration.
@@ -117,13 +110,7 @@ impl FeatureScaling {
 
     /// Packs `samples[indices]` into scaled flat buffers: `inputs` (`n x 5` row-major) and
     /// `targets` (`n`). The buffers are cleared first and reuse their capacity.
-    pub fn pack(
-        &self,
-        samples: &[Sample],
-        indices: &[usize],
-        inputs: &mut Vec<f64>,
-        targets: &mut Vec<f64>,
-    ) {
+    pub fn pack(&self, samples: &[Sample], indices: &[usize], inputs: &mut Vec<f64>, targets: &mut Vec<f64>) {
         inputs.clear();
         targets.clear();
         for &i in indices {
@@ -232,11 +219,7 @@ impl Policy {
 /// series, `round(test_fraction * n_samples)` samples in all (sizes differ by at most one).
 /// Returns `(train, test)` indices, each ascending; together they are `0..n_samples`.
 /// Deterministic. With fewer test samples than blocks, each test sample is its own block.
-pub fn split_blocks(
-    n_samples: usize,
-    test_fraction: f64,
-    test_blocks: usize,
-) -> (Vec<usize>, Vec<usize>) {
+pub fn split_blocks(n_samples: usize, test_fraction: f64, test_blocks: usize) -> (Vec<usize>, Vec<usize>) {
     let n = n_samples;
     let n_test = if test_fraction.is_finite() {
         ((test_fraction.clamp(0.0, 1.0) * n as f64).round() as usize).min(n)
@@ -285,10 +268,7 @@ mod tests {
         ] {
             let (train, test) = split_blocks(n, f, m);
             assert_eq!(train.len() + test.len(), n, "n {n}");
-            assert!(
-                (test.len() as f64 - f * n as f64).abs() <= 1.0,
-                "n {n} f {f}"
-            );
+            assert!((test.len() as f64 - f * n as f64).abs() <= 1.0, "n {n} f {f}");
             let mut all: Vec<usize> = train.iter().chain(&test).copied().collect();
             all.sort_unstable();
             assert_eq!(all, (0..n).collect::<Vec<_>>(), "disjoint and covering");
@@ -321,16 +301,7 @@ mod tests {
         for a in [-0.5, -0.01, 0.0, 0.123, 0.6] {
             assert!((sc.unscale_action(sc.scale_action(a)) - a).abs() <= 1e-16);
         }
-        let data = [
-            Sample {
-                state: s,
-                action: 0.15,
-            },
-            Sample {
-                state: [1.0; 5],
-                action: -0.3,
-            },
-        ];
+        let data = [Sample { state: s, action: 0.15 }, Sample { state: [1.0; 5], action: -0.3 }];
         let mut batch = MiniBatch::new();
         batch.fill(&sc, &data, &[1, 0, 1]);
         assert_eq!(batch.len(), 3);
@@ -353,10 +324,7 @@ mod tests {
         let s = data.samples[3].state;
         let direct = 0.3 * mlp.forward_one(&sc.scale_state(&s));
         assert!((policy.predict(&s) - direct).abs() < 1e-15);
-        let mse: f64 = data
-            .iter()
-            .map(|smp| (policy.predict(&smp.state) - smp.action).powi(2))
-            .sum::<f64>()
+        let mse: f64 = data.iter().map(|smp| (policy.predict(&smp.state) - smp.action).powi(2)).sum::<f64>()
             / data.len() as f64;
         assert!((policy.mse(&data) - mse).abs() < 1e-12 * mse);
         // = scaled training loss times action_scale^2.
@@ -377,10 +345,7 @@ mod tests {
             (0..n)
                 .map(|_| {
                     let state = std::array::from_fn(|_| 2.0 * rng.random::<f64>() - 1.0);
-                    Sample {
-                        state,
-                        action: f(&state),
-                    }
+                    Sample { state, action: f(&state) }
                 })
                 .collect()
         };
@@ -398,9 +363,7 @@ mod tests {
                 *i = rng.random_range(0..train.len());
             }
             batch.fill(&sc, &train.samples, &idx);
-            policy
-                .mlp
-                .loss_and_grad_with(&mut ws, &batch.inputs, &batch.targets, &mut grad);
+            policy.mlp.loss_and_grad_with(&mut ws, &batch.inputs, &batch.targets, &mut grad);
             adam.step(policy.mlp.params_mut(), &grad);
         }
         (policy.mlp.params().to_vec(), policy.mse(&test))

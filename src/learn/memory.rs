@@ -159,11 +159,7 @@ pub struct Entry {
 impl Entry {
     /// The identifying part of the entry.
     pub fn reference(&self) -> EntryRef {
-        EntryRef {
-            id: self.id,
-            task: self.task,
-            sample: self.sample,
-        }
+        EntryRef { id: self.id, task: self.task, sample: self.sample }
     }
 }
 
@@ -298,13 +294,10 @@ impl Decision {
     /// entry for [`Decision::Replaced`] and the surviving old entry for a dominated rejection.
     pub fn evictions(&self) -> Vec<(EntryRef, EntryRef)> {
         match self {
-            Decision::Replaced { entry, evicted, .. } => {
-                evicted.iter().map(|e| (*entry, *e)).collect()
+            Decision::Replaced { entry, evicted, .. } => evicted.iter().map(|e| (*entry, *e)).collect(),
+            Decision::Rejected { reason: RejectReason::Dominated { by, collapsed }, .. } => {
+                collapsed.iter().map(|e| (*by, *e)).collect()
             }
-            Decision::Rejected {
-                reason: RejectReason::Dominated { by, collapsed },
-                ..
-            } => collapsed.iter().map(|e| (*by, *e)).collect(),
             _ => Vec::new(),
         }
     }
@@ -312,10 +305,7 @@ impl Decision {
     fn n_evicted(&self) -> usize {
         match self {
             Decision::Replaced { evicted, .. } => evicted.len(),
-            Decision::Rejected {
-                reason: RejectReason::Dominated { collapsed, .. },
-                ..
-            } => collapsed.len(),
+            Decision::Rejected { reason: RejectReason::Dominated { collapsed, .. }, .. } => collapsed.len(),
             _ => 0,
         }
     }
@@ -467,12 +457,7 @@ impl EpisodicMemory {
 
     /// Positions (into [`entries`](Self::entries)) of the entries of `task`, ascending.
     pub fn entries_of_task(&self, task: usize) -> Vec<usize> {
-        self.entries
-            .iter()
-            .enumerate()
-            .filter(|(_, e)| e.task == task)
-            .map(|(i, _)| i)
-            .collect()
+        self.entries.iter().enumerate().filter(|(_, e)| e.task == task).map(|(i, _)| i).collect()
     }
 
     /// A minibatch of positions into [`entries`](Self::entries), drawn uniformly *without*
@@ -486,12 +471,7 @@ impl EpisodicMemory {
 
     /// Like [`sample_batch`](Self::sample_batch), restricted to the entries of `task` (for GEM's
     /// per-task memory gradients).
-    pub fn sample_task_batch<R: Rng + ?Sized>(
-        &self,
-        task: usize,
-        n: usize,
-        rng: &mut R,
-    ) -> Vec<usize> {
+    pub fn sample_task_batch<R: Rng + ?Sized>(&self, task: usize, n: usize, rng: &mut R) -> Vec<usize> {
         let mut idx = self.entries_of_task(task);
         partial_shuffle(&mut idx, n, rng);
         idx
@@ -522,13 +502,7 @@ impl EpisodicMemory {
         for d in &decisions {
             counts.add(d);
         }
-        self.updates.push(Update {
-            task,
-            available,
-            counts,
-            decisions,
-            len_after: self.entries.len(),
-        });
+        self.updates.push(Update { task, available, counts, decisions, len_after: self.entries.len() });
         self.updates.last().expect("just pushed")
     }
 
@@ -540,24 +514,10 @@ impl EpisodicMemory {
         m
     }
 
-    fn make_entry(
-        &mut self,
-        task: usize,
-        sample: usize,
-        state: State,
-        action: f64,
-        eval: f64,
-    ) -> Entry {
+    fn make_entry(&mut self, task: usize, sample: usize, state: State, action: f64, eval: f64) -> Entry {
         let id = self.next_id;
         self.next_id += 1;
-        Entry {
-            id,
-            task,
-            sample,
-            state,
-            action,
-            eval,
-        }
+        Entry { id, task, sample, state, action, eval }
     }
 
     fn update_random<S: SampleSource + ?Sized>(
@@ -577,19 +537,13 @@ impl EpisodicMemory {
         for &i in &cand {
             let (state, action) = data.sample(i);
             if !finite(&state, action) {
-                decisions.push(Decision::Rejected {
-                    task,
-                    sample: i,
-                    reason: RejectReason::NonFinite,
-                });
+                decisions.push(Decision::Rejected { task, sample: i, reason: RejectReason::NonFinite });
                 continue;
             }
             if self.entries.len() < self.config.capacity {
                 let eval = evaluator.eval(&state, action);
                 let e = self.make_entry(task, i, state, action, eval);
-                decisions.push(Decision::Inserted {
-                    entry: e.reference(),
-                });
+                decisions.push(Decision::Inserted { entry: e.reference() });
                 self.entries.push(e);
                 *counts.entry(task).or_insert(0) += 1;
                 continue;
@@ -626,11 +580,9 @@ impl EpisodicMemory {
                     *counts.get_mut(&vt).expect("victim present") -= 1;
                     *counts.entry(task).or_insert(0) += 1;
                 }
-                _ => decisions.push(Decision::Rejected {
-                    task,
-                    sample: i,
-                    reason: RejectReason::QuotaReached,
-                }),
+                _ => {
+                    decisions.push(Decision::Rejected { task, sample: i, reason: RejectReason::QuotaReached })
+                }
             }
         }
         decisions
@@ -652,11 +604,7 @@ impl EpisodicMemory {
             let (state, action) = data.sample(i);
             let eval = evaluator.eval(&state, action);
             if !finite(&state, action) || !eval.is_finite() {
-                decisions.push(Decision::Rejected {
-                    task,
-                    sample: i,
-                    reason: RejectReason::NonFinite,
-                });
+                decisions.push(Decision::Rejected { task, sample: i, reason: RejectReason::NonFinite });
                 continue;
             }
             // Eq. 8 / 10: similar entries (standardised squared distance <= eta).
@@ -671,21 +619,15 @@ impl EpisodicMemory {
                 // Eq. 8: novel.
                 if self.entries.len() < self.config.capacity {
                     let e = self.make_entry(task, i, state, action, eval);
-                    decisions.push(Decision::Inserted {
-                        entry: e.reference(),
-                    });
+                    decisions.push(Decision::Inserted { entry: e.reference() });
                     self.entries.push(e);
                     continue;
                 }
                 // Full: displace the highest-EVAL entry (ties: oldest) if strictly better.
-                let worst = self
-                    .entries
-                    .iter()
-                    .enumerate()
-                    .fold(None::<usize>, |best, (p, e)| match best {
-                        Some(b) if self.entries[b].eval >= e.eval => best,
-                        _ => Some(p),
-                    });
+                let worst = self.entries.iter().enumerate().fold(None::<usize>, |best, (p, e)| match best {
+                    Some(b) if self.entries[b].eval >= e.eval => best,
+                    _ => Some(p),
+                });
                 match worst {
                     Some(p) if eval < self.entries[p].eval => {
                         let evicted = self.entries.remove(p).reference();
@@ -700,22 +642,17 @@ impl EpisodicMemory {
                     _ => decisions.push(Decision::Rejected {
                         task,
                         sample: i,
-                        reason: RejectReason::Full {
-                            highest: worst.map(|p| self.entries[p].reference()),
-                        },
+                        reason: RejectReason::Full { highest: worst.map(|p| self.entries[p].reference()) },
                     }),
                 }
                 continue;
             }
 
             // Eq. 9: the best old member of S_k (lowest EVAL; ties: oldest = first position).
-            let best = similar.iter().copied().fold(similar[0], |b, p| {
-                if self.entries[p].eval < self.entries[b].eval {
-                    p
-                } else {
-                    b
-                }
-            });
+            let best = similar
+                .iter()
+                .copied()
+                .fold(similar[0], |b, p| if self.entries[p].eval < self.entries[b].eval { p } else { b });
             if eval < self.entries[best].eval {
                 // The new sample wins: every similar entry leaves.
                 let evicted = self.remove_positions(&similar, None);
@@ -841,11 +778,7 @@ mod tests {
         m.offer_task(0, &data);
         assert_eq!(m.len(), 3);
         let u = m.last_update().unwrap();
-        assert!(
-            u.decisions
-                .iter()
-                .all(|d| matches!(d, Decision::Inserted { .. }))
-        );
+        assert!(u.decisions.iter().all(|d| matches!(d, Decision::Inserted { .. })));
         assert_eq!(u.counts.inserted, 3);
         check_counts(&m, 0);
 
@@ -853,20 +786,13 @@ mod tests {
         // is applied.
         let mut m2 = EpisodicMemory::new(MemoryConfig {
             capacity: 10,
-            selection: Selection::Evaluated {
-                eta: 1.0,
-                scales: [2.0, 1.0, 1.0, 1.0, 1.0],
-            },
+            selection: Selection::Evaluated { eta: 1.0, scales: [2.0, 1.0, 1.0, 1.0, 1.0] },
             eval: Eval::SteeringEffort,
             seed: 0,
         })
         .unwrap();
         m2.offer_task(0, &data);
-        assert_eq!(
-            m2.len(),
-            2,
-            "0.0 and 1.01 are similar after scaling; 2.02 is not similar to 0.0"
-        );
+        assert_eq!(m2.len(), 2, "0.0 and 1.01 are similar after scaling; 2.02 is not similar to 0.0");
     }
 
     #[test]
@@ -880,27 +806,14 @@ mod tests {
         assert_eq!(m.entries()[0].action, -0.1);
         let u = m.last_update().unwrap();
         match &u.decisions[0] {
-            Decision::Replaced {
-                entry,
-                cause,
-                evicted,
-            } => {
+            Decision::Replaced { entry, cause, evicted } => {
                 assert_eq!((entry.task, entry.sample), (1, 0));
                 assert_eq!(*cause, ReplaceCause::Similar);
                 assert_eq!(evicted, &vec![old]);
             }
             d => panic!("expected Replaced, got {d:?}"),
         }
-        assert_eq!(
-            u.counts,
-            Counts {
-                offered: 1,
-                inserted: 0,
-                replaced: 1,
-                rejected: 0,
-                evicted: 1
-            }
-        );
+        assert_eq!(u.counts, Counts { offered: 1, inserted: 0, replaced: 1, rejected: 0, evicted: 1 });
         let ev = u.decisions[0].evictions();
         assert_eq!(ev.len(), 1);
         assert_eq!(ev[0].0.task, 1);
@@ -921,10 +834,7 @@ mod tests {
             Decision::Rejected {
                 task: 1,
                 sample: 0,
-                reason: RejectReason::Dominated {
-                    by: old.reference(),
-                    collapsed: vec![]
-                },
+                reason: RejectReason::Dominated { by: old.reference(), collapsed: vec![] },
             }
         );
         assert_eq!(u.counts.rejected, 1);
@@ -950,11 +860,7 @@ mod tests {
         assert_eq!(m.entries()[0].reference(), refs[2]);
         assert_eq!(m.entries()[1].task, 1);
         match &m.last_update().unwrap().decisions[0] {
-            Decision::Replaced {
-                evicted,
-                cause: ReplaceCause::Similar,
-                ..
-            } => {
+            Decision::Replaced { evicted, cause: ReplaceCause::Similar, .. } => {
                 assert_eq!(evicted, &vec![refs[0], refs[1]]);
             }
             d => panic!("expected Replaced, got {d:?}"),
@@ -974,10 +880,7 @@ mod tests {
             &Decision::Rejected {
                 task: 1,
                 sample: 0,
-                reason: RejectReason::Dominated {
-                    by: refs[0],
-                    collapsed: vec![refs[1]]
-                },
+                reason: RejectReason::Dominated { by: refs[0], collapsed: vec![refs[1]] },
             }
         );
         assert_eq!(d.evictions(), vec![(refs[0], refs[1])]);
@@ -997,20 +900,13 @@ mod tests {
         assert_eq!(m.len(), 3);
         let u = m.last_update().unwrap();
         match &u.decisions[0] {
-            Decision::Rejected {
-                reason: RejectReason::Full { highest: Some(h) },
-                ..
-            } => {
+            Decision::Rejected { reason: RejectReason::Full { highest: Some(h) }, .. } => {
                 assert_eq!((h.task, h.sample), (0, 1));
             }
             d => panic!("expected Full, got {d:?}"),
         }
         match &u.decisions[1] {
-            Decision::Replaced {
-                cause: ReplaceCause::Capacity,
-                evicted,
-                ..
-            } => {
+            Decision::Replaced { cause: ReplaceCause::Capacity, evicted, .. } => {
                 assert_eq!((evicted[0].task, evicted[0].sample), (0, 1));
             }
             d => panic!("expected Capacity replacement, got {d:?}"),
@@ -1025,10 +921,7 @@ mod tests {
         assert!(z.is_empty());
         assert!(matches!(
             z.last_update().unwrap().decisions[0],
-            Decision::Rejected {
-                reason: RejectReason::Full { highest: None },
-                ..
-            }
+            Decision::Rejected { reason: RejectReason::Full { highest: None }, .. }
         ));
     }
 
@@ -1079,11 +972,7 @@ mod tests {
                 assert_eq!(e[a].eval, e[a].action * e[a].action);
             }
         }
-        assert_eq!(
-            m.len(),
-            150,
-            "the stream is dense enough to fill the memory"
-        );
+        assert_eq!(m.len(), 150, "the stream is dense enough to fill the memory");
         let sum: usize = m.composition().iter().map(|(_, c)| c).sum();
         assert_eq!(sum, m.len());
         let last = m.counts_for_task(5);
@@ -1127,10 +1016,7 @@ mod tests {
         check_counts(&m, 20);
         assert_eq!(m.composition(), vec![(0, 15), (1, 15)]);
         let c = m.last_update().unwrap().counts;
-        assert_eq!(
-            (c.inserted, c.replaced, c.rejected, c.evicted),
-            (10, 5, 5, 5)
-        );
+        assert_eq!((c.inserted, c.replaced, c.rejected, c.evicted), (10, 5, 5, 5));
         m.offer_task(2, &synthetic_task(2, 50));
         check_counts(&m, 30);
         assert_eq!(m.composition(), vec![(0, 10), (1, 10), (2, 10)]);
@@ -1160,11 +1046,7 @@ mod tests {
 
     #[test]
     fn non_finite_samples_are_rejected() {
-        let data = vec![
-            (at(0.0), f64::NAN),
-            ([f64::INFINITY, 0.0, 0.0, 0.0, 0.0], 0.1),
-            (at(3.0), 0.1),
-        ];
+        let data = vec![(at(0.0), f64::NAN), ([f64::INFINITY, 0.0, 0.0, 0.0, 0.0], 0.1), (at(3.0), 0.1)];
         for mut m in [evaluated(10, 0.1), random(10, 10, 0)] {
             m.offer_task(0, &data);
             assert_eq!(m.len(), 1);
@@ -1247,10 +1129,7 @@ mod tests {
         };
         assert!(matches!(mk(-1.0, ONES), Err(MemoryError::BadEta(_))));
         assert!(matches!(mk(f64::NAN, ONES), Err(MemoryError::BadEta(_))));
-        assert!(matches!(
-            mk(1.0, [1.0, 0.0, 1.0, 1.0, 1.0]),
-            Err(MemoryError::BadScales(_))
-        ));
+        assert!(matches!(mk(1.0, [1.0, 0.0, 1.0, 1.0, 1.0]), Err(MemoryError::BadScales(_))));
         assert!(mk(0.0, ONES).is_ok());
     }
 }

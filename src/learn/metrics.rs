@@ -18,11 +18,7 @@ use serde::{Deserialize, Serialize};
 
 fn check_row(b: &[Vec<f64>], k: usize) {
     assert!(k < b.len(), "metrics: no row {k} (have {})", b.len());
-    assert!(
-        b[k].len() > k,
-        "metrics: row {k} has {} entries, needs tasks 0..={k}",
-        b[k].len()
-    );
+    assert!(b[k].len() > k, "metrics: row {k} has {} entries, needs tasks 0..={k}", b[k].len());
 }
 
 /// `B_k = 1/(k+1) sum_{j<=k} b[k][j]` (paper eq. 12, 0-based).

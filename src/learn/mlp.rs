@@ -64,10 +64,7 @@ impl TryFrom<MlpRepr> for Mlp {
 
 impl From<Mlp> for MlpRepr {
     fn from(m: Mlp) -> Self {
-        MlpRepr {
-            sizes: m.sizes,
-            params: m.params,
-        }
+        MlpRepr { sizes: m.sizes, params: m.params }
     }
 }
 
@@ -140,11 +137,7 @@ impl Mlp {
                 *p = (2.0 * rng.random::<f64>() - 1.0) * limit;
             }
         }
-        Mlp {
-            sizes: sizes.to_vec(),
-            params,
-            offsets,
-        }
+        Mlp { sizes: sizes.to_vec(), params, offsets }
     }
 
     /// A network from given parameters (layout in the module docs).
@@ -152,16 +145,9 @@ impl Mlp {
         let offsets = validate_sizes(sizes)?;
         let expected = *offsets.last().expect("offsets non-empty");
         if params.len() != expected {
-            return Err(MlpError::ParamCount {
-                expected,
-                found: params.len(),
-            });
+            return Err(MlpError::ParamCount { expected, found: params.len() });
         }
-        Ok(Mlp {
-            sizes: sizes.to_vec(),
-            params,
-            offsets,
-        })
+        Ok(Mlp { sizes: sizes.to_vec(), params, offsets })
     }
 
     /// Layer sizes, input first.
@@ -263,11 +249,7 @@ impl Mlp {
     /// [`Mlp::forward_batch`] with an explicit workspace.
     pub fn forward_batch_with(&self, ws: &mut Workspace, inputs: &[f64], out: &mut [f64]) {
         let n = self.batch_len(inputs);
-        assert_eq!(
-            out.len(),
-            n * self.output_dim(),
-            "forward_batch: output length"
-        );
+        assert_eq!(out.len(), n * self.output_dim(), "forward_batch: output length");
         self.forward_ws(ws, inputs, n);
         out.copy_from_slice(&ws.acts[self.n_layers() - 1]);
     }
@@ -326,11 +308,7 @@ impl Mlp {
         }
         self.forward_ws(ws, inputs, n);
         let out = &ws.acts[self.n_layers() - 1];
-        let sse: f64 = out
-            .iter()
-            .zip(targets)
-            .map(|(p, t)| (p - t) * (p - t))
-            .sum();
+        let sse: f64 = out.iter().zip(targets).map(|(p, t)| (p - t) * (p - t)).sum();
         sse / n as f64
     }
 
@@ -351,11 +329,7 @@ impl Mlp {
         let n = self.batch_len(inputs);
         let n_outs = self.output_dim();
         assert_eq!(targets.len(), n * n_outs, "loss_and_grad: targets length");
-        assert_eq!(
-            grad.len(),
-            self.n_params(),
-            "loss_and_grad: gradient length"
-        );
+        assert_eq!(grad.len(), self.n_params(), "loss_and_grad: gradient length");
         if n == 0 {
             grad.fill(0.0);
             return 0.0;
@@ -413,15 +387,7 @@ impl Mlp {
             weight_grad(&ws.delta, x, n_in, n_out, n, gw, gb, &mut ws.scratch);
             if l > 0 {
                 ws.delta_prev.resize(n_in * n, 0.0);
-                input_grad(
-                    w,
-                    &ws.delta,
-                    n_in,
-                    n_out,
-                    n,
-                    &mut ws.delta_prev,
-                    &mut ws.scratch,
-                );
+                input_grad(w, &ws.delta, n_in, n_out, n, &mut ws.delta_prev, &mut ws.scratch);
                 // dL/dz_{l-1} = dL/da_{l-1} * (1 - a_{l-1}^2)
                 for (d, a) in ws.delta_prev.iter_mut().zip(x) {
                     *d *= 1.0 - a * a;
@@ -709,12 +675,8 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn random_batch(rng: &mut ChaCha8Rng, n: usize, d: usize, o: usize) -> (Vec<f64>, Vec<f64>) {
-        let x = (0..n * d)
-            .map(|_| 2.0 * rng.random::<f64>() - 1.0)
-            .collect();
-        let y = (0..n * o)
-            .map(|_| 2.0 * rng.random::<f64>() - 1.0)
-            .collect();
+        let x = (0..n * d).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
+        let y = (0..n * o).map(|_| 2.0 * rng.random::<f64>() - 1.0).collect();
         (x, y)
     }
 
@@ -737,10 +699,7 @@ mod tests {
         let mut g = vec![f64::NAN; net.n_params()];
         let loss = net.loss_and_grad(x, y, &mut g);
         assert!((loss - net.loss(x, y)).abs() <= 1e-15 * loss.max(1.0));
-        which
-            .iter()
-            .map(|&p| rel_err(g[p], fd(net, x, y, p)))
-            .fold(0.0, f64::max)
+        which.iter().map(|&p| rel_err(g[p], fd(net, x, y, p))).fold(0.0, f64::max)
     }
 
     #[test]
@@ -748,12 +707,9 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         // Batch 13 takes the gemm path for the 8x7 layer; batch 3 the thin loops everywhere;
         // [5, 3, 9, 2] exercises thin-hidden and multi-output branches.
-        for (sizes, n) in [
-            (vec![5, 8, 7, 1], 13),
-            (vec![5, 8, 7, 1], 3),
-            (vec![5, 3, 9, 2], 11),
-            (vec![6, 12, 10, 7], 9),
-        ] {
+        for (sizes, n) in
+            [(vec![5, 8, 7, 1], 13), (vec![5, 8, 7, 1], 3), (vec![5, 3, 9, 2], 11), (vec![6, 12, 10, 7], 9)]
+        {
             let mut net = Mlp::new(&sizes, &mut rng);
             // Non-zero biases so their gradients are exercised away from the init.
             for p in net.params_mut() {
@@ -772,9 +728,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let net = Mlp::new(&[5, 64, 64, 1], &mut rng);
         let (x, y) = random_batch(&mut rng, 64, 5, 1);
-        let mut which: Vec<usize> = (0..300)
-            .map(|_| rng.random_range(0..net.n_params()))
-            .collect();
+        let mut which: Vec<usize> = (0..300).map(|_| rng.random_range(0..net.n_params())).collect();
         // Always include the output bias and the first input weight.
         which.push(net.n_params() - 1);
         which.push(0);
@@ -806,12 +760,8 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let net = Mlp::new(&[5, 16, 1], &mut rng);
         let (x, y) = random_batch(&mut rng, 7, 5, 1);
-        let mse: f64 = x
-            .chunks_exact(5)
-            .zip(&y)
-            .map(|(xj, yj)| (net.forward_one(xj) - yj).powi(2))
-            .sum::<f64>()
-            / 7.0;
+        let mse: f64 =
+            x.chunks_exact(5).zip(&y).map(|(xj, yj)| (net.forward_one(xj) - yj).powi(2)).sum::<f64>() / 7.0;
         assert!((net.loss(&x, &y) - mse).abs() < 1e-14);
     }
 
@@ -822,15 +772,7 @@ mod tests {
             let x = k as f64 * 5e-5;
             worst = worst.max((tanh(x) - x.tanh()).abs());
         }
-        for x in [
-            25.0,
-            -25.0,
-            1e300,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            1e-12,
-            -0.0,
-        ] {
+        for x in [25.0, -25.0, 1e300, f64::INFINITY, f64::NEG_INFINITY, 1e-12, -0.0] {
             assert!((tanh(x) - x.tanh()).abs() <= 2e-16, "x = {x}");
         }
         assert!(tanh(f64::NAN).is_nan());

@@ -3,7 +3,14 @@
 
 pub mod adam;
 pub mod dataset;
+pub mod experiment;
+pub mod learner;
 pub mod memory;
 pub mod metrics;
 pub mod mlp;
+pub mod policy_controller;
 pub mod projection;
+pub mod relabel;
+pub mod strategy;
+pub mod task_files;
+pub mod tasks;

@@ -45,9 +45,7 @@
 //!   relative to `||g_k||^2`.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
-};
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 
 /// Dot product of two equally long slices.
 #[inline]
@@ -107,14 +105,10 @@ pub fn gem_project<R: AsRef<[f64]>>(
     ridge: f64,
 ) -> Result<Vec<f64>, String> {
     if !(margin.is_finite() && margin >= 0.0) {
-        return Err(format!(
-            "gem_project: margin must be finite and >= 0, got {margin}"
-        ));
+        return Err(format!("gem_project: margin must be finite and >= 0, got {margin}"));
     }
     if !(ridge.is_finite() && ridge >= 0.0) {
-        return Err(format!(
-            "gem_project: ridge must be finite and >= 0, got {ridge}"
-        ));
+        return Err(format!("gem_project: ridge must be finite and >= 0, got {ridge}"));
     }
     if g.iter().any(|x| !x.is_finite()) {
         return Err("gem_project: g is not finite".into());
@@ -160,10 +154,7 @@ pub fn gem_project<R: AsRef<[f64]>>(
 
     // Scaling the objective by a positive constant does not move the minimiser; it keeps
     // clarabel's data near unit size whatever the gradient magnitudes.
-    let scale = (0..t)
-        .map(|i| p[i][i])
-        .fold(0.0_f64, f64::max)
-        .max(f64::MIN_POSITIVE);
+    let scale = (0..t).map(|i| p[i][i]).fold(0.0_f64, f64::max).max(f64::MIN_POSITIVE);
     let v = solve_dual_clarabel(&p, &q, margin, scale)?;
     let v = polish(&p, &q, margin, &v).unwrap_or(v);
 
@@ -177,12 +168,7 @@ pub fn gem_project<R: AsRef<[f64]>>(
 }
 
 /// `min_v 1/2 v' P v + q' v  s.t. v >= margin` with clarabel (data divided by `scale`).
-fn solve_dual_clarabel(
-    p: &[Vec<f64>],
-    q: &[f64],
-    margin: f64,
-    scale: f64,
-) -> Result<Vec<f64>, String> {
+fn solve_dual_clarabel(p: &[Vec<f64>], q: &[f64], margin: f64, scale: f64) -> Result<Vec<f64>, String> {
     let t = q.len();
     // Upper triangle of P in CSC form.
     let mut colptr = Vec::with_capacity(t + 1);
@@ -234,10 +220,7 @@ fn polish(p: &[Vec<f64>], q: &[f64], margin: f64, v: &[f64]) -> Option<Vec<f64>>
         let m = nalgebra::DMatrix::from_fn(n, n, |a, b| p[free[a]][free[b]]);
         let rhs = nalgebra::DVector::from_fn(n, |a, _| {
             let i = free[a];
-            let bound: f64 = (0..t)
-                .filter(|k| !free.contains(k))
-                .map(|k| p[i][k] * margin)
-                .sum();
+            let bound: f64 = (0..t).filter(|k| !free.contains(k)).map(|k| p[i][k] * margin).sum();
             -(q[i] + bound)
         });
         let sol = m.cholesky()?.solve(&rhs);
@@ -249,10 +232,7 @@ fn polish(p: &[Vec<f64>], q: &[f64], margin: f64, v: &[f64]) -> Option<Vec<f64>>
         }
     }
     // Dual feasibility on the bound set: gradient of the objective must be >= 0 there.
-    let pscale = (0..t)
-        .map(|i| p[i][i])
-        .fold(0.0_f64, f64::max)
-        .max(f64::MIN_POSITIVE);
+    let pscale = (0..t).map(|i| p[i][i]).fold(0.0_f64, f64::max).max(f64::MIN_POSITIVE);
     for k in 0..t {
         let grad: f64 = (0..t).map(|j| p[k][j] * out[j]).sum::<f64>() + q[k];
         if !free.contains(&k) && grad < -1e-9 * pscale * vmax {
@@ -294,11 +274,7 @@ mod tests {
             let c = dot(&g0, &r) / dot(&r, &r);
             for i in 0..g.len() {
                 let expect = g0[i] - c * r[i];
-                assert!(
-                    (g[i] - expect).abs() <= 1e-12,
-                    "element {i}: {} vs {expect}",
-                    g[i]
-                );
+                assert!((g[i] - expect).abs() <= 1e-12, "element {i}: {} vs {expect}", g[i]);
             }
             // It actually changed g.
             assert!(g.iter().zip(&g0).any(|(a, b)| a != b));
@@ -383,10 +359,7 @@ mod tests {
                 let y: Vec<f64> = z.iter().zip(&dz).map(|(a, b)| a + 0.05 * b).collect();
                 if mem.iter().all(|m| dot(&y, m) >= 0.0) {
                     let d: f64 = y.iter().zip(&g).map(|(a, b)| (a - b).powi(2)).sum();
-                    assert!(
-                        d >= d_opt - 1e-9,
-                        "found closer feasible point {d} < {d_opt}"
-                    );
+                    assert!(d >= d_opt - 1e-9, "found closer feasible point {d} < {d_opt}");
                 }
             }
             checked += 1;
@@ -402,12 +375,7 @@ mod tests {
             let mut a = g.clone();
             assert!(agem_project(&mut a, &r));
             for i in 0..g.len() {
-                assert!(
-                    (z[i] - a[i]).abs() <= 1e-6,
-                    "element {i}: gem {} agem {}",
-                    z[i],
-                    a[i]
-                );
+                assert!((z[i] - a[i]).abs() <= 1e-6, "element {i}: gem {} agem {}", z[i], a[i]);
             }
         }
     }
@@ -441,11 +409,7 @@ mod tests {
         assert!(dot(&z, &r) >= -1e-18);
         let mut a = g.clone();
         agem_project(&mut a, &r);
-        let err: f64 = z
-            .iter()
-            .zip(&a)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
+        let err: f64 = z.iter().zip(&a).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
         assert!(err <= 1e-12, "max error {err}");
     }
 

@@ -73,10 +73,7 @@ mod tests {
         let cfg = Scenario::paper().vehicle;
         let bike = LinearBicycle::from_config(&cfg);
         let k = bike.understeer_gradient();
-        println!(
-            "Cf {:.1} N/rad, Cr {:.1} N/rad, K {k:.4e} rad/(m/s^2)",
-            bike.cf, bike.cr
-        );
+        println!("Cf {:.1} N/rad, Cr {:.1} N/rad, K {k:.4e} rad/(m/s^2)", bike.cf, bike.cr);
         assert!(k > 0.0 && k < 0.005, "K {k}");
         assert!((bike.wheelbase() - 3.0).abs() < 1e-12);
         // Cf = 2 B C mu m g b / (2 L).
@@ -92,10 +89,7 @@ mod tests {
         let r = bike.steady_state_yaw_rate(0.1, 0.1);
         assert!((r - 0.1 * 0.1 / 3.0).abs() < 1e-6);
         // Odd in delta; understeer lowers the yaw rate below kinematic at speed.
-        assert_eq!(
-            bike.steady_state_yaw_rate(20.0, -0.02),
-            -bike.steady_state_yaw_rate(20.0, 0.02)
-        );
+        assert_eq!(bike.steady_state_yaw_rate(20.0, -0.02), -bike.steady_state_yaw_rate(20.0, 0.02));
         assert!(bike.steady_state_yaw_rate(20.0, 0.02) < 20.0 * 0.02 / 3.0);
     }
 }

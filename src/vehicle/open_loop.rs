@@ -22,18 +22,15 @@ impl SteerProfile {
                 .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    format!("{what} `{s}` is not a finite number in steer profile `{text}`")
-                })
+                .ok_or_else(|| format!("{what} `{s}` is not a finite number in steer profile `{text}`"))
         };
-        let bad =
-            || format!("unknown steer profile `{text}` (expected step:AMP@T0 or sine:AMP:HZ)");
+        let bad = || format!("unknown steer profile `{text}` (expected step:AMP@T0 or sine:AMP:HZ)");
         let (kind, rest) = text.trim().split_once(':').ok_or_else(bad)?;
         match kind {
             "step" => {
-                let (amp, t0) = rest.split_once('@').ok_or_else(|| {
-                    format!("steer profile `{text}`: a step is step:AMP@T0 (missing `@`)")
-                })?;
+                let (amp, t0) = rest
+                    .split_once('@')
+                    .ok_or_else(|| format!("steer profile `{text}`: a step is step:AMP@T0 (missing `@`)"))?;
                 let amplitude = num(amp, "amplitude")?;
                 let t0 = num(t0, "start time")?;
                 if t0 < 0.0 {
@@ -66,9 +63,7 @@ impl SteerProfile {
                     0.0
                 }
             }
-            SteerProfile::Sine { amplitude, hz } => {
-                amplitude * (2.0 * std::f64::consts::PI * hz * t).sin()
-            }
+            SteerProfile::Sine { amplitude, hz } => amplitude * (2.0 * std::f64::consts::PI * hz * t).sin(),
         }
     }
 }
@@ -98,16 +93,7 @@ impl OpenLoopRow {
     pub const CSV_HEADER: &'static str = "t,x,y,psi,vx,vy,r,delta";
 
     fn new(t: f64, s: &VehicleState) -> Self {
-        OpenLoopRow {
-            t,
-            x: s.x,
-            y: s.y,
-            psi: s.psi,
-            vx: s.vx,
-            vy: s.vy,
-            r: s.r,
-            delta: s.delta,
-        }
+        OpenLoopRow { t, x: s.x, y: s.y, psi: s.psi, vx: s.vx, vy: s.vy, r: s.r, delta: s.delta }
     }
 
     /// The row as one CSV line (no newline), full precision.
@@ -140,15 +126,8 @@ pub fn simulate_open_loop(
     let cp = sim.control_period;
     let substeps = ((cp / sim.dt).round() as usize).max(1);
     let dt = cp / substeps as f64;
-    let periods = if duration > 0.0 {
-        (duration / cp + 1e-9).floor() as usize
-    } else {
-        0
-    };
-    let mut s = VehicleState {
-        vx: speed,
-        ..VehicleState::default()
-    };
+    let periods = if duration > 0.0 { (duration / cp + 1e-9).floor() as usize } else { 0 };
+    let mut s = VehicleState { vx: speed, ..VehicleState::default() };
     let mut rows = Vec::with_capacity(periods + 1);
     rows.push(OpenLoopRow::new(0.0, &s));
     for k in 0..periods {
@@ -174,27 +153,12 @@ mod tests {
 
     #[test]
     fn parses_valid_profiles() {
-        assert_eq!(
-            SteerProfile::parse("step:0.05@1.5"),
-            Ok(SteerProfile::Step {
-                amplitude: 0.05,
-                t0: 1.5
-            })
-        );
+        assert_eq!(SteerProfile::parse("step:0.05@1.5"), Ok(SteerProfile::Step { amplitude: 0.05, t0: 1.5 }));
         assert_eq!(
             "step:-0.1@0".parse::<SteerProfile>(),
-            Ok(SteerProfile::Step {
-                amplitude: -0.1,
-                t0: 0.0
-            })
+            Ok(SteerProfile::Step { amplitude: -0.1, t0: 0.0 })
         );
-        assert_eq!(
-            SteerProfile::parse("sine:0.02:0.5"),
-            Ok(SteerProfile::Sine {
-                amplitude: 0.02,
-                hz: 0.5
-            })
-        );
+        assert_eq!(SteerProfile::parse("sine:0.02:0.5"), Ok(SteerProfile::Sine { amplitude: 0.02, hz: 0.5 }));
     }
 
     #[test]
@@ -214,10 +178,7 @@ mod tests {
             "step:inf@1",
         ] {
             let err = SteerProfile::parse(text).expect_err(text);
-            assert!(
-                err.contains(&format!("`{text}`")),
-                "error `{err}` must name `{text}`"
-            );
+            assert!(err.contains(&format!("`{text}`")), "error `{err}` must name `{text}`");
         }
     }
 
@@ -253,15 +214,9 @@ mod tests {
             }
         }
         let last = rows.last().unwrap();
-        assert!(
-            last.delta > 0.029 && last.r > 0.0 && last.y > 0.0,
-            "{last:?}"
-        );
+        assert!(last.delta > 0.029 && last.r > 0.0 && last.y > 0.0, "{last:?}");
         assert!((last.vx - 10.0).abs() < 0.1, "speed held: {}", last.vx);
-        assert_eq!(
-            last.csv_line().split(',').count(),
-            OpenLoopRow::CSV_HEADER.split(',').count()
-        );
+        assert_eq!(last.csv_line().split(',').count(), OpenLoopRow::CSV_HEADER.split(',').count());
     }
 
     #[test]

@@ -85,11 +85,7 @@ impl VehicleState {
 
     /// True if every component is finite.
     pub fn is_finite(&self) -> bool {
-        [
-            self.x, self.y, self.psi, self.vx, self.vy, self.r, self.delta,
-        ]
-        .iter()
-        .all(|v| v.is_finite())
+        [self.x, self.y, self.psi, self.vx, self.vy, self.r, self.delta].iter().all(|v| v.is_finite())
     }
 }
 
@@ -129,10 +125,7 @@ pub struct Plant {
 
 impl Plant {
     pub fn new(cfg: &VehicleConfig, min_slip_speed: f64) -> Self {
-        Plant {
-            cfg: cfg.clone(),
-            min_slip_speed,
-        }
+        Plant { cfg: cfg.clone(), min_slip_speed }
     }
 
     /// Wheelbase L = a + b, m.
@@ -184,10 +177,7 @@ impl Plant {
         let fz_sum = fz[0] + fz[1] + fz[2] + fz[3];
         let pos = self.wheel_positions();
         let (sd, cd) = s.delta.sin_cos();
-        let mut out = WheelForces {
-            fz,
-            ..WheelForces::default()
-        };
+        let mut out = WheelForces { fz, ..WheelForces::default() };
         for i in 0..4 {
             let front = i < 2;
             let (xi, yi) = pos[i];
@@ -197,19 +187,11 @@ impl Plant {
             let steer = if front { s.delta } else { 0.0 };
             let alpha = steer - vyw.atan2(vxw.max(self.min_slip_speed));
             let fy = lateral_force(tyre, alpha, fz[i]);
-            let share = if fz_sum > 0.0 {
-                u.force_cmd * (fz[i] / fz_sum)
-            } else {
-                0.0
-            };
+            let share = if fz_sum > 0.0 { u.force_cmd * (fz[i] / fz_sum) } else { 0.0 };
             let cap = tyre.mu * fz[i];
             let limit = (cap * cap - fy * fy).max(0.0).sqrt();
             let fx = share.clamp(-limit, limit);
-            let (fxb, fyb) = if front {
-                (fx * cd - fy * sd, fx * sd + fy * cd)
-            } else {
-                (fx, fy)
-            };
+            let (fxb, fyb) = if front { (fx * cd - fy * sd, fx * sd + fy * cd) } else { (fx, fy) };
             out.alpha[i] = alpha;
             out.fy[i] = fy;
             out.fx[i] = fx;
@@ -297,30 +279,18 @@ mod tests {
 
     /// Drives from straight at `v0` with the speed controller holding `v_ref` and a constant
     /// steering command; returns the final state and the peak |ay| seen at the RK4 steps.
-    fn drive(
-        sc: &Scenario,
-        v0: f64,
-        v_ref: f64,
-        delta_cmd: f64,
-        duration: f64,
-    ) -> (VehicleState, f64) {
+    fn drive(sc: &Scenario, v0: f64, v_ref: f64, delta_cmd: f64, duration: f64) -> (VehicleState, f64) {
         let p = Plant::new(&sc.vehicle, sc.simulation.min_slip_speed);
         let mut spd = SpeedController::new(&sc.speed_control);
         let dt = sc.simulation.dt;
         let cp = sc.simulation.control_period;
         let n = (cp / dt).round() as usize;
         let periods = (duration / cp).round() as usize;
-        let mut s = VehicleState {
-            vx: v0,
-            ..VehicleState::default()
-        };
+        let mut s = VehicleState { vx: v0, ..VehicleState::default() };
         let mut peak = 0.0_f64;
         for _ in 0..periods {
             let force = spd.force(v_ref, s.vx, cp, p.cfg.mass, p.resistance(s.vx));
-            let u = PlantInput {
-                delta_cmd,
-                force_cmd: force,
-            };
+            let u = PlantInput { delta_cmd, force_cmd: force };
             for _ in 0..n {
                 p.step(&mut s, &u, dt);
                 peak = peak.max(p.lateral_acceleration(&s, &u).abs());
@@ -351,16 +321,8 @@ mod tests {
     fn left_turn_moves_load_to_the_right_wheels() {
         let (_, p) = paper_plant();
         // Left turn: r > 0, ay = vx r > 0.
-        let s = VehicleState {
-            vx: 10.0,
-            r: 0.5,
-            delta: 0.1,
-            ..VehicleState::default()
-        };
-        let u = PlantInput {
-            delta_cmd: 0.1,
-            force_cmd: p.resistance(10.0),
-        };
+        let s = VehicleState { vx: 10.0, r: 0.5, delta: 0.1, ..VehicleState::default() };
+        let u = PlantInput { delta_cmd: 0.1, force_cmd: p.resistance(10.0) };
         let w = p.wheel_forces(&s, &u);
         assert!(w.fz[FR] > w.fz[FL], "front: {:?}", w.fz);
         assert!(w.fz[RR] > w.fz[RL], "rear: {:?}", w.fz);
@@ -373,15 +335,8 @@ mod tests {
     #[test]
     fn positive_steer_gives_positive_yaw_rate_and_force() {
         let (_, p) = paper_plant();
-        let s = VehicleState {
-            vx: 10.0,
-            delta: 0.05,
-            ..VehicleState::default()
-        };
-        let u = PlantInput {
-            delta_cmd: 0.05,
-            force_cmd: 0.0,
-        };
+        let s = VehicleState { vx: 10.0, delta: 0.05, ..VehicleState::default() };
+        let u = PlantInput { delta_cmd: 0.05, force_cmd: 0.0 };
         let d = p.derivative(&s, &u);
         assert!(d.r > 0.0 && d.vy > 0.0, "{d:?}");
         let w = p.wheel_forces(&s, &u);
@@ -396,10 +351,7 @@ mod tests {
         let (v, delta) = (10.0, 0.02);
         let (s, _) = drive(&sc, v, v, delta, 10.0);
         let ay = s.vx * s.r;
-        assert!(
-            ay.abs() < 1.0,
-            "lateral acceleration {ay} too large for a linear test"
-        );
+        assert!(ay.abs() < 1.0, "lateral acceleration {ay} too large for a linear test");
         let theory = bike.steady_state_yaw_rate(s.vx, delta);
         let ratio = s.r / theory;
         println!(
@@ -425,10 +377,7 @@ mod tests {
         close(l.vy, -r.vy, "vy");
         close(l.r, -r.r, "r");
         close(l.delta, -r.delta, "delta");
-        assert!(
-            l.r > 0.1 && l.y > 1.0,
-            "the left step must turn left: {l:?}"
-        );
+        assert!(l.r > 0.1 && l.y > 1.0, "the left step must turn left: {l:?}");
     }
 
     #[test]
@@ -437,10 +386,7 @@ mod tests {
         let (s, peak) = drive(&sc, 15.0, 15.0, 0.3, 5.0);
         let mu_g = sc.vehicle.tyre_front.mu.min(sc.vehicle.tyre_rear.mu) * GRAVITY;
         let ratio = peak / mu_g;
-        println!(
-            "peak |ay| {peak:.4} m/s^2 = {ratio:.4} mu g (final vx {:.3})",
-            s.vx
-        );
+        println!("peak |ay| {peak:.4} m/s^2 = {ratio:.4} mu g (final vx {:.3})", s.vx);
         assert!(s.is_finite());
         assert!((0.8..=1.05).contains(&ratio), "peak ay / (mu g) = {ratio}");
     }
@@ -477,26 +423,15 @@ mod tests {
             assert!(s.delta <= st.max_angle, "delta {}", s.delta);
             prev = s.delta;
         }
-        assert!(
-            (s.delta - st.max_angle).abs() < 1e-6,
-            "saturates at {}",
-            s.delta
-        );
+        assert!((s.delta - st.max_angle).abs() < 1e-6, "saturates at {}", s.delta);
         // Early on the rate limit is active: after 0.1 s delta = max_rate * 0.1.
         let mut s = VehicleState::default();
         for _ in 0..(0.1 / dt).round() as usize {
             p.step(&mut s, &u, dt);
         }
-        assert!(
-            (s.delta - st.max_rate * 0.1).abs() < 1e-9,
-            "delta {}",
-            s.delta
-        );
+        assert!((s.delta - st.max_rate * 0.1).abs() < 1e-9, "delta {}", s.delta);
         // A small command inside the limits is reached exactly.
-        let u = PlantInput {
-            delta_cmd: -0.01,
-            force_cmd: 0.0,
-        };
+        let u = PlantInput { delta_cmd: -0.01, force_cmd: 0.0 };
         let mut s = VehicleState::default();
         for _ in 0..(1.0 / dt) as usize {
             p.step(&mut s, &u, dt);
@@ -518,27 +453,13 @@ mod tests {
     #[test]
     fn friction_ellipse_limits_drive_force() {
         let (_, p) = paper_plant();
-        let s = VehicleState {
-            vx: 10.0,
-            delta: 0.3,
-            ..VehicleState::default()
-        };
-        let u = PlantInput {
-            delta_cmd: 0.3,
-            force_cmd: 30_000.0,
-        };
+        let s = VehicleState { vx: 10.0, delta: 0.3, ..VehicleState::default() };
+        let u = PlantInput { delta_cmd: 0.3, force_cmd: 30_000.0 };
         let w = p.wheel_forces(&s, &u);
         for i in 0..4 {
-            let mu = if i < 2 {
-                p.cfg.tyre_front.mu
-            } else {
-                p.cfg.tyre_rear.mu
-            };
+            let mu = if i < 2 { p.cfg.tyre_front.mu } else { p.cfg.tyre_rear.mu };
             let total = w.fx[i].hypot(w.fy[i]);
-            assert!(
-                total <= mu * w.fz[i] * (1.0 + 1e-9),
-                "wheel {i}: {total} > mu Fz"
-            );
+            assert!(total <= mu * w.fz[i] * (1.0 + 1e-9), "wheel {i}: {total} > mu Fz");
         }
         assert!(w.fx.iter().sum::<f64>() < 30_000.0);
     }

@@ -18,10 +18,7 @@ pub struct SpeedController {
 
 impl SpeedController {
     pub fn new(cfg: &SpeedControlConfig) -> Self {
-        SpeedController {
-            cfg: cfg.clone(),
-            integral: 0.0,
-        }
+        SpeedController { cfg: cfg.clone(), integral: 0.0 }
     }
 
     /// Clears the integral state.
@@ -86,11 +83,7 @@ mod tests {
         // still reduces it.
         c.integral = 100.0;
         assert_eq!(c.acceleration(10.0, 11.0, 0.02), c.cfg.max_accel);
-        assert!(
-            (c.integral - (100.0 - 0.02)).abs() < 1e-12,
-            "{}",
-            c.integral
-        );
+        assert!((c.integral - (100.0 - 0.02)).abs() < 1e-12, "{}", c.integral);
     }
 
     #[test]
@@ -99,10 +92,7 @@ mod tests {
         let mut b = ctl();
         for k in 0..50 {
             let v = 5.0 + 0.1 * k as f64;
-            assert_eq!(
-                a.force(10.0, v, 0.02, 2000.0, 100.0),
-                b.force(10.0, v, 0.02, 2000.0, 100.0)
-            );
+            assert_eq!(a.force(10.0, v, 0.02, 2000.0, 100.0), b.force(10.0, v, 0.02, 2000.0, 100.0));
         }
         let json = serde_json::to_string(&a).unwrap();
         let back: SpeedController = serde_json::from_str(&json).unwrap();

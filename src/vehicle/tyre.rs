@@ -46,10 +46,7 @@ mod tests {
         for &a in &[1e-4, 0.01, 0.05, 0.1, 0.2, 0.5, 1.0] {
             let fp = lateral_force(&t, a, 5000.0);
             let fm = lateral_force(&t, -a, 5000.0);
-            assert!(
-                fp > 0.0,
-                "positive slip must give positive force at a = {a}"
-            );
+            assert!(fp > 0.0, "positive slip must give positive force at a = {a}");
             assert_eq!(fp, -fm, "odd symmetry at a = {a}");
         }
     }

@@ -1,0 +1,48 @@
+//! `lpt collect`: drive the task stream with MPC and write it to a folder.
+
+use crate::learn::task_files::write_stream;
+use crate::learn::tasks::collect;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct CollectArgs {
+    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output folder (tasks.json and task_NNN_{train,test}.csv).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Drive the runs one after another instead of in parallel (same result).
+    #[arg(long)]
+    pub serial: bool,
+}
+
+pub fn run(a: CollectArgs) -> anyhow::Result<()> {
+    let world = super::load_world_seeded(a.scenario.as_deref(), a.seed)?;
+    let t0 = std::time::Instant::now();
+    let stream = collect(&world, !a.serial);
+    write_stream(&a.out, &stream)?;
+    let kept = stream.tasks.len();
+    println!(
+        "collect: {} runs, {kept} kept, {} dropped, {} samples, {:.1} s -> {}",
+        stream.runs.len(),
+        stream.runs.len() - kept,
+        stream.tasks.iter().map(|t| t.train.len() + t.test.len()).sum::<usize>(),
+        t0.elapsed().as_secs_f64(),
+        a.out.display()
+    );
+    for r in stream.runs.iter().filter(|r| !r.kept) {
+        println!(
+            "  dropped run {:>3} {}@{} {}: {}",
+            r.spec.id,
+            r.spec.section,
+            r.spec.speed,
+            r.spec.profile,
+            r.reason.as_deref().unwrap_or("?")
+        );
+    }
+    Ok(())
+}

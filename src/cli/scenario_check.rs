@@ -1,0 +1,58 @@
+//! `lpt scenario check F`: validate a scenario and summarise it.
+
+use crate::vehicle::bicycle::LinearBicycle;
+
+pub fn run(file: &str) -> anyhow::Result<()> {
+    let world = super::load_world(Some(file))?;
+    let s = &world.scenario;
+    let road = &world.road;
+    println!("scenario `{}` ({file}): ok, seed {}", s.name, s.seed);
+    println!(
+        "road: {:.1} m from {} waypoints ({} samples every {} m)",
+        road.length(),
+        s.road.waypoints.len(),
+        road.samples().len(),
+        road.step()
+    );
+    println!("sections:");
+    for sec in road.sections() {
+        println!(
+            "  {:<6} {:>7.1} .. {:>7.1} m  length {:>6.1} m  min radius {:>6.1} m",
+            sec.name,
+            sec.start,
+            sec.end,
+            sec.end - sec.start,
+            road.min_radius(sec.start, sec.end)
+        );
+    }
+    let v = &s.vehicle;
+    let bike = LinearBicycle::from_config(v);
+    println!(
+        "vehicle: m {} kg, Iz {} kg m^2, a {} m, b {} m, h {} m, tracks {}/{} m",
+        v.mass, v.yaw_inertia, v.cg_to_front, v.cg_to_rear, v.cg_height, v.track_front, v.track_rear
+    );
+    println!(
+        "  axle cornering stiffness front {:.0} N/rad, rear {:.0} N/rad; understeer gradient {:.2e} rad/(m/s^2)",
+        bike.cf,
+        bike.cr,
+        bike.understeer_gradient()
+    );
+    println!(
+        "  steering: lag {} s, rate {} rad/s, max {} rad; control period {} s, RK4 step {} s",
+        v.steering.time_constant,
+        v.steering.max_rate,
+        v.steering.max_angle,
+        s.simulation.control_period,
+        s.simulation.dt
+    );
+    let runs: usize = s.tasks.entries.iter().map(|e| e.speeds.len() * e.profiles.len() * e.repetitions).sum();
+    println!(
+        "evaluation: {} at {} m/s ({}); task stream: {runs} runs; learner: {:?} hidden, methods {}",
+        s.evaluation.section,
+        s.evaluation.speed,
+        s.evaluation.profile,
+        s.learner.hidden,
+        s.learner.methods.join(",")
+    );
+    Ok(())
+}

@@ -1,0 +1,77 @@
+//! `lpt track`: one closed-loop episode with a baseline controller.
+
+use crate::episode::{EpisodeSpec, write_trace_csv};
+use anyhow::Context;
+use std::io::Write;
+
+#[derive(clap::Args, Debug)]
+pub struct TrackArgs {
+    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Road section to drive.
+    #[arg(long)]
+    pub section: String,
+    /// Reference speed, m/s.
+    #[arg(long)]
+    pub speed: f64,
+    /// Controller: `mpc` or `pp`.
+    #[arg(long, default_value = "mpc")]
+    pub controller: String,
+    /// Speed profile: constant, sine:AMP:WAVELENGTH or ramp:DELTA.
+    #[arg(long, default_value = "constant")]
+    pub profile: String,
+    /// Print the metrics as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the trace (one row per control step) as CSV.
+    #[arg(long, value_name = "TRACE")]
+    pub csv: Option<std::path::PathBuf>,
+}
+
+pub fn run(a: TrackArgs) -> anyhow::Result<()> {
+    let world = super::load_world(a.scenario.as_deref())?;
+    let mut controller = world.baseline(&a.controller).map_err(anyhow::Error::msg)?;
+    let spec = EpisodeSpec { profile: a.profile.clone(), ..EpisodeSpec::constant(&a.section, a.speed) };
+    let ep = world.drive(spec, controller.as_mut()).map_err(anyhow::Error::msg)?;
+    let m = ep.metrics();
+    if let Some(path) = &a.csv {
+        let mut w = std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("{}: cannot create", path.display()))?,
+        );
+        write_trace_csv(&mut w, ep.trace())?;
+        w.flush()?;
+    }
+    let solve = ep.solve_time_stats();
+    if a.json {
+        let mut v = serde_json::to_value(&m)?;
+        let o = v.as_object_mut().expect("metrics are an object");
+        o.insert("section".into(), a.section.clone().into());
+        o.insert("speed".into(), a.speed.into());
+        o.insert("controller".into(), a.controller.clone().into());
+        o.insert("profile".into(), a.profile.clone().into());
+        if let Some((median, p99)) = solve {
+            o.insert("solve_us".into(), serde_json::json!({ "median": median, "p99": p99 }));
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        let status = match &m.failure {
+            None => "completed".to_string(),
+            Some(f) => format!("FAILED ({f})"),
+        };
+        println!("track {} at {} m/s ({}) with {}: {status}", a.section, a.speed, a.profile, a.controller);
+        println!("  mean |e_y|         {:.4} m", m.mean_abs_ey);
+        println!("  max |e_y|          {:.4} m", m.max_abs_ey);
+        println!("  rms e_y            {:.4} m", m.rms_ey);
+        println!("  max |e_psi|        {:.4} rad", m.max_abs_epsi);
+        println!("  mean |steer rate|  {:.4} rad/s", m.mean_abs_steer_rate);
+        println!("  distance           {:.1} m in {:.2} s ({} steps)", m.distance, m.duration, m.steps);
+        if let Some((median, p99)) = solve {
+            println!(
+                "  QP solve           median {median:.0} us, p99 {p99:.0} us, fallbacks {}",
+                m.fallbacks
+            );
+        }
+    }
+    Ok(())
+}

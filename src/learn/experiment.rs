@@ -1,0 +1,158 @@
+//! The paper's protocol for one method (IV.B-C): learn the tasks in stream order; after each
+//! task k evaluate the b[k][j] row (test MSE on every task j, rad^2) and drive the closed-loop
+//! test episode with the policy. Also the `results.json` document of `lpt experiment`.
+
+use super::learner::{Learner, LearnerStats};
+use super::metrics::MetricsMatrix;
+use super::policy_controller::PolicyController;
+use super::strategy::Method;
+use super::tasks::Task;
+use crate::episode::EpisodeMetrics;
+use crate::world::World;
+use serde::{Deserialize, Serialize};
+
+/// Closed-loop test after learning a task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClosedLoopRecord {
+    /// The task just learned (0-based).
+    pub task: usize,
+    #[serde(flatten)]
+    pub metrics: EpisodeMetrics,
+}
+
+/// Everything measured for one method over the stream.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodResult {
+    pub method: Method,
+    /// b[k][j]: test MSE on task j after learning task k.
+    pub b: MetricsMatrix,
+    pub closed_loop: Vec<ClosedLoopRecord>,
+    /// Memory size after each task (0 without memory).
+    pub memory_size: Vec<usize>,
+    pub stats: LearnerStats,
+}
+
+impl MethodResult {
+    pub fn new(method: Method) -> Self {
+        MethodResult {
+            method,
+            b: MetricsMatrix::new(),
+            closed_loop: Vec::new(),
+            memory_size: Vec::new(),
+            stats: LearnerStats::default(),
+        }
+    }
+
+    /// The `methods.NAME` object of `results.json`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let t = self.b.len();
+        let cl: Vec<serde_json::Value> = self
+            .closed_loop
+            .iter()
+            .map(|c| {
+                serde_json::json!({
+                    "task": c.task,
+                    "completed": c.metrics.completed,
+                    "failure": c.metrics.failure,
+                    "mean_abs_ey": c.metrics.mean_abs_ey,
+                    "max_abs_ey": c.metrics.max_abs_ey,
+                    "rms_ey": c.metrics.rms_ey,
+                    "max_abs_epsi": c.metrics.max_abs_epsi,
+                    "mean_abs_steer_rate": c.metrics.mean_abs_steer_rate,
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "label": self.method.paper_label(),
+            "b": self.b.rows(),
+            "B": (0..t).map(|k| self.b.average_mse(k)).collect::<Vec<_>>(),
+            "bwt": (0..t).map(|k| self.b.backward_transfer(k)).collect::<Vec<_>>(),
+            "forgetting": (0..t).map(|k| self.b.forgetting(k)).collect::<Vec<_>>(),
+            "closed_loop": cl,
+            "memory_size": self.memory_size,
+            "steps": self.stats.steps,
+            "projections": self.stats.projections,
+        })
+    }
+}
+
+/// The learner's policy as a controller named after its method.
+pub fn policy_controller(world: &World, learner: &Learner) -> PolicyController {
+    PolicyController {
+        name: learner.method.name().to_string(),
+        policy: learner.policy.clone(),
+        lookahead: world.scenario.tasks.lookahead,
+        max_steer: world.scenario.vehicle.steering.max_angle,
+    }
+}
+
+/// The b row (test MSE of every task) and the closed-loop test of the learner's policy.
+pub fn evaluate(world: &World, tasks: &[Task], learner: &Learner) -> (Vec<f64>, EpisodeMetrics) {
+    let row = tasks.iter().map(|t| learner.policy.mse(&t.test)).collect();
+    let mut ctrl = policy_controller(world, learner);
+    let metrics =
+        world.drive(world.evaluation_spec(), &mut ctrl).expect("evaluation section exists").metrics();
+    (row, metrics)
+}
+
+/// Record the evaluation after the learner's latest task into `result`.
+pub fn record(world: &World, tasks: &[Task], learner: &Learner, result: &mut MethodResult) {
+    let (row, metrics) = evaluate(world, tasks, learner);
+    result.b.push_row(row);
+    result.closed_loop.push(ClosedLoopRecord { task: learner.learned.saturating_sub(1), metrics });
+    result.memory_size.push(learner.memory.as_ref().map_or(0, |m| m.len()));
+    result.stats = learner.stats.clone();
+}
+
+/// Wall-clock timing of a method's run (reported apart from the deterministic results).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct MethodTiming {
+    /// Time spent in training steps and memory updates, s.
+    pub train_seconds: f64,
+    /// Time spent evaluating (b rows and closed-loop tests), s.
+    pub eval_seconds: f64,
+    /// Current-task training samples per second of training time.
+    pub samples_per_second: f64,
+}
+
+/// Run the whole protocol for one method; `on_task(k)` is called after each task.
+pub fn run_method(
+    world: &World,
+    tasks: &[Task],
+    method: Method,
+    seed: u64,
+    on_task: &(dyn Fn(usize) + Sync),
+) -> (MethodResult, Learner, MethodTiming) {
+    let mut learner = Learner::new(method, &world.scenario.learner, seed);
+    let mut result = MethodResult::new(method);
+    let mut timing = MethodTiming::default();
+    for k in 0..tasks.len() {
+        let t0 = std::time::Instant::now();
+        learner.learn_task(tasks, k);
+        let t1 = std::time::Instant::now();
+        record(world, tasks, &learner, &mut result);
+        timing.train_seconds += (t1 - t0).as_secs_f64();
+        timing.eval_seconds += t1.elapsed().as_secs_f64();
+        on_task(k);
+    }
+    timing.samples_per_second = learner.stats.samples as f64 / timing.train_seconds.max(1e-9);
+    (result, learner, timing)
+}
+
+/// The `results.json` document: deterministic, no wall-clock figures.
+pub fn results_json(
+    scenario: &str,
+    seed: u64,
+    methods: &[MethodResult],
+    baselines: &[(String, EpisodeMetrics)],
+) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    for r in methods {
+        m.insert(r.method.name().to_string(), r.to_json());
+    }
+    let mut b = serde_json::Map::new();
+    for (name, metrics) in baselines {
+        b.insert(name.clone(), serde_json::to_value(metrics).expect("metrics serialise"));
+    }
+    serde_json::json!({ "scenario": scenario, "seed": seed, "methods": m, "baselines": b })
+}

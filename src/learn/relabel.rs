@@ -1,0 +1,129 @@
+//! Hindsight relabelling (paper III, eq. 5): the driven trajectory is taken as the reference
+//! path, so every sample is perfect tracking.
+//!
+//! For step k with pose (X_k, Y_k, psi_k) and arc length s_k along the driven path, the preview
+//! point P is the path point at s_k + L (L = lookahead, linear interpolation between logged
+//! positions), expressed in the vehicle frame:
+//!
+//!   x_ref =  cos(psi_k) (P_x - X_k) + sin(psi_k) (P_y - Y_k)
+//!   y_ref = -sin(psi_k) (P_x - X_k) + cos(psi_k) (P_y - Y_k)
+//!
+//! The state is s_k = [x_ref, y_ref, vx, vy, r] and the action a_k = the commanded steering.
+//! Steps whose preview point would lie beyond the end of the log are dropped.
+
+/// One logged pose and the command applied there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoggedStep {
+    pub x: f64,
+    pub y: f64,
+    pub psi: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub r: f64,
+    pub delta_cmd: f64,
+}
+
+/// Express a world point in the vehicle frame of pose (x, y, psi).
+pub fn to_vehicle_frame(x: f64, y: f64, psi: f64, px: f64, py: f64) -> [f64; 2] {
+    let (s, c) = psi.sin_cos();
+    let (dx, dy) = (px - x, py - y);
+    [c * dx + s * dy, -s * dx + c * dy]
+}
+
+/// Relabel a log into (state, action) pairs with preview distance `lookahead` (m).
+pub fn relabel(log: &[LoggedStep], lookahead: f64) -> Vec<([f64; 5], f64)> {
+    if log.len() < 2 {
+        return Vec::new();
+    }
+    let mut arc = Vec::with_capacity(log.len());
+    arc.push(0.0);
+    for w in log.windows(2) {
+        let d = ((w[1].x - w[0].x).powi(2) + (w[1].y - w[0].y).powi(2)).sqrt();
+        arc.push(arc.last().copied().unwrap_or(0.0) + d);
+    }
+    let total = *arc.last().unwrap_or(&0.0);
+    let mut out = Vec::with_capacity(log.len());
+    let mut j = 0; // segment index, advances monotonically
+    for (k, step) in log.iter().enumerate() {
+        let target = arc[k] + lookahead;
+        if target > total {
+            break;
+        }
+        while j + 1 < arc.len() - 1 && arc[j + 1] < target {
+            j += 1;
+        }
+        let seg = (arc[j + 1] - arc[j]).max(1e-12);
+        let u = ((target - arc[j]) / seg).clamp(0.0, 1.0);
+        let px = log[j].x + u * (log[j + 1].x - log[j].x);
+        let py = log[j].y + u * (log[j + 1].y - log[j].y);
+        let [x_ref, y_ref] = to_vehicle_frame(step.x, step.y, step.psi, px, py);
+        out.push(([x_ref, y_ref, step.vx, step.vy, step.r], step.delta_cmd));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A vehicle driving a counter-clockwise circle of radius R, heading tangent, logged every
+    /// `ds` metres: the preview point at arc L is at angle theta = L / R on the circle, i.e. in the
+    /// vehicle frame x = R sin(theta), y = R (1 - cos(theta)) (chord geometry; the polyline
+    /// interpolation error is O(ds^2 / R)).
+    #[test]
+    fn preview_point_on_a_circle_is_where_geometry_says() {
+        let (radius, ds, lookahead) = (20.0, 0.05, 2.0);
+        let log: Vec<LoggedStep> = (0..2000)
+            .map(|i| {
+                let th = i as f64 * ds / radius;
+                LoggedStep {
+                    x: radius * th.sin(),
+                    y: radius * (1.0 - th.cos()),
+                    psi: th,
+                    vx: 10.0,
+                    vy: 0.1,
+                    r: 0.5,
+                    delta_cmd: 0.15,
+                }
+            })
+            .collect();
+        let samples = relabel(&log, lookahead);
+        // Chord-based arc differs from the true arc by O(ds^2/R^2); allow 1 mm.
+        let th = lookahead / radius;
+        let (ex, ey) = (radius * th.sin(), radius * (1.0 - th.cos()));
+        assert!(samples.len() > 1900 && samples.len() < 2000, "{}", samples.len());
+        for (state, action) in &samples {
+            assert!((state[0] - ex).abs() < 1e-3, "x_ref {} vs {ex}", state[0]);
+            assert!((state[1] - ey).abs() < 1e-3, "y_ref {} vs {ey}", state[1]);
+            assert_eq!((state[2], state[3], state[4], *action), (10.0, 0.1, 0.5, 0.15));
+        }
+    }
+
+    #[test]
+    fn straight_log_previews_straight_ahead_and_drops_the_tail() {
+        let log: Vec<LoggedStep> = (0..100)
+            .map(|i| LoggedStep {
+                x: i as f64 * 0.1,
+                y: 5.0,
+                psi: 0.0,
+                vx: 5.0,
+                vy: 0.0,
+                r: 0.0,
+                delta_cmd: 0.0,
+            })
+            .collect();
+        let s = relabel(&log, 2.0);
+        assert_eq!(s.len(), 80); // steps 0..=79 have a point 2 m ahead within 9.9 m
+        for (st, _) in &s {
+            assert!((st[0] - 2.0).abs() < 1e-9 && st[1].abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn vehicle_frame_rotation() {
+        let p = to_vehicle_frame(1.0, 1.0, std::f64::consts::FRAC_PI_2, 1.0, 3.0);
+        assert!((p[0] - 2.0).abs() < 1e-12 && p[1].abs() < 1e-12);
+        let q = to_vehicle_frame(0.0, 0.0, 0.0, 0.0, 1.0);
+        assert!(q[0].abs() < 1e-12 && (q[1] - 1.0).abs() < 1e-12); // left is +y
+    }
+}

@@ -1,0 +1,139 @@
+//! The on-disk form of a collected task stream (`lpt collect --out DIR`), readable back by
+//! `lpt experiment --tasks DIR`, and by any other tool:
+//!
+//! - `DIR/tasks.json`: a list with one object per planned run: `id`, `section`, `speed`,
+//!   `profile`, `repetition`, `initial_offset`, `kept`, `reason`, `task` (index among kept runs
+//!   or null), `train`, `test`, `samples` (sample counts);
+//! - per kept run `DIR/task_NNN_train.csv` and `DIR/task_NNN_test.csv` (NNN = the run id) with
+//!   the header `x_ref,y_ref,vx,vy,r,delta` (SI units, shortest round-trip decimals, so reading
+//!   back gives the same bits).
+
+use super::dataset::{Dataset, Sample};
+use super::tasks::{RunRecord, RunSpec, Task, TaskStream};
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::Path;
+
+/// One row of `tasks.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskFileEntry {
+    pub id: usize,
+    pub section: String,
+    pub speed: f64,
+    pub profile: String,
+    pub repetition: usize,
+    pub initial_offset: f64,
+    pub kept: bool,
+    pub reason: Option<String>,
+    pub task: Option<usize>,
+    pub train: usize,
+    pub test: usize,
+    pub samples: usize,
+}
+
+pub const CSV_HEADER: &str = "x_ref,y_ref,vx,vy,r,delta";
+
+fn csv_name(id: usize, part: &str) -> String {
+    format!("task_{id:03}_{part}.csv")
+}
+
+fn write_csv(path: &Path, data: &Dataset) -> anyhow::Result<()> {
+    let mut w = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("{}: cannot create", path.display()))?,
+    );
+    writeln!(w, "{CSV_HEADER}")?;
+    for s in &data.samples {
+        let [a, b, c, d, e] = s.state;
+        writeln!(w, "{a},{b},{c},{d},{e},{}", s.action)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn read_csv(path: &Path) -> anyhow::Result<Dataset> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut lines = text.lines();
+    if lines.next() != Some(CSV_HEADER) {
+        bail!("{}:1: expected the header `{CSV_HEADER}`", path.display());
+    }
+    let mut samples = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let v: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
+        match v {
+            Ok(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => {
+                samples.push(Sample { state: [v[0], v[1], v[2], v[3], v[4]], action: v[5] })
+            }
+            _ => bail!("{}:{}: expected 6 finite numbers", path.display(), i + 2),
+        }
+    }
+    Ok(Dataset { samples })
+}
+
+/// Write a stream to `dir` (created if needed).
+pub fn write_stream(dir: &Path, stream: &TaskStream) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let mut entries = Vec::new();
+    for rec in &stream.runs {
+        let task = rec.task.map(|i| &stream.tasks[i]);
+        let (train, test) = task.map_or((0, 0), |t| (t.train.len(), t.test.len()));
+        let s = &rec.spec;
+        entries.push(TaskFileEntry {
+            id: s.id,
+            section: s.section.clone(),
+            speed: s.speed,
+            profile: s.profile.clone(),
+            repetition: s.repetition,
+            initial_offset: s.initial_offset,
+            kept: rec.kept,
+            reason: rec.reason.clone(),
+            task: rec.task,
+            train,
+            test,
+            samples: train + test,
+        });
+        if let Some(t) = task {
+            write_csv(&dir.join(csv_name(s.id, "train")), &t.train)?;
+            write_csv(&dir.join(csv_name(s.id, "test")), &t.test)?;
+        }
+    }
+    let path = dir.join("tasks.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&entries)? + "\n")
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}
+
+/// Read a stream written by [`write_stream`].
+pub fn read_stream(dir: &Path) -> anyhow::Result<TaskStream> {
+    let path = dir.join("tasks.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let entries: Vec<TaskFileEntry> =
+        serde_json::from_str(&text).with_context(|| format!("{}: not a task list", path.display()))?;
+    let mut runs = Vec::new();
+    let mut tasks = Vec::new();
+    for e in entries {
+        let spec = RunSpec {
+            id: e.id,
+            section: e.section,
+            speed: e.speed,
+            profile: e.profile,
+            repetition: e.repetition,
+            initial_offset: e.initial_offset,
+        };
+        let task = if e.kept {
+            let index = tasks.len();
+            if e.task != Some(index) {
+                bail!("{}: run {} says task {:?}, expected {index}", path.display(), e.id, e.task);
+            }
+            let train = read_csv(&dir.join(csv_name(e.id, "train")))?;
+            let test = read_csv(&dir.join(csv_name(e.id, "test")))?;
+            tasks.push(Task { index, run: spec.clone(), train, test });
+            Some(index)
+        } else {
+            None
+        };
+        runs.push(RunRecord { spec, kept: e.kept, reason: e.reason, task });
+    }
+    Ok(TaskStream { runs, tasks })
+}

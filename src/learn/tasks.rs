@@ -1,0 +1,170 @@
+//! The task stream (paper III-IV.A): MPC drives every planned run; failed runs are dropped
+//! with their reason; each kept run, relabelled (eq. 5) and split into train and test by
+//! contiguous blocks, is one task.
+//!
+//! The plan is every (section, speed, profile, repetition) of the scenario's `tasks.entries`,
+//! shuffled with the seed when `tasks.shuffle` is set; a run's id is its position in the
+//! stream. Each run starts with a seeded lateral offset in [-initial_offset, initial_offset].
+//! Runs are independent and deterministic, so collecting them in parallel (rayon, results
+//! merged in id order) gives exactly the serial result.
+
+use super::dataset::{Dataset, Sample, split_blocks};
+use super::relabel::{LoggedStep, relabel};
+use crate::episode::EpisodeSpec;
+use crate::world::World;
+use rand::RngExt;
+use rand::seq::SliceRandom;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// One planned run of the stream.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    /// Position in the stream.
+    pub id: usize,
+    pub section: String,
+    pub speed: f64,
+    pub profile: String,
+    pub repetition: usize,
+    /// Initial lateral offset, m.
+    pub initial_offset: f64,
+}
+
+/// A run after driving it: kept (a task) or dropped with the failure reason.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub spec: RunSpec,
+    pub kept: bool,
+    /// Failure reason of a dropped run.
+    pub reason: Option<String>,
+    /// Index of the task among kept runs.
+    pub task: Option<usize>,
+}
+
+/// A learning task: one kept run's relabelled samples, split into train and test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Task {
+    /// Index among tasks (0-based).
+    pub index: usize,
+    /// The run it came from.
+    pub run: RunSpec,
+    pub train: Dataset,
+    pub test: Dataset,
+}
+
+impl Task {
+    /// Short label, e.g. `S2@7.5 sine:1.5:80`.
+    pub fn label(&self) -> String {
+        format!("{}@{} {}", self.run.section, self.run.speed, self.run.profile)
+    }
+}
+
+/// All runs of the stream and the tasks kept from them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskStream {
+    pub runs: Vec<RunRecord>,
+    pub tasks: Vec<Task>,
+}
+
+/// The runs the scenario plans, in stream order.
+pub fn plan(world: &World) -> Vec<RunSpec> {
+    let s = &world.scenario;
+    let mut combos = Vec::new();
+    for e in &s.tasks.entries {
+        for &speed in &e.speeds {
+            for profile in &e.profiles {
+                for repetition in 0..e.repetitions {
+                    combos.push((e.section.clone(), speed, profile.clone(), repetition));
+                }
+            }
+        }
+    }
+    if s.tasks.shuffle {
+        combos.shuffle(&mut crate::seed::rng(s.seed, "task-order", 0));
+    }
+    combos
+        .into_iter()
+        .enumerate()
+        .map(|(id, (section, speed, profile, repetition))| {
+            let mut rng = crate::seed::rng(s.seed, "run-offset", id as u64);
+            let initial_offset = s.tasks.initial_offset * (2.0 * rng.random::<f64>() - 1.0);
+            RunSpec { id, section, speed, profile, repetition, initial_offset }
+        })
+        .collect()
+}
+
+/// Drive one run with a fresh MPC; `Ok(samples)` when it completed, `Err(reason)` otherwise.
+pub fn drive_run(world: &World, run: &RunSpec) -> Result<Vec<Sample>, String> {
+    let spec = EpisodeSpec {
+        section: run.section.clone(),
+        speed: run.speed,
+        profile: run.profile.clone(),
+        initial_offset: run.initial_offset,
+    };
+    let mut mpc = world.baseline("mpc")?;
+    let ep = world.drive(spec, mpc.as_mut())?;
+    if let Some(Err(f)) = ep.outcome() {
+        return Err(f.to_string());
+    }
+    let log: Vec<LoggedStep> = ep
+        .trace()
+        .iter()
+        .map(|r| LoggedStep {
+            x: r.x,
+            y: r.y,
+            psi: r.psi,
+            vx: r.vx,
+            vy: r.vy,
+            r: r.r,
+            delta_cmd: r.delta_cmd,
+        })
+        .collect();
+    Ok(relabel(&log, world.scenario.tasks.lookahead)
+        .into_iter()
+        .map(|(state, action)| Sample { state, action })
+        .collect())
+}
+
+/// Turn driven runs into the stream: keep completed runs as tasks, split by contiguous blocks.
+fn assemble(world: &World, runs: Vec<RunSpec>, results: Vec<Result<Vec<Sample>, String>>) -> TaskStream {
+    let t = &world.scenario.tasks;
+    let mut records = Vec::new();
+    let mut tasks = Vec::new();
+    for (spec, result) in runs.into_iter().zip(results) {
+        match result {
+            Ok(samples) if samples.len() >= 10 => {
+                let (train_idx, test_idx) = split_blocks(samples.len(), t.test_fraction, t.test_blocks);
+                let pick = |idx: &[usize]| Dataset { samples: idx.iter().map(|&i| samples[i]).collect() };
+                let index = tasks.len();
+                records.push(RunRecord { spec: spec.clone(), kept: true, reason: None, task: Some(index) });
+                tasks.push(Task { index, run: spec, train: pick(&train_idx), test: pick(&test_idx) });
+            }
+            Ok(samples) => records.push(RunRecord {
+                spec,
+                kept: false,
+                reason: Some(format!("too few samples ({})", samples.len())),
+                task: None,
+            }),
+            Err(reason) => records.push(RunRecord { spec, kept: false, reason: Some(reason), task: None }),
+        }
+    }
+    TaskStream { runs: records, tasks }
+}
+
+/// Collect the whole stream. `parallel` uses rayon; the result is identical either way.
+pub fn collect(world: &World, parallel: bool) -> TaskStream {
+    let runs = plan(world);
+    let results: Vec<_> = if parallel {
+        runs.par_iter().map(|r| drive_run(world, r)).collect()
+    } else {
+        runs.iter().map(|r| drive_run(world, r)).collect()
+    };
+    assemble(world, runs, results)
+}
+
+/// Collect only the first `n` planned runs (for stepping through the stream).
+pub fn collect_first(world: &World, n: usize) -> TaskStream {
+    let runs: Vec<RunSpec> = plan(world).into_iter().take(n).collect();
+    let results = runs.iter().map(|r| drive_run(world, r)).collect();
+    assemble(world, runs, results)
+}

@@ -1,0 +1,68 @@
+//! A loaded scenario together with its built road: what every simulation needs.
+
+use crate::control::Controller;
+use crate::control::mpc::Mpc;
+use crate::control::pure_pursuit::PurePursuit;
+use crate::episode::{Episode, EpisodeMetrics, EpisodeSpec};
+use crate::road::Road;
+use crate::scenario::Scenario;
+use std::sync::Arc;
+
+/// Scenario plus road, shared (cheaply cloned) by episodes.
+#[derive(Debug, Clone)]
+pub struct World {
+    pub scenario: Scenario,
+    pub road: Arc<Road>,
+}
+
+/// The built-in baseline controllers, by name.
+pub const BASELINES: [&str; 2] = ["pp", "mpc"];
+
+impl World {
+    /// Build the road of a validated scenario. The error names the field.
+    pub fn new(scenario: Scenario) -> Result<Self, String> {
+        let road =
+            Road::from_config(&scenario.road).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
+        Ok(World { scenario, road: Arc::new(road) })
+    }
+
+    /// A baseline controller by name: `pp` (pure pursuit) or `mpc` (dynamic MPC).
+    pub fn baseline(&self, name: &str) -> Result<Box<dyn Controller>, String> {
+        let s = &self.scenario;
+        match name {
+            "pp" => Ok(Box::new(PurePursuit::new(&s.pure_pursuit, &s.vehicle))),
+            "mpc" => Ok(Box::new(Mpc::new(&s.mpc, &s.vehicle))),
+            other => Err(format!("unknown controller `{other}` (expected pp or mpc)")),
+        }
+    }
+
+    /// A new episode of this world.
+    pub fn episode(&self, spec: EpisodeSpec) -> Result<Episode, String> {
+        Episode::new(&self.scenario, self.road.clone(), spec)
+    }
+
+    /// Run one episode to its end with a fresh controller state.
+    pub fn drive(&self, spec: EpisodeSpec, controller: &mut dyn Controller) -> Result<Episode, String> {
+        let mut ep = self.episode(spec)?;
+        controller.reset();
+        ep.run(controller);
+        Ok(ep)
+    }
+
+    /// The scenario's closed-loop test episode (paper: S1 at 10 m/s).
+    pub fn evaluation_spec(&self) -> EpisodeSpec {
+        let e = &self.scenario.evaluation;
+        EpisodeSpec {
+            section: e.section.clone(),
+            speed: e.speed,
+            profile: e.profile.clone(),
+            initial_offset: 0.0,
+        }
+    }
+
+    /// Metrics of a baseline on the evaluation episode.
+    pub fn evaluate_baseline(&self, name: &str) -> Result<EpisodeMetrics, String> {
+        let mut c = self.baseline(name)?;
+        Ok(self.drive(self.evaluation_spec(), c.as_mut())?.metrics())
+    }
+}

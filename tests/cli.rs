@@ -1,0 +1,146 @@
+//! End-to-end tests of the `lpt` binary: stable CLI output and clean errors.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn lpt(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lpt")).args(args).output().expect("run lpt")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("lpt-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn scenario_text() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quick.toml")).unwrap()
+}
+
+#[test]
+fn track_json_has_the_stable_keys() {
+    let out = lpt(&[
+        "track",
+        "--scenario",
+        "quick",
+        "--section",
+        "S2",
+        "--speed",
+        "8",
+        "--controller",
+        "mpc",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for key in
+        ["completed", "failure", "mean_abs_ey", "max_abs_ey", "rms_ey", "max_abs_epsi", "mean_abs_steer_rate"]
+    {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert_eq!(v["completed"], serde_json::Value::Bool(true), "{v}");
+    let solve = &v["solve_us"];
+    assert!(
+        solve["median"].as_f64().unwrap() > 0.0
+            && solve["p99"].as_f64().unwrap() >= solve["median"].as_f64().unwrap()
+    );
+}
+
+#[test]
+fn track_writes_a_trace_csv() {
+    let csv = tmp("trace.csv");
+    let out = lpt(&[
+        "track",
+        "--scenario",
+        "quick",
+        "--section",
+        "S2",
+        "--speed",
+        "8",
+        "--controller",
+        "pp",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("t,s,x,y,psi,vx,vy,r,delta_cmd,delta,e_y,e_psi"));
+    assert!(lines.count() > 100);
+}
+
+#[test]
+fn sim_writes_the_documented_columns() {
+    let csv = tmp("sim.csv");
+    let out = lpt(&[
+        "sim",
+        "--speed",
+        "10",
+        "--steer",
+        "step:0.02@1.0",
+        "--duration",
+        "3",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "t,x,y,psi,vx,vy,r,delta");
+    // A left step gives a positive yaw rate at the end (ISO 8855).
+    let last: Vec<f64> = lines.last().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    assert!(last[6] > 0.0 && last[7] > 0.0, "{last:?}");
+}
+
+#[test]
+fn scenario_check_summarises() {
+    let out = lpt(&["scenario", "check", concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper.toml")]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    for needle in ["road:", "S1", "S2", "S3", "min radius", "vehicle:"] {
+        assert!(text.contains(needle), "missing {needle} in\n{text}");
+    }
+}
+
+/// Writes `text` to a file, runs `scenario check` on it and returns (exit code, stderr).
+fn check_bad(name: &str, text: &str) -> (i32, String) {
+    let path = tmp(name);
+    std::fs::write(&path, text).unwrap();
+    let out = lpt(&["scenario", "check", path.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    (out.status.code().unwrap_or(-1), stderr)
+}
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).unwrap() + 1
+}
+
+#[test]
+fn malformed_scenarios_exit_nonzero_with_line_and_field() {
+    let base = scenario_text();
+
+    let bad = base.replacen("mass = 2000.0", "mass = = 2000.0", 1);
+    let (code, err) = check_bad("syntax.toml", &bad);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains(&format!("syntax.toml:{}:", line_of(&bad, "mass = = "))), "{err}");
+
+    let bad = base.replacen("cg_height = 0.35", "cg_height = 0.35\ncg_hieght = 0.4", 1);
+    let (code, err) = check_bad("unknown.toml", &bad);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("cg_hieght"), "{err}");
+    assert!(err.contains(&format!("unknown.toml:{}:", line_of(&bad, "cg_hieght"))), "{err}");
+
+    let bad = base.replacen("control_period = 0.02", "control_period = 5.0", 1);
+    let (code, err) = check_bad("range.toml", &bad);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("simulation.control_period"), "{err}");
+    assert!(err.contains(&format!("range.toml:{}:", line_of(&bad, "control_period = 5.0"))), "{err}");
+}
+
+#[test]
+fn missing_file_is_a_clean_error() {
+    let out = lpt(&["scenario", "check", "/nonexistent/x.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no such scenario file"));
+}

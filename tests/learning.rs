@@ -1,0 +1,60 @@
+//! The continual learner end to end on `scenarios/quick.toml` (issue 3).
+
+use lpt::learn::experiment::{results_json, run_method};
+use lpt::learn::strategy::Method;
+use lpt::learn::task_files::{read_stream, write_stream};
+use lpt::learn::tasks::collect;
+use lpt::scenario::Scenario;
+use lpt::world::World;
+
+fn quick() -> World {
+    World::new(Scenario::quick()).unwrap()
+}
+
+#[test]
+fn parallel_and_serial_collection_are_identical_and_files_round_trip() {
+    let w = quick();
+    let par = collect(&w, true);
+    let ser = collect(&w, false);
+    assert_eq!(par, ser);
+    assert!(par.tasks.len() >= 4, "quick scenario keeps {} tasks", par.tasks.len());
+    let dir = std::env::temp_dir().join(format!("lpt-tasks-{}", std::process::id()));
+    write_stream(&dir, &par).unwrap();
+    let back = read_stream(&dir).unwrap();
+    assert_eq!(back, par, "reading a collection back gives the same bits");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_paper_methods_learn_policies_that_complete_the_test_episode() {
+    let w = quick();
+    let stream = collect(&w, true);
+    for m in [Method::Naive, Method::Agem, Method::AgemMe] {
+        let (r, learner, _) = run_method(&w, &stream.tasks, m, w.scenario.seed, &|_| {});
+        let t = stream.tasks.len();
+        assert_eq!(r.b.len(), t);
+        assert_eq!(learner.learned, t);
+        let last = &r.closed_loop.last().unwrap().metrics;
+        assert!(last.completed, "{}: {:?}", m.name(), last.failure);
+        // Learning works: the final average test MSE is far below the untrained scale (0.2 rad)^2.
+        let b_final = r.b.average_mse(t - 1);
+        assert!(b_final < 1e-3, "{}: B = {b_final}", m.name());
+        if m.uses_memory() {
+            assert!(r.memory_size.last().copied().unwrap() > 0);
+        }
+    }
+}
+
+#[test]
+fn same_seed_gives_bit_identical_results_json() {
+    let w = quick();
+    let run = || {
+        let stream = collect(&w, true);
+        let results: Vec<_> = [Method::Naive, Method::AgemMe]
+            .iter()
+            .map(|m| run_method(&w, &stream.tasks, *m, w.scenario.seed, &|_| {}).0)
+            .collect();
+        serde_json::to_string(&results_json("quick", w.scenario.seed, &results, &[])).unwrap()
+    };
+    assert_eq!(run(), run());
+}
