@@ -11,4 +11,5 @@ pub mod road;
 pub mod scenario;
 pub mod seed;
 pub mod vehicle;
+pub mod workbench;
 pub mod world;

@@ -5,6 +5,8 @@
 
 mod collect;
 mod experiment;
+mod memory;
+mod run;
 mod scenario_check;
 mod sim;
 mod track;
@@ -30,6 +32,11 @@ pub enum Command {
     Collect(collect::CollectArgs),
     /// Run the continual-learning protocol for several methods and write results.json.
     Experiment(experiment::ExperimentArgs),
+    /// Execute a workbench script headless: one command per line (collect, learn, evaluate,
+    /// method, controller, episode, tick, run, stop, save, load, assert; `#` comments).
+    Run(run::RunArgs),
+    /// Export the episodic memory of a save as CSV (entries and decision log).
+    Memory(memory::MemoryArgs),
     /// Scenario files.
     Scenario {
         #[command(subcommand)]
@@ -76,6 +83,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Sim(a)) => sim::run(a),
         Some(Command::Collect(a)) => collect::run(a),
         Some(Command::Experiment(a)) => experiment::run(a),
+        Some(Command::Run(a)) => run::run(a),
+        Some(Command::Memory(a)) => memory::run(a),
         Some(Command::Scenario { action: ScenarioAction::Check { file } }) => scenario_check::run(&file),
     }
 }

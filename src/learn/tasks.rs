@@ -93,16 +93,19 @@ pub fn plan(world: &World) -> Vec<RunSpec> {
         .collect()
 }
 
-/// Drive one run with a fresh MPC; `Ok(samples)` when it completed, `Err(reason)` otherwise.
-pub fn drive_run(world: &World, run: &RunSpec) -> Result<Vec<Sample>, String> {
-    let spec = EpisodeSpec {
+/// The episode a planned run drives.
+pub fn run_episode_spec(run: &RunSpec) -> EpisodeSpec {
+    EpisodeSpec {
         section: run.section.clone(),
         speed: run.speed,
         profile: run.profile.clone(),
         initial_offset: run.initial_offset,
-    };
-    let mut mpc = world.baseline("mpc")?;
-    let ep = world.drive(spec, mpc.as_mut())?;
+    }
+}
+
+/// The relabelled samples of a finished collection episode: `Ok(samples)` when it completed,
+/// `Err(reason)` otherwise.
+pub fn episode_samples(world: &World, ep: &crate::episode::Episode) -> Result<Vec<Sample>, String> {
     if let Some(Err(f)) = ep.outcome() {
         return Err(f.to_string());
     }
@@ -125,30 +128,55 @@ pub fn drive_run(world: &World, run: &RunSpec) -> Result<Vec<Sample>, String> {
         .collect())
 }
 
-/// Turn driven runs into the stream: keep completed runs as tasks, split by contiguous blocks.
-fn assemble(world: &World, runs: Vec<RunSpec>, results: Vec<Result<Vec<Sample>, String>>) -> TaskStream {
-    let t = &world.scenario.tasks;
-    let mut records = Vec::new();
-    let mut tasks = Vec::new();
-    for (spec, result) in runs.into_iter().zip(results) {
+/// Drive one run with a fresh MPC; `Ok(samples)` when it completed, `Err(reason)` otherwise.
+pub fn drive_run(world: &World, run: &RunSpec) -> Result<Vec<Sample>, String> {
+    let mut mpc = world.baseline("mpc")?;
+    let ep = world.drive(run_episode_spec(run), mpc.as_mut())?;
+    episode_samples(world, &ep)
+}
+
+impl TaskStream {
+    /// An empty stream.
+    pub fn new() -> Self {
+        TaskStream { runs: Vec::new(), tasks: Vec::new() }
+    }
+
+    /// Append one driven run: a completed run with at least 10 samples becomes the next task
+    /// (split into train and test by contiguous blocks); any other run is dropped with its reason.
+    pub fn push_run(&mut self, world: &World, spec: RunSpec, result: Result<Vec<Sample>, String>) {
+        let t = &world.scenario.tasks;
         match result {
             Ok(samples) if samples.len() >= 10 => {
                 let (train_idx, test_idx) = split_blocks(samples.len(), t.test_fraction, t.test_blocks);
                 let pick = |idx: &[usize]| Dataset { samples: idx.iter().map(|&i| samples[i]).collect() };
-                let index = tasks.len();
-                records.push(RunRecord { spec: spec.clone(), kept: true, reason: None, task: Some(index) });
-                tasks.push(Task { index, run: spec, train: pick(&train_idx), test: pick(&test_idx) });
+                let index = self.tasks.len();
+                self.runs.push(RunRecord { spec: spec.clone(), kept: true, reason: None, task: Some(index) });
+                self.tasks.push(Task { index, run: spec, train: pick(&train_idx), test: pick(&test_idx) });
             }
-            Ok(samples) => records.push(RunRecord {
+            Ok(samples) => self.runs.push(RunRecord {
                 spec,
                 kept: false,
                 reason: Some(format!("too few samples ({})", samples.len())),
                 task: None,
             }),
-            Err(reason) => records.push(RunRecord { spec, kept: false, reason: Some(reason), task: None }),
+            Err(reason) => self.runs.push(RunRecord { spec, kept: false, reason: Some(reason), task: None }),
         }
     }
-    TaskStream { runs: records, tasks }
+}
+
+impl Default for TaskStream {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Turn driven runs into the stream: keep completed runs as tasks, split by contiguous blocks.
+fn assemble(world: &World, runs: Vec<RunSpec>, results: Vec<Result<Vec<Sample>, String>>) -> TaskStream {
+    let mut stream = TaskStream::new();
+    for (spec, result) in runs.into_iter().zip(results) {
+        stream.push_run(world, spec, result);
+    }
+    stream
 }
 
 /// Collect the whole stream. `parallel` uses rayon; the result is identical either way.

@@ -1,0 +1,60 @@
+//! `lpt memory`: export the episodic memory of a save as CSV (entries, and the decision log
+//! next to it as `OUT.log.csv`; columns in [`crate::workbench::export`]).
+
+use crate::learn::strategy::Method;
+use crate::workbench::{export, save};
+use anyhow::Context;
+use std::io::Write;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct MemoryArgs {
+    /// Save file (a name without `/` means `saves/NAME.json`).
+    pub save: String,
+    /// Method whose memory to export; default: the method selected in the save.
+    #[arg(long)]
+    pub method: Option<String>,
+    /// Entries CSV to write; the decision log goes to the same name with `.log.csv`.
+    #[arg(long, value_name = "OUT")]
+    pub csv: PathBuf,
+}
+
+pub fn run(a: MemoryArgs) -> anyhow::Result<()> {
+    let path = save::resolve(&a.save);
+    let snap = save::read(&path).map_err(anyhow::Error::msg)?;
+    let method = match &a.method {
+        Some(m) => Method::parse(m).map_err(anyhow::Error::msg)?,
+        None => snap.method,
+    };
+    let learner = snap.learners.iter().find(|l| l.method == method).ok_or_else(|| {
+        let names: Vec<&str> = snap.learners.iter().map(|l| l.method.name()).collect();
+        anyhow::anyhow!(
+            "{}: no method `{}` in this save (it has {})",
+            path.display(),
+            method.name(),
+            names.join(", ")
+        )
+    })?;
+    let mem = learner
+        .memory
+        .as_ref()
+        .ok_or_else(|| anyhow::anyhow!("method `{}` keeps no episodic memory", method.name()))?;
+    let log = export::log_path(&a.csv);
+    let mut entries = Vec::new();
+    export::write_memory_csv(&mut entries, mem)?;
+    let mut decisions = Vec::new();
+    let n = export::write_log_csv(&mut decisions, mem)?;
+    for (p, bytes) in [(&a.csv, &entries), (&log, &decisions)] {
+        let mut f = std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?;
+        f.write_all(bytes).with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    println!(
+        "memory {}: {} entries -> {}; {n} decisions over {} updates -> {}",
+        method.name(),
+        mem.len(),
+        a.csv.display(),
+        mem.updates().len(),
+        log.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,86 @@
+//! CSV export of an episodic memory (`lpt memory`).
+//!
+//! Entries (`MEMORY_HEADER`): one row per entry, in memory order:
+//! `id,task,sample,x_ref,y_ref,vx,vy,r,delta,eval` (task and sample 0-based; the state in the
+//! vehicle frame, m and m/s and rad/s; `delta` the commanded steering, rad; `eval` the EVAL
+//! score given on entry).
+//!
+//! Decision log (`LOG_HEADER`): one row per offered sample and per eviction it caused, in the
+//! order the decisions were taken, `update` numbering the memory updates (one per learned
+//! task) from 0:
+//! `update,task,sample,decision,reason,entry_id,by_id,evictor_id,evictor_task,evictor_sample,evicted_id,evicted_task,evicted_sample`
+//! - `decision` is `inserted`, `replaced` or `rejected`;
+//! - `reason`: for `replaced` the cause (`similar`, `capacity`, `balance`), for `rejected` why
+//!   (`dominated`, `full`, `quota-reached`, `non-finite`), empty for `inserted`;
+//! - `entry_id`: the new entry (inserted / replaced);
+//! - `by_id`: for `rejected`, the entry that dominated the sample or the highest-EVAL entry of a
+//!   full memory;
+//! - `evictor_*` / `evicted_*`: one eviction (empty when the decision evicted nothing; a
+//!   decision with several evictions has several rows).
+
+use crate::learn::memory::{Decision, EntryRef, EpisodicMemory, RejectReason, ReplaceCause};
+use std::io::Write;
+
+pub const MEMORY_HEADER: &str = "id,task,sample,x_ref,y_ref,vx,vy,r,delta,eval";
+pub const LOG_HEADER: &str = "update,task,sample,decision,reason,entry_id,by_id,evictor_id,evictor_task,evictor_sample,evicted_id,evicted_task,evicted_sample";
+
+/// Write the entries as CSV.
+pub fn write_memory_csv(w: &mut impl Write, mem: &EpisodicMemory) -> std::io::Result<()> {
+    writeln!(w, "{MEMORY_HEADER}")?;
+    for e in mem.entries() {
+        let [x, y, vx, vy, r] = e.state;
+        writeln!(w, "{},{},{},{x},{y},{vx},{vy},{r},{},{}", e.id, e.task, e.sample, e.action, e.eval)?;
+    }
+    Ok(())
+}
+
+fn cause_name(c: ReplaceCause) -> &'static str {
+    match c {
+        ReplaceCause::Similar => "similar",
+        ReplaceCause::Capacity => "capacity",
+        ReplaceCause::Balance => "balance",
+    }
+}
+
+/// Write the decision log as CSV; returns the number of decisions.
+pub fn write_log_csv(w: &mut impl Write, mem: &EpisodicMemory) -> std::io::Result<usize> {
+    writeln!(w, "{LOG_HEADER}")?;
+    let mut n = 0;
+    for (u, update) in mem.updates().iter().enumerate() {
+        for d in &update.decisions {
+            n += 1;
+            let (decision, reason, entry, by): (&str, &str, Option<EntryRef>, Option<EntryRef>) = match d {
+                Decision::Inserted { entry } => ("inserted", "", Some(*entry), None),
+                Decision::Replaced { entry, cause, .. } => {
+                    ("replaced", cause_name(*cause), Some(*entry), None)
+                }
+                Decision::Rejected { reason, .. } => match reason {
+                    RejectReason::Dominated { by, .. } => ("rejected", "dominated", None, Some(*by)),
+                    RejectReason::Full { highest } => ("rejected", "full", None, *highest),
+                    RejectReason::QuotaReached => ("rejected", "quota-reached", None, None),
+                    RejectReason::NonFinite => ("rejected", "non-finite", None, None),
+                },
+            };
+            let id = |e: Option<EntryRef>| e.map_or(String::new(), |e| e.id.to_string());
+            let head =
+                format!("{u},{},{},{decision},{reason},{},{}", d.task(), d.sample(), id(entry), id(by));
+            let ev = d.evictions();
+            if ev.is_empty() {
+                writeln!(w, "{head},,,,,,")?;
+            }
+            for (a, b) in ev {
+                writeln!(w, "{head},{},{},{},{},{},{}", a.id, a.task, a.sample, b.id, b.task, b.sample)?;
+            }
+        }
+    }
+    Ok(n)
+}
+
+/// The decision-log path for an entries path: `mem.csv` -> `mem.log.csv`, `mem` -> `mem.log.csv`.
+pub fn log_path(out: &std::path::Path) -> std::path::PathBuf {
+    let s = out.to_string_lossy();
+    match s.strip_suffix(".csv") {
+        Some(stem) => format!("{stem}.log.csv").into(),
+        None => format!("{s}.log.csv").into(),
+    }
+}

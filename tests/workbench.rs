@@ -1,0 +1,357 @@
+//! The workbench: headless scripts end to end, saves (load and continue bit for bit, refusal of
+//! damaged files), slicing independence, the memory export.
+
+use lpt::learn::experiment::run_method;
+use lpt::scenario::{QUICK_TOML, Scenario};
+use lpt::workbench::{Command, Count, Event, Workbench, WorkbenchError};
+use lpt::world::World;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+const QUICK: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quick.toml");
+const QUICK_SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scripts/quick.lpt");
+
+fn world() -> World {
+    World::new(Scenario::from_toml_str(QUICK_TOML, "quick.toml").unwrap()).unwrap()
+}
+
+fn bench() -> Workbench {
+    Workbench::new(world()).unwrap()
+}
+
+/// A fresh, empty folder for one test.
+fn tmpdir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("lpt-wb-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn cmd(line: &str) -> Command {
+    Command::parse(line).unwrap().unwrap()
+}
+
+fn exec(wb: &mut Workbench, lines: &[&str]) {
+    for l in lines {
+        wb.execute(cmd(l)).unwrap_or_else(|e| panic!("{l}: {e}"));
+    }
+}
+
+/// Run `lpt run` in `cwd` on a script text.
+fn lpt_run(cwd: &Path, script: &str, extra: &[&str]) -> Output {
+    let path = cwd.join(format!("script-{}.lpt", fnv(script)));
+    std::fs::write(&path, script).unwrap();
+    let mut args = vec!["run", "--scenario", QUICK];
+    args.extend_from_slice(extra);
+    let p = path.to_str().unwrap().to_string();
+    args.push(&p);
+    std::process::Command::new(env!("CARGO_BIN_EXE_lpt")).args(&args).current_dir(cwd).output().unwrap()
+}
+
+fn fnv(s: &str) -> u64 {
+    lpt::workbench::save::fnv1a64(s.as_bytes())
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// Every file of a folder with its bytes.
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+        .collect()
+}
+
+#[test]
+fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
+    let dir = tmpdir("e2e");
+    // The shipped script: collect, learn, evaluate, assert, save (to saves/quick.json).
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
+        .args(["run", "--scenario", QUICK, QUICK_SCRIPT])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    let evaluate: Vec<&str> = stdout.lines().filter(|l| l.starts_with("evaluate")).collect();
+    assert_eq!(evaluate.len(), 1, "{stdout}");
+    assert!(evaluate[0].contains("agem-me B="), "{}", evaluate[0]);
+    assert!(dir.join("saves/quick.json").is_file());
+
+    // Interrupted: stop after two tasks, save; load in a new process and finish.
+    let a = lpt_run(&dir, "collect all\nlearn 2\nsave mid\n", &[]);
+    assert!(a.status.success(), "{}", text(&a.stderr));
+    let b = lpt_run(&dir, "load mid\nassert learned == 2\nlearn all\nevaluate\nsave resumed\n", &["--json"]);
+    assert!(b.status.success(), "{}", text(&b.stderr));
+    for line in text(&b.stdout).lines() {
+        let v: serde_json::Value = serde_json::from_str(line).expect("JSON line");
+        assert!(v.get("event").is_some(), "{line}");
+    }
+    // Uninterrupted.
+    let c = lpt_run(&dir, "collect all\nlearn 2\nlearn all\nevaluate\nsave straight\n", &[]);
+    assert!(c.status.success(), "{}", text(&c.stderr));
+    let resumed = std::fs::read(dir.join("saves/resumed.json")).unwrap();
+    let straight = std::fs::read(dir.join("saves/straight.json")).unwrap();
+    assert!(resumed == straight, "load-and-continue differs from the uninterrupted run");
+    // The evaluate lines agree too.
+    let ev = |o: &Output| {
+        text(&o.stdout).lines().filter(|l| l.starts_with("evaluate")).map(String::from).collect::<Vec<_>>()
+    };
+    assert_eq!(ev(&c), vec![evaluate[0].to_string()]);
+
+    // `lpt memory` on the save.
+    let csv = dir.join("mem.csv");
+    let m = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
+        .args(["memory", "saves/straight.json", "--method", "agem", "--csv", csv.to_str().unwrap()])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(m.status.success(), "{}", text(&m.stderr));
+    let entries = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = entries.lines();
+    assert_eq!(lines.next().unwrap(), lpt::workbench::export::MEMORY_HEADER);
+    assert_eq!(lines.count(), 400, "agem keeps 100 samples per task");
+    let log = std::fs::read_to_string(dir.join("mem.log.csv")).unwrap();
+    let mut lines = log.lines();
+    assert_eq!(lines.next().unwrap(), lpt::workbench::export::LOG_HEADER);
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 400);
+    assert!(rows.iter().all(|r| r.split(',').count() == 13 && r.contains(",inserted,")), "{}", rows[0]);
+    // agem-me (the save's selected method is the first, naive, which has no memory).
+    let m = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
+        .args(["memory", "saves/straight.json", "--method", "agem-me", "--csv", "me.csv"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(m.status.success(), "{}", text(&m.stderr));
+    assert!(std::fs::read_to_string(dir.join("me.log.csv")).unwrap().lines().count() > 1000);
+    let none = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
+        .args(["memory", "saves/straight.json", "--csv", "n.csv"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(none.status.code(), Some(1));
+    assert!(text(&none.stderr).contains("naive` keeps no episodic memory"), "{}", text(&none.stderr));
+}
+
+#[test]
+fn in_process_load_and_continue_matches_experiment_bit_for_bit() {
+    let dir = tmpdir("resume");
+    let save = dir.join("mid.json");
+    let save = save.to_str().unwrap();
+    let mut wb = bench();
+    exec(&mut wb, &["collect all", "learn 1", "episode S1 10 agem-me", "tick 250"]);
+    exec(&mut wb, &[&format!("save {save}")]);
+    exec(&mut wb, &["learn all", "tick 100", "evaluate"]);
+
+    let mut resumed = bench();
+    exec(&mut resumed, &[&format!("load {save}")]);
+    assert_eq!(resumed.episode_steps(), 250);
+    assert_eq!(
+        key(resumed.episode_trace()),
+        key(&wb.episode_trace()[..250]),
+        "episode re-simulated to its step"
+    );
+    exec(&mut resumed, &["learn all", "tick 100", "evaluate"]);
+    assert!(resumed.snapshot_json() == wb.snapshot_json());
+
+    // The same numbers as `lpt experiment`'s protocol.
+    let w = world();
+    for r in wb.results() {
+        let (expected, _, _) = run_method(&w, wb.tasks(), r.method, w.scenario.seed, &|_| {});
+        assert_eq!(r, &expected, "{}", r.method.name());
+    }
+    let stream = lpt::learn::tasks::collect(&w, false);
+    assert_eq!(wb.tasks(), &stream.tasks[..]);
+    assert_eq!(wb.runs(), &stream.runs[..]);
+}
+
+/// Trace rows without the wall-clock solve time (NaN for a policy, so never equal).
+fn key(trace: &[lpt::episode::TraceRow]) -> Vec<[u64; 6]> {
+    trace.iter().map(|r| [r.t, r.s, r.x, r.y, r.e_y, r.delta_cmd].map(f64::to_bits)).collect()
+}
+
+#[test]
+fn results_do_not_depend_on_slicing() {
+    let lines = [
+        "collect 2",
+        "learn 1",
+        "episode S1 10 agem",
+        "tick 37",
+        "evaluate",
+        "collect all",
+        "learn 2",
+        "controller pp",
+        "episode S2 8",
+        "tick 120",
+        "method agem-me",
+    ];
+    let drive = |budget: usize| {
+        let mut wb = bench();
+        for l in lines {
+            wb.apply(cmd(l)).unwrap();
+            let mut calls = 0;
+            while !wb.advance(budget) {
+                calls += 1;
+                assert!(wb.busy() && wb.activity().is_some());
+            }
+            if budget == 1 && l.starts_with("learn") {
+                assert!(calls > 100, "{l}: {calls} slices");
+            }
+        }
+        wb
+    };
+    let fine = drive(1);
+    let coarse = drive(1 << 30);
+    assert!(fine.snapshot_json() == coarse.snapshot_json());
+    assert_eq!(fine.events(), coarse.events());
+    assert_eq!(fine.episode_trace().len(), 120);
+}
+
+#[test]
+fn damaged_saves_are_refused_and_nothing_changes() {
+    let dir = tmpdir("damaged");
+    let mut wb = bench();
+    exec(&mut wb, &["collect 1", "learn 1", "episode S2 7 pp", "tick 10"]);
+    let good = dir.join("good.json");
+    exec(&mut wb, &[&format!("save {}", good.display())]);
+    let bytes = std::fs::read(&good).unwrap();
+    let nl = bytes.iter().position(|&b| b == b'\n').unwrap();
+    let payload = &bytes[nl + 1..];
+
+    let mut flipped = bytes.clone();
+    let mid = nl + 1 + payload.len() / 2;
+    flipped[mid] ^= 0x01;
+    let header_v2 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 1 ", " 2 ", 1);
+    let mut v2 = header_v2.into_bytes();
+    v2.extend_from_slice(&bytes[nl..]);
+    // A valid header over a payload that does not describe a consistent workbench.
+    let text_payload = String::from_utf8(payload.to_vec()).unwrap();
+    let lying = text_payload.replacen("\"learned\":1,\"method\"", "\"learned\":3,\"method\"", 1);
+    assert_ne!(lying, text_payload);
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("truncated.json", bytes[..bytes.len() - 100].to_vec(), "truncated"),
+        ("cut-header.json", bytes[..10].to_vec(), "not an lpt workbench save"),
+        ("empty.json", Vec::new(), "empty file"),
+        ("flipped.json", flipped, "checksum"),
+        ("v2.json", v2, "version 2 is not supported"),
+        ("lying.json", lpt::workbench::save::encode(lying.as_bytes()), "inconsistent"),
+        ("plain.json", payload.to_vec(), "not an lpt workbench save"),
+    ];
+    for (name, content, _) in &cases {
+        std::fs::write(dir.join(name), content).unwrap();
+    }
+    let before_files = files(&dir);
+    let before_state = wb.snapshot_json();
+    let before_events = wb.events().len();
+    for (name, _, want) in &cases {
+        let path = dir.join(name);
+        let err = wb.apply(Command::Load(path.display().to_string())).unwrap_err();
+        assert!(matches!(err, WorkbenchError::Load(_)), "{name}: {err}");
+        let msg = err.to_string();
+        assert!(msg.contains(want) && msg.contains(name), "{name}: {msg}");
+        assert!(wb.snapshot_json() == before_state, "{name}: the workbench changed");
+    }
+    let missing = wb.apply(Command::Load(dir.join("nope.json").display().to_string())).unwrap_err();
+    assert!(missing.to_string().contains("nope.json: cannot read"), "{missing}");
+    assert_eq!(files(&dir), before_files, "files changed");
+    assert_eq!(wb.events().len(), before_events);
+    assert_eq!(wb.episode_steps(), 10);
+    // The good file still loads, and a save over it replaces it atomically (no temp left).
+    exec(&mut wb, &[&format!("load {}", good.display()), &format!("save {}", good.display())]);
+    assert_eq!(std::fs::read(&good).unwrap(), bytes);
+    assert_eq!(files(&dir).len(), before_files.len());
+}
+
+#[test]
+fn busy_workbench_refuses_state_changes_and_stops_cleanly() {
+    let mut wb = bench();
+    exec(&mut wb, &["collect 2"]);
+    wb.apply(Command::Learn(Count::All)).unwrap();
+    wb.advance(10);
+    assert!(wb.busy());
+    let a = wb.activity().unwrap();
+    assert!(a.label.starts_with("learning task 1/2"), "{}", a.label);
+    for c in ["save x", "collect", "evaluate", "episode S1 10", "assert tasks == 2"] {
+        assert!(matches!(wb.apply(cmd(c)), Err(WorkbenchError::Busy(_))), "{c}");
+    }
+    wb.apply(cmd("method agem")).unwrap();
+    wb.apply(cmd("stop")).unwrap();
+    wb.run_until_idle().unwrap();
+    assert_eq!(wb.learned(), 1, "stop finishes the task in progress");
+    assert!(matches!(wb.events().last(), Some(Event::Stopped { .. })));
+    assert_eq!(wb.selected_method().name(), "agem");
+    // Errors of idle commands are clear.
+    let err = |c: &str, wb: &mut Workbench| wb.apply(cmd(c)).unwrap_err().to_string();
+    assert!(err("learn 5", &mut wb).contains("only 1 collected task"));
+    assert!(err("collect 9", &mut wb).contains("only 2 of 4"));
+    assert!(err("method gem", &mut wb).contains("not among this scenario's learner.methods"));
+    assert!(err("controller lqr", &mut wb).contains("unknown controller `lqr`"));
+    assert!(err("episode S9 5", &mut wb).contains("unknown section `S9`"));
+    assert!(err("tick 5", &mut wb).contains("no episode"));
+    assert!(err("assert bwt < 1", &mut wb).contains("undefined before two tasks"));
+    assert!(err("assert B > 1", &mut wb).contains("B = "));
+    assert!(err("assert completed", &mut wb).contains("completed"));
+}
+
+#[test]
+fn script_errors_exit_non_zero_with_the_line_number() {
+    let dir = tmpdir("errors");
+    let out = lpt_run(&dir, "# comment\ncollect 1\nfly to the moon\n", &[]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    assert!(err.contains(".lpt:3: unknown command `fly`"), "{err}");
+    assert!(out.stdout.is_empty(), "a parse error stops the script before any work");
+
+    let out = lpt_run(&dir, "collect 1\n\nassert tasks > 5\nlearn\n", &[]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    assert!(err.contains(".lpt:3: assertion failed: tasks > 5: tasks = 1"), "{err}");
+    let stdout = text(&out.stdout);
+    assert!(stdout.starts_with("collect run 1/4") && !stdout.contains("learn"), "{stdout}");
+
+    let out = lpt_run(&dir, "learn\n", &[]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains(".lpt:1: learn: no task collected yet"), "{}", text(&out.stderr));
+
+    let out = lpt_run(&dir, "load missing\n", &[]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains(".lpt:1: load refused: saves/missing.json: cannot read"));
+}
+
+#[test]
+fn episodes_ticks_and_asserts() {
+    let mut wb = bench();
+    exec(&mut wb, &["episode S1 10 mpc", "tick 5", "tick 5"]);
+    assert_eq!(wb.episode_steps(), 10);
+    assert!(matches!(wb.events().last(), Some(Event::Ticked { steps: 5, total_steps: 10, .. })));
+    exec(&mut wb, &["run", "assert completed", "assert max_abs_ey < 0.1", "assert steps > 1000"]);
+    assert!(matches!(wb.events().last(), Some(Event::AssertPassed { .. })));
+    assert!(wb.events().iter().any(|e| matches!(e, Event::EpisodeEnded { .. })));
+    // Untrained policy: the closed-loop test of evaluate fails, so `not completed` holds.
+    exec(&mut wb, &["collect 1", "evaluate", "assert not naive.completed", "assert agem.max_abs_ey > 0"]);
+    let ev = wb.evaluation().unwrap();
+    assert_eq!(ev.len(), 3);
+    assert!(ev.iter().all(|m| m.b.is_none() && m.learned == 0));
+    assert_eq!(wb.events().iter().filter(|e| matches!(e, Event::Evaluate { .. })).count(), 1);
+}
+
+/// The shipped paper-protocol script holds (about 2 minutes in release: `cargo test --release
+/// --test workbench -- --ignored`).
+#[test]
+#[ignore]
+fn paper_script_holds() {
+    let dir = tmpdir("paper");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
+        .args(["run", "--scenario", "paper", concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper.lpt")])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(dir.join("saves/paper.json").is_file());
+}
