@@ -166,7 +166,7 @@ fn in_process_load_and_continue_matches_experiment_bit_for_bit() {
         let (expected, _, _) = run_method(&w, wb.tasks(), r.method, w.scenario.seed, &|_| {});
         assert_eq!(r, &expected, "{}", r.method.name());
     }
-    let stream = lpt::learn::tasks::collect(&w, false);
+    let stream = lpt::learn::tasks::collect(&w, true);
     assert_eq!(wb.tasks(), &stream.tasks[..]);
     assert_eq!(wb.runs(), &stream.runs[..]);
 }

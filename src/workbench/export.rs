@@ -1,7 +1,8 @@
 //! CSV export of an episodic memory (`lpt memory`).
 //!
 //! Entries (`MEMORY_HEADER`): one row per entry, in memory order:
-//! `id,task,sample,x_ref,y_ref,vx,vy,r,delta,eval` (task and sample 0-based; the state in the
+//! `id,task,sample,x_ref,y_ref,vx,vy,r,delta,eval` (floats in Rust's shortest round-trip form,
+//! e.g. `9.8e-16`; task and sample 0-based; the state in the
 //! vehicle frame, m and m/s and rad/s; `delta` the commanded steering, rad; `eval` the EVAL
 //! score given on entry).
 //!
@@ -29,7 +30,11 @@ pub fn write_memory_csv(w: &mut impl Write, mem: &EpisodicMemory) -> std::io::Re
     writeln!(w, "{MEMORY_HEADER}")?;
     for e in mem.entries() {
         let [x, y, vx, vy, r] = e.state;
-        writeln!(w, "{},{},{},{x},{y},{vx},{vy},{r},{},{}", e.id, e.task, e.sample, e.action, e.eval)?;
+        writeln!(
+            w,
+            "{},{},{},{x:?},{y:?},{vx:?},{vy:?},{r:?},{:?},{:?}",
+            e.id, e.task, e.sample, e.action, e.eval
+        )?;
     }
     Ok(())
 }

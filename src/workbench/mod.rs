@@ -330,6 +330,19 @@ impl Workbench {
         self.job.is_none()
     }
 
+    /// Advance in small slices until `max` has passed or the work is done (for a UI frame: budget
+    /// units differ in cost, e.g. an MPC control step against a training step). The wall clock
+    /// only decides where the work pauses, never what it computes. Returns `true` when idle.
+    pub fn advance_for(&mut self, max: std::time::Duration) -> bool {
+        let t0 = std::time::Instant::now();
+        loop {
+            let idle = self.advance(16);
+            if idle || t0.elapsed() >= max {
+                return idle;
+            }
+        }
+    }
+
     /// Finish running work. Errors if the work failed.
     pub fn run_until_idle(&mut self) -> Result<()> {
         while !self.advance(IDLE_SLICE) {}

@@ -1,0 +1,67 @@
+//! Workbench timings on the quick scenario (`cargo bench --bench workbench`): the wall time of
+//! `advance(budget)` slices while collecting, learning and evaluating (what a UI frame waits
+//! for), and save / load of the whole state.
+
+use lpt::scenario::{QUICK_TOML, Scenario};
+use lpt::workbench::{Command, Workbench};
+use lpt::world::World;
+use std::time::Instant;
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+fn main() {
+    let world = World::new(Scenario::from_toml_str(QUICK_TOML, "quick.toml").unwrap()).unwrap();
+    for budget in [1usize, 64, 256, 1024, 0] {
+        let mut wb = Workbench::new(world.clone()).unwrap();
+        let t0 = Instant::now();
+        let mut slices = Vec::new();
+        for c in ["collect all", "learn all", "evaluate"] {
+            wb.apply(Command::parse(c).unwrap().unwrap()).unwrap();
+            loop {
+                let t = Instant::now();
+                // Budget 0 here stands for `advance_for(10 ms)`.
+                let idle = if budget == 0 {
+                    wb.advance_for(std::time::Duration::from_millis(10))
+                } else {
+                    wb.advance(budget)
+                };
+                slices.push(t.elapsed().as_secs_f64() * 1e3);
+                if idle {
+                    break;
+                }
+            }
+        }
+        let total = t0.elapsed().as_secs_f64();
+        let n = slices.len();
+        let med = percentile(&mut slices, 0.5);
+        let p99 = percentile(&mut slices, 0.99);
+        let max = slices[n - 1];
+        println!(
+            "{}: {n} slices, median {med:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; protocol {total:.2} s",
+            if budget == 0 { "advance_for(10 ms)".to_string() } else { format!("advance({budget})") }
+        );
+    }
+    let mut wb = Workbench::new(world).unwrap();
+    for c in ["collect all", "learn all", "evaluate", "episode S1 10 agem-me", "tick 800"] {
+        wb.execute(Command::parse(c).unwrap().unwrap()).unwrap();
+    }
+    let dir = std::env::temp_dir().join(format!("lpt-bench-{}", std::process::id()));
+    let path = dir.join("quick.json");
+    let t = Instant::now();
+    wb.execute(Command::Save(path.display().to_string())).unwrap();
+    let save_s = t.elapsed().as_secs_f64();
+    let size = std::fs::metadata(&path).unwrap().len();
+    let t = Instant::now();
+    let back = Workbench::load_file(&path).unwrap();
+    let load_s = t.elapsed().as_secs_f64();
+    assert!(back.snapshot_json() == wb.snapshot_json());
+    println!(
+        "save {:.1} ms, load {:.1} ms (re-simulating 800 episode steps), {size} bytes",
+        save_s * 1e3,
+        load_s * 1e3
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
