@@ -710,7 +710,8 @@ mod tests {
         assert!(r1 < section_min_radius(&road, "S3"));
     }
 
-    /// The design targets of DESIGN.md section 2: S1 holds a ~15 m turn, S2 and S3 are gentler.
+    /// The design targets of DESIGN.md section 2: S1 holds a ~15 m turn, S2 and S3 are gentler
+    /// (S2 >= 25 m everywhere; S3 has one ~19 m hairpin so that the fastest runs can fail).
     #[test]
     fn paper_road_meets_its_radius_design() {
         let road = paper_road();
@@ -718,8 +719,8 @@ mod tests {
         let r2 = section_min_radius(&road, "S2");
         let r3 = section_min_radius(&road, "S3");
         assert!((13.0..=17.0).contains(&r1), "S1 min radius {r1}");
-        assert!(r2 >= 24.0, "S2 min radius {r2}");
-        assert!(r3 >= 24.0, "S3 min radius {r3}");
+        assert!(r2 >= 25.0, "S2 min radius {r2}");
+        assert!((17.0..25.0).contains(&r3), "S3 min radius {r3}");
     }
 
     #[test]
