@@ -16,7 +16,9 @@ fn episodes(c: &mut Criterion) {
         let sim_seconds = world.drive(EpisodeSpec::constant("S1", 10.0), ctrl.as_mut()).unwrap().time();
         eprintln!("episode S1@10 with {name}: {sim_seconds:.1} s simulated");
         group.bench_function(format!("S1_10mps_{name}"), |b| {
-            b.iter(|| black_box(world.drive(EpisodeSpec::constant("S1", 10.0), ctrl.as_mut()).unwrap().metrics()))
+            b.iter(|| {
+                black_box(world.drive(EpisodeSpec::constant("S1", 10.0), ctrl.as_mut()).unwrap().metrics())
+            })
         });
     }
     group.finish();

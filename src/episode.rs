@@ -89,6 +89,21 @@ pub struct TraceRow {
     pub fallback: bool,
 }
 
+impl TraceRow {
+    /// The plant state recorded in this row.
+    pub fn state(&self) -> VehicleState {
+        VehicleState {
+            x: self.x,
+            y: self.y,
+            psi: self.psi,
+            vx: self.vx,
+            vy: self.vy,
+            r: self.r,
+            delta: self.delta,
+        }
+    }
+}
+
 /// Tracking metrics of an episode (paper Fig. 4-5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMetrics {

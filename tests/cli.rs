@@ -7,6 +7,15 @@ fn lpt(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_lpt")).args(args).output().expect("run lpt")
 }
 
+/// `lpt track --scenario quick --section S2 --speed 8` plus `extra`; asserts success.
+fn track_quick(extra: &[&str]) -> Output {
+    let mut args = vec!["track", "--scenario", "quick", "--section", "S2", "--speed", "8"];
+    args.extend_from_slice(extra);
+    let out = lpt(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("lpt-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -19,19 +28,7 @@ fn scenario_text() -> String {
 
 #[test]
 fn track_json_has_the_stable_keys() {
-    let out = lpt(&[
-        "track",
-        "--scenario",
-        "quick",
-        "--section",
-        "S2",
-        "--speed",
-        "8",
-        "--controller",
-        "mpc",
-        "--json",
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = track_quick(&["--controller", "mpc", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     for key in
         ["completed", "failure", "mean_abs_ey", "max_abs_ey", "rms_ey", "max_abs_epsi", "mean_abs_steer_rate"]
@@ -49,20 +46,7 @@ fn track_json_has_the_stable_keys() {
 #[test]
 fn track_writes_a_trace_csv() {
     let csv = tmp("trace.csv");
-    let out = lpt(&[
-        "track",
-        "--scenario",
-        "quick",
-        "--section",
-        "S2",
-        "--speed",
-        "8",
-        "--controller",
-        "pp",
-        "--csv",
-        csv.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    track_quick(&["--controller", "pp", "--csv", csv.to_str().unwrap()]);
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     assert!(lines.next().unwrap().starts_with("t,s,x,y,psi,vx,vy,r,delta_cmd,delta,e_y,e_psi"));

@@ -74,10 +74,6 @@ use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use super::{Controller, Observation, SolveInfo, SolveStatus, SteerDecision};
 use crate::scenario::{MpcConfig, VehicleConfig};
 use crate::vehicle::bicycle::LinearBicycle;
-use crate::vehicle::tyre::cornering_stiffness;
-
-/// Gravitational acceleration used for the static axle loads, m/s^2.
-pub const GRAVITY: f64 = 9.81;
 
 /// Lowest longitudinal speed used in the model, m/s.
 pub const MIN_MODEL_SPEED: f64 = 1.0;
@@ -86,29 +82,6 @@ pub const MIN_MODEL_SPEED: f64 = 1.0;
 pub type Mat4 = SMatrix<f64, 4, 4>;
 /// 4-vector of the error-state model.
 pub type Vec4 = SVector<f64, 4>;
-
-/// The linear bicycle of the MPC: the vehicle's mass, inertia and geometry, with the axle
-/// cornering stiffnesses (both tyres) from the magic formula's slope at static load:
-/// Cf = 2 B_f C_f mu_f (m g b / 2L), Cr = 2 B_r C_r mu_r (m g a / 2L).
-pub fn nominal_bicycle(vehicle: &VehicleConfig) -> LinearBicycle {
-    let (a, b) = (vehicle.cg_to_front, vehicle.cg_to_rear);
-    let l = a + b;
-    let w = vehicle.mass * GRAVITY;
-    LinearBicycle {
-        mass: vehicle.mass,
-        yaw_inertia: vehicle.yaw_inertia,
-        a,
-        b,
-        cf: 2.0 * cornering_stiffness(&vehicle.tyre_front, w * b / (2.0 * l)),
-        cr: 2.0 * cornering_stiffness(&vehicle.tyre_rear, w * a / (2.0 * l)),
-    }
-}
-
-/// Understeer gradient K = m/L (b/Cf - a/Cr), rad per m/s^2: the steady-state steer on a
-/// curve of curvature kappa at speed vx is delta_ss = L kappa + K vx^2 kappa.
-pub fn understeer_gradient(p: &LinearBicycle) -> f64 {
-    p.mass / (p.a + p.b) * (p.b / p.cf - p.a / p.cr)
-}
 
 /// Continuous error-state model x' = A x + B1 delta + B2 psi_des'.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -263,7 +236,7 @@ impl Mpc {
     pub fn new(cfg: &MpcConfig, vehicle: &VehicleConfig) -> Self {
         Mpc {
             cfg: cfg.clone(),
-            model: nominal_bicycle(vehicle),
+            model: LinearBicycle::from_config(vehicle),
             fallbacks: 0,
             mode: QpMode::UpdateInPlace,
             cache: None,
@@ -538,6 +511,7 @@ impl Controller for Mpc {
 mod tests {
     use super::*;
     use crate::scenario::Scenario;
+    use crate::vehicle::GRAVITY;
     use clarabel::algebra::TriangularMatrixChecks;
 
     fn paper_mpc() -> Mpc {
@@ -574,7 +548,7 @@ mod tests {
         let fz_r = 2000.0 * GRAVITY * 1.4 / 6.0;
         assert!((p.cr - 2.0 * 12.0 * 1.9 * fz_r).abs() < 1e-6);
         // The paper car is mildly understeering.
-        let k = understeer_gradient(&p);
+        let k = p.understeer_gradient();
         assert!(k > 0.0 && k < 5e-3, "K = {k}");
     }
 
@@ -827,7 +801,7 @@ mod tests {
         let p = mpc.model;
         let n = mpc.cfg.horizon;
         let l = p.a + p.b;
-        let k_us = understeer_gradient(&p);
+        let k_us = p.understeer_gradient();
         for &(vx, kappa) in &[(10.0, 1.0 / 30.0), (5.0, 1.0 / 15.0), (15.0, -1.0 / 50.0)] {
             let expected = l * kappa + k_us * vx * vx * kappa;
             let (e_psi, delta_ss) = model_steady_state(&p, vx, kappa);

@@ -11,15 +11,12 @@
 //! The state is s_k = [x_ref, y_ref, vx, vy, r] and the action a_k = the commanded steering.
 //! Steps whose preview point would lie beyond the end of the log are dropped.
 
-/// One logged pose and the command applied there.
+use crate::vehicle::VehicleState;
+
+/// One logged plant state and the steering command applied there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoggedStep {
-    pub x: f64,
-    pub y: f64,
-    pub psi: f64,
-    pub vx: f64,
-    pub vy: f64,
-    pub r: f64,
+    pub state: VehicleState,
     pub delta_cmd: f64,
 }
 
@@ -38,7 +35,8 @@ pub fn relabel(log: &[LoggedStep], lookahead: f64) -> Vec<([f64; 5], f64)> {
     let mut arc = Vec::with_capacity(log.len());
     arc.push(0.0);
     for w in log.windows(2) {
-        let d = ((w[1].x - w[0].x).powi(2) + (w[1].y - w[0].y).powi(2)).sqrt();
+        let (p, q) = (&w[0].state, &w[1].state);
+        let d = ((q.x - p.x).powi(2) + (q.y - p.y).powi(2)).sqrt();
         arc.push(arc.last().copied().unwrap_or(0.0) + d);
     }
     let total = *arc.last().unwrap_or(&0.0);
@@ -54,10 +52,11 @@ pub fn relabel(log: &[LoggedStep], lookahead: f64) -> Vec<([f64; 5], f64)> {
         }
         let seg = (arc[j + 1] - arc[j]).max(1e-12);
         let u = ((target - arc[j]) / seg).clamp(0.0, 1.0);
-        let px = log[j].x + u * (log[j + 1].x - log[j].x);
-        let py = log[j].y + u * (log[j + 1].y - log[j].y);
-        let [x_ref, y_ref] = to_vehicle_frame(step.x, step.y, step.psi, px, py);
-        out.push(([x_ref, y_ref, step.vx, step.vy, step.r], step.delta_cmd));
+        let (p, q, st) = (&log[j].state, &log[j + 1].state, &step.state);
+        let px = p.x + u * (q.x - p.x);
+        let py = p.y + u * (q.y - p.y);
+        let [x_ref, y_ref] = to_vehicle_frame(st.x, st.y, st.psi, px, py);
+        out.push(([x_ref, y_ref, st.vx, st.vy, st.r], step.delta_cmd));
     }
     out
 }
@@ -76,15 +75,16 @@ mod tests {
         let log: Vec<LoggedStep> = (0..2000)
             .map(|i| {
                 let th = i as f64 * ds / radius;
-                LoggedStep {
+                let state = VehicleState {
                     x: radius * th.sin(),
                     y: radius * (1.0 - th.cos()),
                     psi: th,
                     vx: 10.0,
                     vy: 0.1,
                     r: 0.5,
-                    delta_cmd: 0.15,
-                }
+                    delta: 0.0,
+                };
+                LoggedStep { state, delta_cmd: 0.15 }
             })
             .collect();
         let samples = relabel(&log, lookahead);
@@ -102,14 +102,9 @@ mod tests {
     #[test]
     fn straight_log_previews_straight_ahead_and_drops_the_tail() {
         let log: Vec<LoggedStep> = (0..100)
-            .map(|i| LoggedStep {
-                x: i as f64 * 0.1,
-                y: 5.0,
-                psi: 0.0,
-                vx: 5.0,
-                vy: 0.0,
-                r: 0.0,
-                delta_cmd: 0.0,
+            .map(|i| {
+                let state = VehicleState { x: i as f64 * 0.1, y: 5.0, vx: 5.0, ..VehicleState::default() };
+                LoggedStep { state, delta_cmd: 0.0 }
             })
             .collect();
         let s = relabel(&log, 2.0);

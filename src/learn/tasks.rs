@@ -106,19 +106,8 @@ pub fn drive_run(world: &World, run: &RunSpec) -> Result<Vec<Sample>, String> {
     if let Some(Err(f)) = ep.outcome() {
         return Err(f.to_string());
     }
-    let log: Vec<LoggedStep> = ep
-        .trace()
-        .iter()
-        .map(|r| LoggedStep {
-            x: r.x,
-            y: r.y,
-            psi: r.psi,
-            vx: r.vx,
-            vy: r.vy,
-            r: r.r,
-            delta_cmd: r.delta_cmd,
-        })
-        .collect();
+    let log: Vec<LoggedStep> =
+        ep.trace().iter().map(|r| LoggedStep { state: r.state(), delta_cmd: r.delta_cmd }).collect();
     Ok(relabel(&log, world.scenario.tasks.lookahead)
         .into_iter()
         .map(|(state, action)| Sample { state, action })
