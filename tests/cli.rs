@@ -128,3 +128,53 @@ fn missing_file_is_a_clean_error() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no such scenario file"));
 }
+
+#[test]
+fn collect_and_experiment_write_the_documented_files() {
+    let col = tmp("collection");
+    let out = lpt(&["collect", "--scenario", "quick", "--out", col.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let tasks: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(col.join("tasks.json")).unwrap()).unwrap();
+    let first = &tasks.as_array().unwrap()[0];
+    for key in ["id", "section", "speed", "profile", "kept", "reason", "train", "test", "samples"] {
+        assert!(first.get(key).is_some(), "tasks.json lacks {key}: {first}");
+    }
+    let id = first["id"].as_u64().unwrap();
+    let csv = std::fs::read_to_string(col.join(format!("task_{id:03}_train.csv"))).unwrap();
+    assert_eq!(csv.lines().next(), Some("x_ref,y_ref,vx,vy,r,delta"));
+
+    let exp = tmp("experiment");
+    let out = lpt(&[
+        "experiment",
+        "--scenario",
+        "quick",
+        "--methods",
+        "naive,agem",
+        "--tasks",
+        col.to_str().unwrap(),
+        "--out",
+        exp.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(exp.join("results.json")).unwrap()).unwrap();
+    for key in ["scenario", "seed", "methods", "baselines"] {
+        assert!(r.get(key).is_some(), "results.json lacks {key}");
+    }
+    let naive = &r["methods"]["naive"];
+    for key in ["b", "B", "bwt", "forgetting", "closed_loop", "memory_size"] {
+        assert!(naive.get(key).is_some(), "methods.naive lacks {key}");
+    }
+    assert!(r["baselines"]["mpc"]["max_abs_ey"].as_f64().is_some());
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(exp.join("timing.json")).unwrap()).unwrap();
+    assert!(timing["methods"]["agem"]["train_seconds"].as_f64().unwrap() > 0.0);
+    for f in ["B.csv", "closed_loop.csv", "b_naive.csv", "b_agem.csv"] {
+        assert!(exp.join(f).exists(), "{f} missing");
+    }
+    let bad = lpt(&["experiment", "--scenario", "quick", "--methods", "sgd", "--out", exp.to_str().unwrap()]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown method `sgd`"));
+}
