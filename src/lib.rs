@@ -1,7 +1,8 @@
 //! `lpt`: a life-long path-tracking workbench.
 //!
 //! Domain modules ([`scenario`], [`road`], [`vehicle`], [`control`], [`episode`], [`learn`])
-//! know nothing of the terminal; the command-line interface lives in [`cli`].
+//! know nothing of the terminal; the command-line interface lives in [`cli`], the terminal UI's
+//! rendering, keymap and event loop in [`tui`].
 
 pub mod cli;
 pub mod control;
@@ -10,5 +11,6 @@ pub mod learn;
 pub mod road;
 pub mod scenario;
 pub mod seed;
+pub mod tui;
 pub mod vehicle;
 pub mod world;

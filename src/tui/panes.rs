@@ -1,0 +1,671 @@
+//! The five panes. Each takes its area, the view model and the view state, and draws only
+//! from them; data series are thinned to about two points per braille column, so a frame
+//! costs the same for a short or a long trace.
+
+use super::render::{Theme, series_glyph};
+use super::state::{SCATTER_AXES, UiState};
+use super::view_model::{TaskStatus, ViewModel};
+use crate::episode::TraceRow;
+use crate::learn::memory::{Entry, EpisodicMemory};
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::symbols::Marker;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::canvas::{Canvas, Line as CLine, Points};
+use ratatui::widgets::{Axis, Block, Borders, Chart, Dataset, GraphType, Paragraph, Row, Table, Wrap};
+
+/// Every `step`-th element of `v` (plus the last), with `step` chosen so at most about `max`
+/// elements remain.
+fn thin<T>(v: &[T], max: usize) -> impl Iterator<Item = &T> {
+    let step = v.len().div_ceil(max.max(1)).max(1);
+    let last = v.len().checked_sub(1);
+    v.iter().enumerate().filter(move |(i, _)| i % step == 0 || Some(*i) == last).map(|(_, x)| x)
+}
+
+/// Valid axis bounds (finite, min < max).
+fn bounds(lo: f64, hi: f64) -> [f64; 2] {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return [0.0, 1.0];
+    }
+    if hi - lo > 1e-12 { [lo, hi] } else { [lo - 0.5, hi + 0.5] }
+}
+
+/// Three axis labels: min, middle, max.
+fn labels(b: [f64; 2], prec: usize) -> Vec<Span<'static>> {
+    [b[0], 0.5 * (b[0] + b[1]), b[1]].iter().map(|v| Span::raw(format!("{v:.prec$}"))).collect()
+}
+
+/// A centred grey note inside a pane.
+fn note(frame: &mut Frame, area: Rect, text: &str, theme: Theme) {
+    if area.height == 0 {
+        return;
+    }
+    let y = area.y + area.height / 2;
+    let r = Rect { y, height: 1, ..area };
+    frame.render_widget(
+        Paragraph::new(Line::styled(text.to_string(), theme.fg(Color::DarkGray))).centered(),
+        r,
+    );
+}
+
+/// Bounds of `[cx - hx, cx + hx] x [cy - hy, cy + hy]` widened so one braille dot is square
+/// on a `w x h` cell area (a cell is about twice as tall as wide).
+fn square_bounds(cx: f64, cy: f64, hx: f64, hy: f64, w: u16, h: u16) -> ([f64; 2], [f64; 2]) {
+    let (w, h) = (f64::from(w.max(1)), f64::from(h.max(1)));
+    let (mut hx, mut hy) = (hx.max(1e-6), hy.max(1e-6));
+    let ux = 2.0 * hx / w;
+    let uy = 2.0 * hy / h;
+    if uy < 2.0 * ux {
+        hy = ux * h;
+    } else {
+        hx = uy * w / 4.0;
+    }
+    ([cx - hx, cx + hx], [cy - hy, cy + hy])
+}
+
+/// The s window of the charts: the zoom window around the vehicle, else the section (or the
+/// trace's extent, or the road).
+fn s_window(vm: &ViewModel, ui: &UiState) -> [f64; 2] {
+    if ui.zoom
+        && let Some(p) = vm.vehicle_pose()
+    {
+        return bounds(p.s - ui.zoom_half_width, p.s + ui.zoom_half_width);
+    }
+    if let Some(r) = vm.section_range {
+        return bounds(r[0], r[1]);
+    }
+    if let (Some(a), Some(b)) = (vm.trace.first(), vm.trace.last()) {
+        return bounds(a.s.min(b.s), a.s.max(b.s));
+    }
+    vm.road.map_or([0.0, 1.0], |r| bounds(0.0, r.length()))
+}
+
+// ------------------------------------------------------------------------------------ Road
+
+pub(crate) fn road(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, theme: Theme, focused: bool) {
+    let mut title = vec![Span::raw(" Road ")];
+    if let Some(road) = vm.road {
+        for (i, s) in road.sections().iter().enumerate() {
+            title.push(Span::styled(format!("{} ", s.name), theme.fg(super::render::PALETTE[i % 8])));
+        }
+    }
+    if ui.zoom {
+        title.push(Span::raw(format!("zoom +-{:.0} m ", ui.zoom_half_width)));
+    }
+    let block = theme.pane_block(Line::from(title), focused);
+    let inner = block.inner(area);
+    let Some(road) = vm.road else {
+        frame.render_widget(block, area);
+        note(frame, inner, "no road loaded", theme);
+        return;
+    };
+    let samples = road.samples();
+    let pose = vm.vehicle_pose();
+    // View box.
+    let (xb, yb) = match (ui.zoom, pose) {
+        (true, Some(p)) => {
+            let h = ui.zoom_half_width;
+            square_bounds(p.x, p.y, h, h, inner.width, inner.height)
+        }
+        _ => {
+            let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+            for s in samples {
+                x0 = x0.min(s.x);
+                x1 = x1.max(s.x);
+                y0 = y0.min(s.y);
+                y1 = y1.max(s.y);
+            }
+            let m = 0.04 * (x1 - x0).max(y1 - y0).max(1.0);
+            square_bounds(
+                0.5 * (x0 + x1),
+                0.5 * (y0 + y1),
+                0.5 * (x1 - x0) + m,
+                0.5 * (y1 - y0) + m,
+                inner.width,
+                inner.height,
+            )
+        }
+    };
+    let span = (xb[1] - xb[0]).max(yb[1] - yb[0]);
+    // About one road vertex per braille dot.
+    let dot = (xb[1] - xb[0]) / f64::from(inner.width.max(1) * 2);
+    let stride = ((dot / road.step()).floor() as usize).max(1);
+    let polyline = |from: f64, to: f64| -> Vec<(f64, f64)> {
+        let a = ((from / road.step()).floor().max(0.0)) as usize;
+        let b = (((to / road.step()).ceil()) as usize + 1).min(samples.len());
+        if a + 1 >= b {
+            return Vec::new();
+        }
+        let mut v: Vec<(f64, f64)> = samples[a..b].iter().step_by(stride).map(|s| (s.x, s.y)).collect();
+        let l = &samples[b - 1];
+        v.push((l.x, l.y));
+        v
+    };
+    // In zoom only the road near the vehicle matters.
+    let (s_from, s_to) = match (ui.zoom, pose) {
+        (true, Some(p)) => (p.s - 3.0 * span, p.s + 3.0 * span),
+        _ => (0.0, road.length()),
+    };
+    let whole = polyline(s_from, s_to);
+    // (name, polyline, label position) of every section.
+    type SectionDraw = (String, Vec<(f64, f64)>, (f64, f64));
+    let sections: Vec<SectionDraw> = road
+        .sections()
+        .iter()
+        .map(|sc| {
+            let mid = road.sample(0.5 * (sc.start + sc.end));
+            let n = mid.left_normal();
+            let off = 0.04 * span;
+            (
+                sc.name.clone(),
+                polyline(sc.start.max(s_from), sc.end.min(s_to)),
+                (mid.x + off * n[0], mid.y + off * n[1]),
+            )
+        })
+        .collect();
+    let trace: Vec<(f64, f64)> = thin(vm.trace, 4 * inner.width as usize).map(|r| (r.x, r.y)).collect();
+    let preview = vm.preview_point();
+    let car_len = (0.03 * span).max(2.0);
+    let mono = theme.mono;
+    let canvas =
+        Canvas::default().block(block).x_bounds(xb).y_bounds(yb).marker(Marker::Braille).paint(move |ctx| {
+            draw_polyline(ctx, &whole, theme.c(Color::DarkGray));
+            for (i, (_, pts, _)) in sections.iter().enumerate() {
+                // Mono: alternate sections between braille and dots.
+                if mono {
+                    ctx.marker(if i % 2 == 0 { Marker::Braille } else { Marker::Dot });
+                }
+                draw_polyline(ctx, pts, theme.series(i));
+            }
+            ctx.marker(Marker::Braille);
+            ctx.draw(&Points::new(&trace, theme.c(Color::White)));
+            if let Some((px, py)) = preview {
+                ctx.marker(theme.marker(Marker::Braille, '+'));
+                let pts = [(px, py)];
+                ctx.draw(&Points::new(&pts, theme.c(Color::Magenta)));
+                ctx.draw(&CLine::new(px - 0.01 * span, py, px + 0.01 * span, py, theme.c(Color::Magenta)));
+            }
+            if let Some(p) = pose {
+                ctx.marker(theme.marker(Marker::Braille, '#'));
+                let (c, s) = (p.psi.cos(), p.psi.sin());
+                let nose = (p.x + car_len * c, p.y + car_len * s);
+                let w = 0.5 * car_len;
+                let l = (p.x - 0.5 * car_len * c - w * s, p.y - 0.5 * car_len * s + w * c);
+                let r = (p.x - 0.5 * car_len * c + w * s, p.y - 0.5 * car_len * s - w * c);
+                let col = theme.c(Color::Red);
+                for (a, b) in [(nose, l), (l, r), (r, nose)] {
+                    ctx.draw(&CLine::new(a.0, a.1, b.0, b.1, col));
+                }
+            }
+            for (i, (name, _, at)) in sections.iter().enumerate() {
+                ctx.print(at.0, at.1, Span::styled(name.clone(), theme.em(super::render::PALETTE[i % 8])));
+            }
+            if let Some(p) = pose {
+                // Below the vehicle, clear of its triangle.
+                ctx.print(p.x, p.y - 0.06 * span, Span::styled("car", theme.em(Color::Red)));
+            }
+        });
+    frame.render_widget(canvas, area);
+}
+
+fn draw_polyline(ctx: &mut ratatui::widgets::canvas::Context, pts: &[(f64, f64)], color: Color) {
+    for w in pts.windows(2) {
+        ctx.draw(&CLine::new(w[0].0, w[0].1, w[1].0, w[1].1, color));
+    }
+}
+
+// ------------------------------------------------------------------------ Trace / Steering
+
+/// One chart series along s.
+struct Series {
+    name: String,
+    data: Vec<(f64, f64)>,
+    color: Color,
+    marker: Marker,
+}
+
+/// `(s, f(row))` of the rows inside the window, thinned to `max` points.
+fn along_s(trace: &[TraceRow], win: [f64; 2], max: usize, f: impl Fn(&TraceRow) -> f64) -> Vec<(f64, f64)> {
+    let lo = trace.partition_point(|r| r.s < win[0]).saturating_sub(1);
+    let hi = (trace.partition_point(|r| r.s <= win[1]) + 1).min(trace.len());
+    let slice = if lo < hi { &trace[lo..hi] } else { &trace[..0] };
+    thin(slice, max).map(|r| (r.s, f(r))).collect()
+}
+
+/// A chart of series along s, y symmetric about 0.
+#[allow(clippy::too_many_arguments)]
+fn s_chart(
+    frame: &mut Frame,
+    area: Rect,
+    block: Block,
+    series: &[Series],
+    win: [f64; 2],
+    y_title: &str,
+    y_min_half: f64,
+    prec: usize,
+) {
+    let ymax = series
+        .iter()
+        .flat_map(|s| s.data.iter().map(|p| p.1.abs()))
+        .filter(|v| v.is_finite())
+        .fold(y_min_half, f64::max)
+        * 1.15;
+    let yb = [-ymax, ymax];
+    let datasets: Vec<Dataset> = series
+        .iter()
+        .map(|s| {
+            Dataset::default()
+                .name(s.name.clone())
+                .data(&s.data)
+                .marker(s.marker)
+                .graph_type(GraphType::Line)
+                .style(Style::new().fg(s.color))
+        })
+        .collect();
+    let mut legend = Vec::new();
+    for s in series {
+        legend.push(Span::styled(format!("{} ", s.name), Style::new().fg(s.color)));
+    }
+    let chart = Chart::new(datasets)
+        .block(block.title(Line::from(legend).right_aligned()))
+        .x_axis(Axis::default().title("s [m]").bounds(win).labels(labels(win, 0)))
+        .y_axis(Axis::default().title(y_title.to_string()).bounds(yb).labels(labels(yb, prec)))
+        .legend_position(None);
+    frame.render_widget(chart, area);
+}
+
+/// Series of the active trace and the overlays: `f` of each row.
+fn trace_series(
+    vm: &ViewModel,
+    win: [f64; 2],
+    max: usize,
+    theme: Theme,
+    f: impl Fn(&TraceRow) -> f64 + Copy,
+) -> Vec<Series> {
+    let ctrl = if vm.controller.is_empty() { "actual".to_string() } else { vm.controller.clone() };
+    let mut out = Vec::new();
+    for (i, o) in vm.overlays.iter().filter(|o| o.name != vm.controller).enumerate() {
+        let g = o.name.chars().next().unwrap_or('o');
+        out.push(Series {
+            name: if theme.mono { format!("{} ({g})", o.name) } else { o.name.to_string() },
+            data: along_s(o.trace, win, max, f),
+            color: theme.c([Color::LightBlue, Color::LightMagenta, Color::LightGreen][i % 3]),
+            marker: theme.marker(Marker::Braille, g),
+        });
+    }
+    out.push(Series {
+        name: if theme.mono { format!("{ctrl} (*)") } else { ctrl },
+        data: along_s(vm.trace, win, max, f),
+        color: theme.c(Color::Yellow),
+        marker: theme.marker(Marker::Braille, '*'),
+    });
+    out
+}
+
+pub(crate) fn trace(
+    frame: &mut Frame,
+    area: Rect,
+    vm: &ViewModel,
+    ui: &UiState,
+    theme: Theme,
+    focused: bool,
+) {
+    let win = s_window(vm, ui);
+    let max = 4 * area.width as usize;
+    let mut series = vec![Series {
+        name: if theme.mono { "reference (.)".into() } else { "reference".into() },
+        data: vec![(win[0], 0.0), (win[1], 0.0)],
+        color: theme.c(Color::DarkGray),
+        marker: theme.marker(Marker::Braille, '.'),
+    }];
+    series.extend(trace_series(vm, win, max, theme, |r| r.e_y));
+    let mut title = " Trace: lateral error along s ".to_string();
+    if ui.zoom {
+        title.push_str(&format!("(zoom +-{:.0} m) ", ui.zoom_half_width));
+    }
+    let block = theme.pane_block(Line::from(title), focused);
+    s_chart(frame, area, block, &series, win, "e_y [m]", 0.05, 2);
+    if vm.trace.is_empty() {
+        note(frame, inner_of(area), "no episode yet", theme);
+    }
+}
+
+pub(crate) fn steering(
+    frame: &mut Frame,
+    area: Rect,
+    vm: &ViewModel,
+    ui: &UiState,
+    theme: Theme,
+    focused: bool,
+) {
+    let win = s_window(vm, ui);
+    let max = 4 * area.width as usize;
+    let series = trace_series(vm, win, max, theme, |r| r.delta_cmd.to_degrees());
+    let block = theme.pane_block(Line::from(" Steering: command along s "), focused);
+    s_chart(frame, area, block, &series, win, "steer [deg]", 1.0, 1);
+    if vm.trace.is_empty() {
+        note(frame, inner_of(area), "no episode yet", theme);
+    }
+}
+
+fn inner_of(area: Rect) -> Rect {
+    Block::bordered().inner(area)
+}
+
+// ---------------------------------------------------------------------------------- Memory
+
+/// Value of scatter axis `axis` of an entry.
+fn axis_value(e: &Entry, axis: usize) -> f64 {
+    match axis {
+        0..=4 => e.state[axis],
+        5 => e.action,
+        _ => e.eval,
+    }
+}
+
+/// Width of the memory table (border included).
+const MEMORY_TABLE_W: u16 = 58;
+
+pub(crate) fn memory(
+    frame: &mut Frame,
+    area: Rect,
+    vm: &ViewModel,
+    ui: &UiState,
+    theme: Theme,
+    focused: bool,
+) {
+    let Some(mem) = vm.memory else {
+        let block = theme.pane_block(Line::from(" Memory "), focused);
+        let inner = block.inner(area);
+        frame.render_widget(block, area);
+        let m = if vm.method.is_empty() { "-" } else { &vm.method };
+        note(frame, inner, &format!("no episodic memory (method {m})"), theme);
+        return;
+    };
+    let title = format!(" Memory ({}) {}/{} ", vm.method, mem.len(), mem.capacity());
+    let block = theme.pane_block(Line::from(title), focused);
+    let inner = block.inner(area);
+    frame.render_widget(block, area);
+    let [table_area, side] =
+        Layout::horizontal([Constraint::Length(MEMORY_TABLE_W.min(inner.width)), Constraint::Min(0)])
+            .areas(inner);
+    memory_table(frame, table_area, mem, ui, theme);
+    let text = memory_text(mem, ui, table_area.height.saturating_sub(1) as usize, theme);
+    let text_h = (text.len() as u16 + 3).min(side.height / 2).max(side.height.min(4));
+    let [info, scatter] = Layout::vertical([Constraint::Length(text_h), Constraint::Min(0)]).areas(side);
+    frame.render_widget(
+        Paragraph::new(text).wrap(Wrap { trim: true }).block(Block::new().borders(Borders::LEFT)),
+        info,
+    );
+    memory_scatter(frame, scatter, mem, ui, theme);
+}
+
+fn memory_table(frame: &mut Frame, area: Rect, mem: &EpisodicMemory, ui: &UiState, theme: Theme) {
+    let visible = area.height.saturating_sub(1) as usize;
+    let n = mem.len();
+    let first = ui.memory_scroll.min(n.saturating_sub(visible));
+    let header = Row::new(["task", "x_ref", "y_ref", "vx", "vy", "r", "action", "EVAL"])
+        .style(theme.em(Color::Yellow).add_modifier(Modifier::BOLD));
+    let rows: Vec<Row> = mem.entries()[first..(first + visible).min(n)]
+        .iter()
+        .map(|e| {
+            let mut cells = vec![format!("{:>4}", e.task)];
+            cells.extend(e.state.iter().map(|v| format!("{v:>6.2}")));
+            cells.push(format!("{:>7.4}", e.action));
+            cells.push(format!("{:>8.2e}", e.eval));
+            Row::new(cells).style(theme.fg(super::render::PALETTE[e.task % 8]))
+        })
+        .collect();
+    let widths = [4, 6, 6, 6, 6, 6, 7, 8].map(Constraint::Length);
+    frame.render_widget(Table::new(rows, widths).header(header).column_spacing(1), area);
+}
+
+fn memory_text(mem: &EpisodicMemory, ui: &UiState, visible: usize, theme: Theme) -> Vec<Line<'static>> {
+    let n = mem.len();
+    let first = ui.memory_scroll.min(n.saturating_sub(visible));
+    let mut lines = vec![Line::from(format!(
+        "rows {}-{} of {n}",
+        if n == 0 { 0 } else { first + 1 },
+        (first + visible).min(n)
+    ))];
+    match mem.last_update() {
+        Some(u) => {
+            lines.push(Line::from(format!("last update: task {}", u.task)));
+            lines.push(Line::styled(format!("+{} inserted", u.counts.inserted), theme.fg(Color::Green)));
+            lines.push(Line::styled(format!("~{} replaced", u.counts.replaced), theme.fg(Color::Yellow)));
+            lines.push(Line::styled(format!("x{} rejected", u.counts.rejected), theme.fg(Color::Red)));
+        }
+        None => lines.push(Line::from("no update yet")),
+    }
+    let comp = mem.composition();
+    let list: Vec<String> = comp.iter().map(|(t, c)| format!("T{t}:{c}")).collect();
+    lines.push(Line::from(format!("per task ({} tasks): {}", comp.len(), list.join(" "))));
+    lines
+}
+
+fn memory_scatter(frame: &mut Frame, area: Rect, mem: &EpisodicMemory, ui: &UiState, theme: Theme) {
+    let (ax, ay) = (ui.scatter_x % SCATTER_AXES.len(), ui.scatter_y % SCATTER_AXES.len());
+    let title = format!("x:{} y:{}", SCATTER_AXES[ax], SCATTER_AXES[ay]);
+    let block = Block::new().borders(Borders::LEFT | Borders::TOP).title(title);
+    let entries = mem.entries();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for e in entries {
+        let (x, y) = (axis_value(e, ax), axis_value(e, ay));
+        if x.is_finite() && y.is_finite() {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    let xb = bounds(x0 - 0.02 * (x1 - x0), x1 + 0.02 * (x1 - x0));
+    let yb = bounds(y0 - 0.02 * (y1 - y0), y1 + 0.02 * (y1 - y0));
+    // One point group per task, in task order.
+    let mut groups: Vec<(usize, Vec<(f64, f64)>)> = Vec::new();
+    for e in entries {
+        let p = (axis_value(e, ax), axis_value(e, ay));
+        match groups.iter_mut().find(|(t, _)| *t == e.task) {
+            Some((_, v)) => v.push(p),
+            None => groups.push((e.task, vec![p])),
+        }
+    }
+    groups.sort_by_key(|(t, _)| *t);
+    let canvas =
+        Canvas::default().block(block).x_bounds(xb).y_bounds(yb).marker(Marker::Braille).paint(move |ctx| {
+            for (t, pts) in &groups {
+                ctx.marker(theme.marker(Marker::Braille, series_glyph(*t)));
+                ctx.draw(&Points::new(pts, theme.series(*t)));
+            }
+            ctx.print(xb[0], yb[1], Span::raw(format!("y<{:.2}", yb[1])));
+            ctx.print(xb[0], yb[0], Span::raw(format!("x>{:.2}", xb[0])));
+        });
+    frame.render_widget(canvas, area);
+}
+
+// ----------------------------------------------------------------------------------- Tasks
+
+pub(crate) fn tasks(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme, focused: bool) {
+    let kept =
+        vm.runs.iter().filter(|r| !matches!(r.status, TaskStatus::Dropped(_) | TaskStatus::Planned)).count();
+    let title = format!(
+        " Tasks: {} runs, {kept} kept, {} of {} learned ",
+        vm.runs.len(),
+        vm.tasks_learned,
+        vm.tasks_total
+    );
+    let block = theme.pane_block(Line::from(title), focused);
+    let inner = block.inner(area);
+    frame.render_widget(block, area);
+    let (table_area, chart_b, chart_e, legend) = if inner.width >= 110 {
+        let [t, c] = Layout::horizontal([Constraint::Min(58), Constraint::Percentage(45)]).areas(inner);
+        let [b, e, l] =
+            Layout::vertical([Constraint::Percentage(50), Constraint::Min(0), Constraint::Length(1)])
+                .areas(c);
+        (t, b, e, l)
+    } else {
+        let [t, c, l] =
+            Layout::vertical([Constraint::Percentage(45), Constraint::Min(0), Constraint::Length(1)])
+                .areas(inner);
+        let [b, e] = Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(c);
+        (t, b, e, l)
+    };
+    tasks_table(frame, table_area, vm, theme);
+    // Method legend shared by both charts.
+    let mut spans = vec![Span::raw(" methods: ")];
+    for (i, m) in vm.methods.iter().enumerate() {
+        let g = if theme.mono { format!("{}=", series_glyph(i)) } else { "■ ".into() };
+        let sel = if m.name == vm.method { Modifier::BOLD | Modifier::UNDERLINED } else { Modifier::empty() };
+        spans.push(Span::styled(
+            format!("{g}{} ", m.name),
+            theme.fg(super::render::PALETTE[i % 8]).add_modifier(sel),
+        ));
+    }
+    if vm.methods.is_empty() {
+        spans.push(Span::styled("none learned yet", theme.fg(Color::DarkGray)));
+    }
+    frame.render_widget(Paragraph::new(Line::from(spans)), legend);
+    // B_k on a log10 scale.
+    let b_series: Vec<Vec<(f64, f64)>> = vm
+        .methods
+        .iter()
+        .map(|m| {
+            m.b.iter()
+                .enumerate()
+                .filter(|(_, v)| **v > 0.0 && v.is_finite())
+                .map(|(k, v)| ((k + 1) as f64, v.log10()))
+                .collect()
+        })
+        .collect();
+    let n_k =
+        vm.methods.iter().map(|m| m.b.len().max(m.max_abs_ey.len())).max().unwrap_or(0).max(vm.tasks_total);
+    let xb = bounds(1.0, n_k.max(2) as f64);
+    let (lo, hi) =
+        b_series.iter().flatten().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    let yb = if lo <= hi { bounds(lo.floor(), hi.ceil()) } else { [-4.0, -2.0] };
+    let y_labels: Vec<Span> = [yb[0], 0.5 * (yb[0] + yb[1]), yb[1]]
+        .iter()
+        .map(|e| Span::raw(if e.fract() == 0.0 { format!("1e{e:.0}") } else { format!("1e{e:.1}") }))
+        .collect();
+    method_chart(frame, chart_b, " B_k [rad^2] (log10) ", &b_series, xb, yb, y_labels, theme);
+    // Closed-loop max |e_y|.
+    let e_series: Vec<Vec<(f64, f64)>> = vm
+        .methods
+        .iter()
+        .map(|m| {
+            m.max_abs_ey
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.is_finite())
+                .map(|(k, v)| ((k + 1) as f64, *v))
+                .collect()
+        })
+        .collect();
+    let emax = e_series.iter().flatten().map(|p| p.1).fold(0.0, f64::max);
+    let eb = bounds(0.0, (emax * 1.1).max(0.1));
+    method_chart(frame, chart_e, " closed-loop max|e_y| [m] ", &e_series, xb, eb, labels(eb, 2), theme);
+}
+
+#[allow(clippy::too_many_arguments)]
+fn method_chart(
+    frame: &mut Frame,
+    area: Rect,
+    title: &str,
+    series: &[Vec<(f64, f64)>],
+    xb: [f64; 2],
+    yb: [f64; 2],
+    y_labels: Vec<Span>,
+    theme: Theme,
+) {
+    let datasets: Vec<Dataset> = series
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            Dataset::default()
+                .data(d)
+                .marker(theme.marker(Marker::Braille, series_glyph(i)))
+                .graph_type(GraphType::Line)
+                .style(Style::new().fg(theme.series(i)))
+        })
+        .collect();
+    let chart = Chart::new(datasets)
+        .block(Block::new().borders(Borders::TOP).title(title.to_string()))
+        .x_axis(Axis::default().bounds(xb).labels(vec![Span::raw("k=1"), Span::raw(format!("{:.0}", xb[1]))]))
+        .y_axis(Axis::default().bounds(yb).labels(y_labels));
+    frame.render_widget(chart, area);
+}
+
+fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme) {
+    let visible = area.height.saturating_sub(1) as usize;
+    let sel = vm.selected_method().map(|i| &vm.methods[i]);
+    // Keep the next task to learn (else the first planned run) in view.
+    let current = vm
+        .runs
+        .iter()
+        .position(|r| r.status == TaskStatus::Kept)
+        .or_else(|| vm.runs.iter().position(|r| r.status == TaskStatus::Planned))
+        .unwrap_or(vm.runs.len().saturating_sub(1));
+    let first = current.saturating_sub(visible / 2).min(vm.runs.len().saturating_sub(visible));
+    let header = Row::new(["run", "task", "label", "status", "train", "test", "B_k", "max|ey|"])
+        .style(theme.em(Color::Yellow).add_modifier(Modifier::BOLD));
+    let rows: Vec<Row> = vm
+        .runs
+        .iter()
+        .enumerate()
+        .skip(first)
+        .take(visible)
+        .map(|(i, r)| {
+            let k = r.task;
+            let bk = k.and_then(|k| sel.and_then(|m| m.b.get(k))).map_or("-".into(), |v| format!("{v:.2e}"));
+            let ey = k
+                .and_then(|k| {
+                    sel.and_then(|m| {
+                        m.max_abs_ey.get(k).map(|e| (*e, m.completed.get(k).copied().unwrap_or(true)))
+                    })
+                })
+                .map_or("-".into(), |(e, ok)| format!("{e:.3}{}", if ok { "" } else { "!" }));
+            let label = match &r.status {
+                TaskStatus::Dropped(why) if !why.is_empty() => format!("{} ({why})", r.label),
+                _ => r.label.clone(),
+            };
+            let color = match r.status {
+                TaskStatus::Learned => Color::Green,
+                TaskStatus::Kept => Color::Cyan,
+                TaskStatus::Dropped(_) => Color::Red,
+                TaskStatus::Planned => Color::DarkGray,
+            };
+            let mut style = theme.fg(color);
+            if i == current {
+                style = style.add_modifier(Modifier::BOLD | Modifier::REVERSED);
+            }
+            Row::new(vec![
+                format!("{:>3}", r.run),
+                k.map_or(format!("{:>3}", "-"), |k| format!("{k:>3}")),
+                label,
+                r.status.word().to_string(),
+                format!("{:>5}", r.train),
+                format!("{:>4}", r.test),
+                bk,
+                ey,
+            ])
+            .style(style)
+        })
+        .collect();
+    let widths = [
+        Constraint::Length(3),
+        Constraint::Length(4),
+        Constraint::Min(12),
+        Constraint::Length(7),
+        Constraint::Length(5),
+        Constraint::Length(4),
+        Constraint::Length(8),
+        Constraint::Length(7),
+    ];
+    if vm.runs.is_empty() {
+        frame.render_widget(Table::new(Vec::<Row>::new(), widths).header(header), area);
+        let r = Rect { y: area.y.saturating_add(1), height: area.height.saturating_sub(1), ..area };
+        note(frame, r, "no tasks collected yet (n collects)", theme);
+        return;
+    }
+    frame.render_widget(Table::new(rows, widths).header(header).column_spacing(1), area);
+}

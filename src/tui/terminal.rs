@@ -1,0 +1,303 @@
+//! Terminal safety and the event loop.
+//!
+//! [`TerminalGuard::enter`] switches to raw mode and the alternate screen and installs a panic
+//! hook that restores the terminal before the panic message is printed; dropping the guard
+//! restores it too. So quitting, returning an error and panicking all leave a usable shell.
+//! [`restore`] is idempotent (it only undoes what [`setup`] did).
+//!
+//! [`run_app`] is the main loop, generic over the ratatui backend and the event source, so
+//! tests drive it with `TestBackend` and [`ScriptedEvents`]. Each turn: draw one frame, wait
+//! for input up to the frame interval, handle every pending event (keys through the keymap,
+//! view actions by [`UiState::handle`], the rest by [`AppLike::on_action`]; resizes redraw),
+//! then give the application one bounded slice of work ([`AppLike::on_tick`]).
+
+use super::keymap::{Action, action_for};
+use super::render::render;
+use super::state::UiState;
+use super::view_model::ViewModel;
+use ratatui::Terminal;
+use ratatui::backend::{Backend, CrosstermBackend};
+use ratatui::crossterm::event::{self, Event, KeyCode, KeyEvent, KeyModifiers};
+use ratatui::crossterm::terminal::{
+    EnterAlternateScreen, LeaveAlternateScreen, disable_raw_mode, enable_raw_mode,
+};
+use ratatui::crossterm::{cursor, execute};
+use std::collections::VecDeque;
+use std::io::{self, Stdout};
+use std::sync::Once;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Raw mode and the alternate screen are on (set by [`setup`], cleared by [`restore`]).
+static ACTIVE: AtomicBool = AtomicBool::new(false);
+
+/// Enter raw mode and the alternate screen, hide the cursor. On failure nothing stays changed.
+pub fn setup() -> io::Result<()> {
+    enable_raw_mode()?;
+    ACTIVE.store(true, Ordering::SeqCst);
+    if let Err(e) = execute!(io::stdout(), EnterAlternateScreen, cursor::Hide) {
+        let _ = restore();
+        return Err(e);
+    }
+    Ok(())
+}
+
+/// Leave the alternate screen and raw mode, show the cursor. A no-op unless [`setup`] ran.
+pub fn restore() -> io::Result<()> {
+    if !ACTIVE.swap(false, Ordering::SeqCst) {
+        return Ok(());
+    }
+    let raw = disable_raw_mode();
+    let screen = execute!(io::stdout(), LeaveAlternateScreen, cursor::Show);
+    raw.and(screen)
+}
+
+/// Is the terminal currently set up by [`setup`]?
+pub fn is_active() -> bool {
+    ACTIVE.load(Ordering::SeqCst)
+}
+
+/// Install (once per process) a panic hook that restores the terminal, then runs the hook
+/// that was installed before (which prints the panic).
+pub fn install_panic_hook() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let _ = restore();
+            previous(info);
+        }));
+    });
+}
+
+/// The terminal in TUI mode; restored when dropped (quit, error return, unwinding panic).
+pub struct TerminalGuard {
+    terminal: Terminal<CrosstermBackend<Stdout>>,
+}
+
+impl TerminalGuard {
+    /// Install the panic hook, set the terminal up and wrap stdout in a ratatui terminal.
+    pub fn enter() -> io::Result<TerminalGuard> {
+        install_panic_hook();
+        setup()?;
+        match Terminal::new(CrosstermBackend::new(io::stdout())) {
+            Ok(terminal) => Ok(TerminalGuard { terminal }),
+            Err(e) => {
+                let _ = restore();
+                Err(e)
+            }
+        }
+    }
+
+    pub fn terminal(&mut self) -> &mut Terminal<CrosstermBackend<Stdout>> {
+        &mut self.terminal
+    }
+}
+
+impl Drop for TerminalGuard {
+    fn drop(&mut self) {
+        let _ = restore();
+    }
+}
+
+/// What the event loop needs from the application.
+pub trait AppLike {
+    /// What to draw now.
+    fn view_model(&self) -> ViewModel<'_>;
+    /// A non-view action (see [`Action::is_ui`]); return `true` to quit. The loop also ends
+    /// after [`Action::Quit`] whatever this returns.
+    fn on_action(&mut self, action: Action) -> bool;
+    /// Advance running work by about `budget` of wall-clock time (called once per frame).
+    fn on_tick(&mut self, budget: Duration);
+}
+
+/// Where input comes from.
+pub trait EventSource {
+    /// The next event, waiting at most `timeout`; `None` when none arrived in time.
+    fn next_event(&mut self, timeout: Duration) -> io::Result<Option<Event>>;
+}
+
+/// The real terminal's events (crossterm poll + read).
+#[derive(Debug, Default)]
+pub struct CrosstermEvents;
+
+impl EventSource for CrosstermEvents {
+    fn next_event(&mut self, timeout: Duration) -> io::Result<Option<Event>> {
+        if event::poll(timeout)? { event::read().map(Some) } else { Ok(None) }
+    }
+}
+
+/// A fixed script of events for tests: `None` items are polls that time out (the loop then
+/// ticks). When the script is used up it answers `q` (quit), so a loop driven by it ends.
+#[derive(Debug, Default)]
+pub struct ScriptedEvents {
+    events: VecDeque<Option<Event>>,
+    /// Polls answered so far.
+    pub polls: usize,
+}
+
+impl ScriptedEvents {
+    pub fn new(events: impl IntoIterator<Item = Option<Event>>) -> ScriptedEvents {
+        ScriptedEvents { events: events.into_iter().collect(), polls: 0 }
+    }
+
+    /// A script of plain key presses, one per poll.
+    pub fn keys(codes: impl IntoIterator<Item = KeyCode>) -> ScriptedEvents {
+        ScriptedEvents::new(codes.into_iter().map(|c| Some(Event::Key(KeyEvent::new(c, KeyModifiers::NONE)))))
+    }
+}
+
+impl EventSource for ScriptedEvents {
+    fn next_event(&mut self, _timeout: Duration) -> io::Result<Option<Event>> {
+        self.polls += 1;
+        Ok(self
+            .events
+            .pop_front()
+            .unwrap_or_else(|| Some(Event::Key(KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE)))))
+    }
+}
+
+/// Timing of the loop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopConfig {
+    /// Longest wait for input before the next tick and frame (~30 frames/s).
+    pub frame: Duration,
+    /// Work budget handed to [`AppLike::on_tick`] per frame.
+    pub tick_budget: Duration,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        LoopConfig { frame: Duration::from_millis(33), tick_budget: Duration::from_millis(20) }
+    }
+}
+
+/// Run the TUI on `terminal` with the real terminal's events, NO_COLOR from the environment
+/// and the default timing, until the user quits.
+pub fn run_app<B: Backend>(terminal: &mut Terminal<B>, app: &mut impl AppLike) -> anyhow::Result<()>
+where
+    B::Error: Send + Sync + 'static,
+{
+    run_app_with(terminal, app, &mut UiState::from_env(), &mut CrosstermEvents, LoopConfig::default())
+}
+
+/// [`run_app`] with an explicit view state, event source and timing.
+pub fn run_app_with<B: Backend, A: AppLike, E: EventSource>(
+    terminal: &mut Terminal<B>,
+    app: &mut A,
+    ui: &mut UiState,
+    events: &mut E,
+    cfg: LoopConfig,
+) -> anyhow::Result<()>
+where
+    B::Error: Send + Sync + 'static,
+{
+    loop {
+        terminal.draw(|f| {
+            let vm = app.view_model();
+            render(f, f.area(), &vm, ui);
+        })?;
+        let mut timeout = cfg.frame;
+        while let Some(ev) = events.next_event(timeout)? {
+            timeout = Duration::ZERO;
+            match ev {
+                Event::Key(k) => {
+                    if let Some(a) = action_for(&k)
+                        && dispatch(a, app, ui)
+                    {
+                        return Ok(());
+                    }
+                }
+                // The next draw fills the new size; autoresize clears the old content.
+                Event::Resize(..) => terminal.autoresize()?,
+                _ => {}
+            }
+        }
+        app.on_tick(cfg.tick_budget);
+    }
+}
+
+/// Route one action; `true` means quit.
+pub fn dispatch(action: Action, app: &mut impl AppLike, ui: &mut UiState) -> bool {
+    let consumed = {
+        let vm = app.view_model();
+        ui.handle(action, &vm)
+    };
+    if consumed {
+        return false;
+    }
+    let quit = app.on_action(action);
+    quit || action == Action::Quit
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ratatui::backend::TestBackend;
+
+    #[derive(Default)]
+    struct FakeApp {
+        actions: Vec<Action>,
+        ticks: usize,
+    }
+
+    impl AppLike for FakeApp {
+        fn view_model(&self) -> ViewModel<'_> {
+            ViewModel {
+                scenario: "fake".into(),
+                message: format!("{} actions {} ticks", self.actions.len(), self.ticks),
+                ..ViewModel::default()
+            }
+        }
+        fn on_action(&mut self, action: Action) -> bool {
+            self.actions.push(action);
+            false
+        }
+        fn on_tick(&mut self, _budget: Duration) {
+            self.ticks += 1;
+        }
+    }
+
+    fn key(c: char) -> Option<Event> {
+        Some(Event::Key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE)))
+    }
+
+    #[test]
+    fn loop_routes_actions_ticks_redraws_on_resize_and_quits() {
+        let mut terminal = Terminal::new(TestBackend::new(80, 24)).unwrap();
+        let mut app = FakeApp::default();
+        let mut ui = UiState::default();
+        let mut events = ScriptedEvents::new([
+            key('l'),
+            None,
+            key('?'), // view action: help
+            key('z'),
+            Some(Event::Resize(100, 30)),
+            None,
+            key('m'),
+            None,
+            key('q'),
+            key('n'), // never reached
+        ]);
+        run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
+        assert_eq!(app.actions, vec![Action::Learn, Action::CycleMethod, Action::Quit]);
+        assert!(ui.show_help && ui.zoom);
+        assert_eq!(app.ticks, 3);
+        assert_eq!(events.polls, 9);
+        let text = format!("{}", terminal.backend());
+        assert!(text.contains("Help: keys"), "{text}");
+    }
+
+    #[test]
+    fn exhausted_script_quits_and_restore_without_setup_is_a_no_op() {
+        let mut terminal = Terminal::new(TestBackend::new(1, 1)).unwrap();
+        let mut app = FakeApp::default();
+        let mut events = ScriptedEvents::default();
+        run_app_with(&mut terminal, &mut app, &mut UiState::default(), &mut events, LoopConfig::default())
+            .unwrap();
+        assert_eq!(app.actions, vec![Action::Quit]);
+        assert!(!is_active());
+        restore().unwrap();
+        assert!(!is_active());
+    }
+}

@@ -1,0 +1,258 @@
+//! Rendering tests with `TestBackend`: pane titles and key hints at 80x24 and 160x48, tiny
+//! sizes, the help overlay, NO_COLOR, and a real (collected and learned) quick-scenario view.
+
+use super::demo::DemoData;
+use super::keymap::KEYMAP;
+use super::render::{TOO_SMALL, render};
+use super::state::{Pane, UiState};
+use super::view_model::{MethodSeries, Pose, TaskRow, ViewModel};
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+use ratatui::buffer::Buffer;
+use ratatui::style::Color;
+use std::sync::OnceLock;
+
+/// Demo data is built once (it drives two S1 episodes).
+fn demo() -> &'static DemoData {
+    static D: OnceLock<DemoData> = OnceLock::new();
+    D.get_or_init(|| DemoData::new(40, 12, 50))
+}
+
+fn draw(w: u16, h: u16, vm: &ViewModel, ui: &UiState) -> Buffer {
+    let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
+    t.draw(|f| render(f, f.area(), vm, ui)).unwrap();
+    t.backend().buffer().clone()
+}
+
+/// The buffer as lines of text.
+pub(crate) fn text(buf: &Buffer) -> String {
+    let mut s = String::new();
+    for y in 0..buf.area.height {
+        for x in 0..buf.area.width {
+            s.push_str(buf[(x, y)].symbol());
+        }
+        s.push('\n');
+    }
+    s
+}
+
+const TITLES: [&str; 5] = ["Road", "Trace", "Steering", "Memory", "Tasks"];
+const HINTS: [&str; 4] = ["space play", "s step", "? help", "q quit"];
+
+fn assert_titles_and_hints(t: &str) {
+    for title in TITLES {
+        assert!(t.contains(title), "missing pane title {title}:\n{t}");
+    }
+    for h in HINTS {
+        assert!(t.contains(h), "missing hint {h}:\n{t}");
+    }
+}
+
+#[test]
+fn fresh_view_model_renders_every_title_and_hint() {
+    let vm = ViewModel::default();
+    for (w, h) in [(80, 24), (160, 48)] {
+        let t = text(&draw(w, h, &vm, &UiState::default()));
+        assert_titles_and_hints(&t);
+        assert!(t.contains("task 0 of 0"), "{t}");
+        assert!(t.contains("no tasks collected yet") || w == 80, "{t}");
+    }
+}
+
+#[test]
+fn full_view_model_renders_every_title_hint_and_data_at_160x48() {
+    let d = demo();
+    let vm = d.view_model();
+    let t = text(&draw(160, 48, &vm, &UiState::default()));
+    assert_titles_and_hints(&t);
+    for s in [
+        "quick",
+        "agem-me",
+        "task 12 of",
+        "learning task 12",
+        "45%",
+        "S1",
+        "x_ref",
+        "EVAL",
+        "B_k",
+        "max|e_y|",
+        "learned",
+        "dropped",
+        "inserted",
+        "replaced",
+        "rejected",
+        "per task",
+    ] {
+        assert!(t.contains(s), "missing {s}:\n{t}");
+    }
+    insta::assert_snapshot!("full_160x48", t);
+}
+
+#[test]
+fn compact_layout_reaches_every_pane_at_80x24() {
+    let d = demo();
+    let vm = d.view_model();
+    let mut ui = UiState::default();
+    let expect: [&[&str]; 5] = [
+        &["S1", "car"],
+        &["e_y [m]", "reference", "mpc"],
+        &["steer [deg]", "pp"],
+        &["x_ref", "EVAL", "inserted", "per task"],
+        &["B_k", "max|e_y|", "learned", "agem-me"],
+    ];
+    for (i, pane) in Pane::ALL.iter().enumerate() {
+        ui.pane = *pane;
+        let t = text(&draw(80, 24, &vm, &ui));
+        assert_titles_and_hints(&t);
+        for s in expect[i] {
+            assert!(t.contains(s), "pane {pane:?} missing {s}:\n{t}");
+        }
+        insta::assert_snapshot!(format!("compact_80x24_{}", pane.title()), t);
+    }
+}
+
+#[test]
+fn tiny_frames_never_panic_and_say_too_small() {
+    let d = demo();
+    let vm = d.view_model();
+    for (w, h) in [(0, 0), (1, 1), (20, 5), (79, 24), (80, 23), (0, 30), (200, 1)] {
+        for help in [false, true] {
+            let ui = UiState { show_help: help, ..UiState::default() };
+            let buf = draw(w, h, &vm, &ui);
+            if w >= 40 && h >= 1 {
+                assert!(text(&buf).contains(TOO_SMALL), "{w}x{h}:\n{}", text(&buf));
+            }
+        }
+    }
+    let t = text(&draw(20, 5, &vm, &UiState::default()));
+    assert!(t.contains("terminal too") && t.contains("small"), "{t}");
+}
+
+#[test]
+fn help_overlay_lists_every_binding() {
+    let vm = ViewModel::default();
+    for (w, h) in [(80, 24), (160, 48)] {
+        let ui = UiState { show_help: true, ..UiState::default() };
+        let t = text(&draw(w, h, &vm, &ui));
+        assert!(t.contains("Help"), "{t}");
+        for b in KEYMAP {
+            assert!(t.contains(b.help), "{w}x{h}: help misses `{}`:\n{t}", b.help);
+            let row = format!("{}  {}", b.key.label(), b.help);
+            assert!(t.contains(&row), "{w}x{h}: help misses row `{row}`:\n{t}");
+        }
+        if w == 80 {
+            insta::assert_snapshot!("help_80x24", t);
+        }
+    }
+}
+
+#[test]
+fn no_color_leaves_every_cell_uncoloured() {
+    let d = demo();
+    let vm = d.view_model();
+    for zoom in [false, true] {
+        for pane in Pane::ALL {
+            for (w, h) in [(80, 24), (160, 48)] {
+                let ui = UiState {
+                    no_color: true,
+                    zoom,
+                    pane,
+                    show_help: pane == Pane::Tasks,
+                    ..UiState::default()
+                };
+                let buf = draw(w, h, &vm, &ui);
+                for c in buf.content() {
+                    assert!(
+                        c.fg == Color::Reset && c.bg == Color::Reset,
+                        "{w}x{h} {pane:?}: coloured cell {c:?}"
+                    );
+                }
+            }
+        }
+    }
+    // With colours on, something is coloured.
+    let buf = draw(160, 48, &vm, &UiState::default());
+    assert!(buf.content().iter().any(|c| c.fg != Color::Reset));
+}
+
+#[test]
+fn zoom_and_scroll_change_the_view() {
+    let d = demo();
+    let vm = d.view_model();
+    let plain = text(&draw(160, 48, &vm, &UiState::default()));
+    let ui = UiState { zoom: true, memory_scroll: 100, scatter_x: 2, ..UiState::default() };
+    let zoomed = text(&draw(160, 48, &vm, &ui));
+    assert!(zoomed.contains("zoom +-20 m"), "{zoomed}");
+    assert!(zoomed.contains("rows 101-"), "{zoomed}");
+    assert!(zoomed.contains("x:vx y:action"), "{zoomed}");
+    assert_ne!(plain, zoomed);
+    // Scrolling past the end shows the last page.
+    let ui = UiState { memory_scroll: 1_000_000, ..UiState::default() };
+    let end = text(&draw(160, 48, &vm, &ui));
+    assert!(end.contains("of 2000"), "{end}");
+    assert!(end.contains("-2000 of 2000"), "{end}");
+}
+
+#[test]
+fn degenerate_data_renders() {
+    // NaN errors, one-row traces, a vehicle far off the road, an empty memory.
+    let d = demo();
+    let mut row = d.mpc[0];
+    row.e_y = f64::NAN;
+    let rows = [row];
+    let mem = crate::learn::memory::EpisodicMemory::new(*d.memory.config()).unwrap();
+    let vm = ViewModel {
+        road: Some(&d.road),
+        trace: &rows,
+        vehicle: Some(Pose { x: 1e6, y: -1e6, psi: 1.0, s: -5.0 }),
+        preview: Some((f64::NAN, 0.0)),
+        runs: vec![TaskRow::planned(0, "S2@6 constant".into())],
+        methods: vec![MethodSeries {
+            name: "x".into(),
+            b: vec![0.0, f64::INFINITY, -1.0],
+            max_abs_ey: vec![f64::NAN],
+            completed: vec![],
+        }],
+        method: "x".into(),
+        memory: Some(&mem),
+        ..ViewModel::default()
+    };
+    for zoom in [false, true] {
+        for pane in Pane::ALL {
+            let ui = UiState { zoom, pane, ..UiState::default() };
+            draw(80, 24, &vm, &ui);
+            draw(160, 48, &vm, &ui);
+        }
+    }
+}
+
+#[test]
+fn real_quick_scenario_after_learning_renders() {
+    use crate::learn::experiment::run_method;
+    use crate::learn::strategy::Method;
+    let world = crate::world::World::new(crate::scenario::Scenario::quick()).unwrap();
+    let stream = crate::learn::tasks::collect_first(&world, 3);
+    let (result, learner, _) = run_method(&world, &stream.tasks, Method::AgemMe, 1, &|_| {});
+    let eval = world.evaluation_spec();
+    let mut mpc = world.baseline("mpc").unwrap();
+    let ep = world.drive(eval, mpc.as_mut()).unwrap();
+    let vm = ViewModel {
+        scenario: world.scenario.name.clone(),
+        method: "agem-me".into(),
+        controller: "mpc".into(),
+        tasks_learned: learner.learned,
+        tasks_total: stream.tasks.len(),
+        road: Some(&world.road),
+        trace: ep.trace(),
+        runs: TaskRow::of_stream(&stream, learner.learned),
+        methods: vec![MethodSeries::of_result(&result)],
+        memory: learner.memory.as_ref(),
+        ..ViewModel::default()
+    };
+    assert_eq!(vm.methods[0].b.len(), stream.tasks.len());
+    let t = text(&draw(160, 48, &vm, &UiState::default()));
+    assert_titles_and_hints(&t);
+    assert!(t.contains("learned") && t.contains("x_ref"), "{t}");
+    let t = text(&draw(80, 24, &vm, &UiState { pane: Pane::Memory, ..UiState::default() }));
+    assert!(t.contains("inserted"), "{t}");
+}
