@@ -31,8 +31,9 @@ fn bounds(lo: f64, hi: f64) -> [f64; 2] {
     if hi - lo > 1e-12 { [lo, hi] } else { [lo - 0.5, hi + 0.5] }
 }
 
-/// Three axis labels: min, middle, max.
+/// Three axis labels: min, middle, max (at least one decimal when the span is under 10).
 fn labels(b: [f64; 2], prec: usize) -> Vec<Span<'static>> {
+    let prec = if b[1] - b[0] < 10.0 { prec.max(1) } else { prec };
     [b[0], 0.5 * (b[0] + b[1]), b[1]].iter().map(|v| Span::raw(format!("{v:.prec$}"))).collect()
 }
 

@@ -114,6 +114,18 @@ pub(crate) fn series_glyph(i: usize) -> char {
     G[i % G.len()] as char
 }
 
+/// The text of a rendered buffer, one line per row (for tests and captures).
+pub fn buffer_text(buf: &ratatui::buffer::Buffer) -> String {
+    let mut s = String::with_capacity(buf.content().len() + buf.area.height as usize);
+    for y in buf.area.top()..buf.area.bottom() {
+        for x in buf.area.left()..buf.area.right() {
+            s.push_str(buf[(x, y)].symbol());
+        }
+        s.push('\n');
+    }
+    s
+}
+
 /// Render the whole UI into `area` of `frame`. Never panics, whatever the size.
 pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) {
     let theme = Theme { mono: ui.no_color };

@@ -25,15 +25,8 @@ fn draw(w: u16, h: u16, vm: &ViewModel, ui: &UiState) -> Buffer {
 }
 
 /// The buffer as lines of text.
-pub(crate) fn text(buf: &Buffer) -> String {
-    let mut s = String::new();
-    for y in 0..buf.area.height {
-        for x in 0..buf.area.width {
-            s.push_str(buf[(x, y)].symbol());
-        }
-        s.push('\n');
-    }
-    s
+fn text(buf: &Buffer) -> String {
+    super::render::buffer_text(buf)
 }
 
 const TITLES: [&str; 5] = ["Road", "Trace", "Steering", "Memory", "Tasks"];
@@ -56,6 +49,7 @@ fn fresh_view_model_renders_every_title_and_hint() {
         assert_titles_and_hints(&t);
         assert!(t.contains("task 0 of 0"), "{t}");
         assert!(t.contains("no tasks collected yet") || w == 80, "{t}");
+        insta::assert_snapshot!(format!("fresh_{w}x{h}"), t);
     }
 }
 
@@ -170,6 +164,8 @@ fn no_color_leaves_every_cell_uncoloured() {
             }
         }
     }
+    let ui = UiState { no_color: true, ..UiState::default() };
+    insta::assert_snapshot!("no_color_160x48", text(&draw(160, 48, &vm, &ui)));
     // With colours on, something is coloured.
     let buf = draw(160, 48, &vm, &UiState::default());
     assert!(buf.content().iter().any(|c| c.fg != Color::Reset));
