@@ -219,30 +219,43 @@ fn render_status(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme) {
     let [line1, line2] = Layout::vertical([Constraint::Length(1), Constraint::Length(1)]).areas(area);
     let dash = |s: &str| if s.is_empty() { "-".to_string() } else { s.to_string() };
     let sep = Span::styled(" | ", theme.fg(Color::DarkGray));
-    let mut spans = vec![
-        Span::styled(format!(" {}", dash(&vm.scenario)), theme.em(Color::Cyan)),
-        sep.clone(),
-        Span::raw(format!("method {}", dash(&vm.method))),
-        sep.clone(),
-        Span::raw(format!("ctrl {}", dash(&vm.controller))),
-        sep.clone(),
-        Span::raw(format!("task {} of {}", vm.tasks_learned, vm.tasks_total)),
-        sep.clone(),
-        Span::raw(format!("t {:.2} s", vm.sim_time)),
-        sep.clone(),
-        Span::styled(
-            if vm.playing { "playing" } else { "paused" },
-            if vm.playing { theme.em(Color::Green) } else { Style::new() },
-        ),
-    ];
-    if let Some(job) = &vm.job {
-        spans.push(sep.clone());
+    // Narrow frames: short labels, and a running job before the time so it stays visible.
+    let short = area.width < FULL_WIDTH;
+    let job = vm.job.as_ref().map(|job| {
         let mut s = job.label.clone();
         if let Some(p) = job.progress {
             s.push(' ');
             s.push_str(&progress_bar(p, 10));
         }
-        spans.push(Span::styled(s, theme.em(Color::Yellow)));
+        Span::styled(s, theme.em(Color::Yellow))
+    });
+    let mut spans =
+        vec![Span::styled(format!(" {}", dash(&vm.scenario)), theme.em(Color::Cyan)), sep.clone()];
+    if short {
+        spans.push(Span::raw(format!("{} | {}", dash(&vm.method), dash(&vm.controller))));
+        spans.push(sep.clone());
+        spans.push(Span::raw(format!("task {}/{}", vm.tasks_learned, vm.tasks_total)));
+        if let Some(j) = job.clone() {
+            spans.push(sep.clone());
+            spans.push(j);
+        }
+    } else {
+        spans.push(Span::raw(format!("method {}", dash(&vm.method))));
+        spans.push(sep.clone());
+        spans.push(Span::raw(format!("ctrl {}", dash(&vm.controller))));
+        spans.push(sep.clone());
+        spans.push(Span::raw(format!("task {} of {}", vm.tasks_learned, vm.tasks_total)));
+    }
+    spans.push(sep.clone());
+    spans.push(Span::raw(format!("t {:.2} s", vm.sim_time)));
+    spans.push(sep.clone());
+    spans.push(Span::styled(
+        if vm.playing { "playing" } else { "paused" },
+        if vm.playing { theme.em(Color::Green) } else { Style::new() },
+    ));
+    if let (false, Some(j)) = (short, job) {
+        spans.push(sep.clone());
+        spans.push(j);
     }
     if !vm.message.is_empty() {
         spans.push(sep);

@@ -47,7 +47,7 @@ fn fresh_view_model_renders_every_title_and_hint() {
     for (w, h) in [(80, 24), (160, 48)] {
         let t = text(&draw(w, h, &vm, &UiState::default()));
         assert_titles_and_hints(&t);
-        assert!(t.contains("task 0 of 0"), "{t}");
+        assert!(t.contains(if w == 80 { "task 0/0" } else { "task 0 of 0" }), "{t}");
         assert!(t.contains("no tasks collected yet") || w == 80, "{t}");
         insta::assert_snapshot!(format!("fresh_{w}x{h}"), t);
     }
