@@ -13,4 +13,5 @@ pub mod scenario;
 pub mod seed;
 pub mod tui;
 pub mod vehicle;
+pub mod workbench;
 pub mod world;
