@@ -5,6 +5,7 @@
 //! ```text
 //! expr    := ['not'] [METHOD '.'] 'completed'
 //!          | [METHOD '.'] METRIC OP NUMBER
+//!          | [METHOD '.'] METRIC OP [METHOD '.'] METRIC
 //! OP      := '<' | '<=' | '>' | '>=' | '=='          ('==' is exact: bit-for-bit equal values)
 //! METRIC  := 'B'           average test MSE B_k after the last learned task (rad^2)
 //!          | 'bwt'         backward transfer after the last learned task (needs 2+ tasks)
@@ -20,8 +21,9 @@
 //! Without `METHOD.` the selected method is meant. `completed` and the lateral-error metrics
 //! refer to the current episode when there is one and no method is named; otherwise to the
 //! method's last closed-loop test (after `learn` or `evaluate`). Examples: `assert completed`,
-//! `assert not completed`, `assert B < 0.01`, `assert agem-me.max_abs_ey < 0.5`. The right
-//! side is always a number. An undefined metric (B before any task is learned, bwt after one
+//! `assert not completed`, `assert B < 0.01`, `assert agem-me.max_abs_ey < 0.5`,
+//! `assert agem-me.forgetting < naive.forgetting` (two metrics: robust to retuning, where a
+//! number would have to be updated). An undefined metric (B before any task is learned, bwt after one
 //! task, a closed-loop metric before any test) fails the assertion with a message saying so.
 
 use std::fmt;
@@ -125,6 +127,16 @@ pub enum Assertion {
     Completed { negate: bool, method: Option<String> },
     /// `[METHOD.]METRIC OP NUMBER`.
     Compare { method: Option<String>, metric: Metric, op: Op, value: f64 },
+    /// `[METHOD.]METRIC OP [METHOD.]METRIC`.
+    Relate { method: Option<String>, metric: Metric, op: Op, other_method: Option<String>, other: Metric },
+}
+
+/// `METHOD.METRIC` or `METRIC`.
+pub fn operand_name(method: Option<&str>, metric: Metric) -> String {
+    match method {
+        Some(m) => format!("{m}.{}", metric.name()),
+        None => metric.name().to_string(),
+    }
 }
 
 /// Split `METHOD.NAME` (a method name contains no dot).
@@ -181,8 +193,16 @@ impl Assertion {
         if rhs.is_empty() {
             return Err(format!("assert: missing number after `{}`", op.symbol()));
         }
-        let value: f64 = rhs.parse().map_err(|_| format!("assert: `{rhs}` is not a number"))?;
-        Ok(Assertion::Compare { method, metric, op, value })
+        if let Ok(value) = rhs.parse::<f64>() {
+            return Ok(Assertion::Compare { method, metric, op, value });
+        }
+        let (other_method, other_name) = qualified(rhs);
+        match Metric::parse(other_name) {
+            Ok(other) if !rhs.contains(char::is_whitespace) => {
+                Ok(Assertion::Relate { method, metric, op, other_method, other })
+            }
+            _ => Err(format!("assert: `{rhs}` is not a number or a [METHOD.]METRIC")),
+        }
     }
 }
 
@@ -199,11 +219,15 @@ impl fmt::Display for Assertion {
                 write!(f, "completed")
             }
             Assertion::Compare { method, metric, op, value } => {
-                if let Some(m) = method {
-                    write!(f, "{m}.")?;
-                }
-                write!(f, "{} {} {value}", metric.name(), op.symbol())
+                write!(f, "{} {} {value}", operand_name(method.as_deref(), *metric), op.symbol())
             }
+            Assertion::Relate { method, metric, op, other_method, other } => write!(
+                f,
+                "{} {} {}",
+                operand_name(method.as_deref(), *metric),
+                op.symbol(),
+                operand_name(other_method.as_deref(), *other)
+            ),
         }
     }
 }
@@ -231,6 +255,19 @@ mod tests {
             assert_eq!(a, Assertion::Compare { method: None, metric: Metric::Tasks, op, value: 4.0 });
             assert_eq!(Assertion::parse(&a.to_string()).unwrap(), a);
         }
+        let r = Assertion::parse("agem-me.forgetting<naive.forgetting").unwrap();
+        assert_eq!(
+            r,
+            Assertion::Relate {
+                method: Some("agem-me".into()),
+                metric: Metric::Forgetting,
+                op: Op::Lt,
+                other_method: Some("naive".into()),
+                other: Metric::Forgetting
+            }
+        );
+        assert_eq!(r.to_string(), "agem-me.forgetting < naive.forgetting");
+        assert_eq!(Assertion::parse(&r.to_string()).unwrap(), r);
         for m in Metric::ALL {
             assert_eq!(Metric::parse(m.name()).unwrap(), m);
         }
@@ -244,7 +281,8 @@ mod tests {
             ("B = 3", "bad operator"),
             ("< 3", "missing metric"),
             ("B <", "missing number"),
-            ("B < small", "`small` is not a number"),
+            ("B < small", "`small` is not a number or a [METHOD.]METRIC"),
+            ("B < agem.speed", "not a number or a [METHOD.]METRIC"),
             ("speed > 3", "unknown metric `speed`"),
         ] {
             let e = Assertion::parse(text).unwrap_err();

@@ -282,6 +282,7 @@ mod tests {
             "assert not completed",
             "assert B < 0.01",
             "assert agem-me.max_abs_ey <= 0.5",
+            "assert agem.B < naive.B",
         ];
         for l in lines {
             let c = Command::parse(l).unwrap().unwrap_or_else(|| panic!("{l}"));
@@ -314,6 +315,7 @@ mod tests {
             ("assert", "assert: expected"),
             ("assert B <", "assert"),
             ("assert speed > 3", "unknown metric `speed`"),
+            ("assert B < naive.B extra", "not a number or a [METHOD.]METRIC"),
         ] {
             let err = Command::parse(line).unwrap_err();
             assert!(err.contains(want), "{line}: {err}");

@@ -1214,11 +1214,22 @@ impl Workbench {
                 if op.holds(v, *value) {
                     Ok((text, Some(v)))
                 } else {
-                    let name = match method {
-                        Some(m) => format!("{m}.{}", metric.name()),
-                        None => metric.name().to_string(),
-                    };
+                    let name = assert::operand_name(method.as_deref(), *metric);
                     Err(WorkbenchError::AssertFailed(format!("{text}: {name} = {v:?}")))
+                }
+            }
+            Assertion::Relate { method, metric, op, other_method, other } => {
+                let fail = |e: String| WorkbenchError::AssertFailed(format!("{text}: {e}"));
+                let v = self.metric(method.as_deref(), *metric).map_err(fail)?;
+                let w = self.metric(other_method.as_deref(), *other).map_err(fail)?;
+                if op.holds(v, w) {
+                    Ok((text, Some(v)))
+                } else {
+                    Err(WorkbenchError::AssertFailed(format!(
+                        "{text}: {} = {v:?}, {} = {w:?}",
+                        assert::operand_name(method.as_deref(), *metric),
+                        assert::operand_name(other_method.as_deref(), *other)
+                    )))
                 }
             }
         }
