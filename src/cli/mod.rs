@@ -10,6 +10,7 @@ mod run;
 mod scenario_check;
 mod sim;
 mod track;
+mod tui;
 
 use crate::scenario::{PAPER_TOML, QUICK_TOML, Scenario};
 use clap::{Parser, Subcommand};
@@ -35,6 +36,8 @@ pub enum Command {
     /// Execute a workbench script headless: one command per line (collect, learn, evaluate,
     /// method, controller, episode, tick, run, stop, save, load, assert; `#` comments).
     Run(run::RunArgs),
+    /// The interactive terminal workbench (also what `lpt` with no arguments opens).
+    Tui(tui::TuiArgs),
     /// Export the episodic memory of a save as CSV (entries and decision log).
     Memory(memory::MemoryArgs),
     /// Scenario files.
@@ -73,12 +76,8 @@ pub fn main() -> i32 {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        None => {
-            use clap::CommandFactory;
-            Cli::command().print_help()?;
-            println!();
-            Ok(())
-        }
+        None => tui::run(tui::TuiArgs::default()),
+        Some(Command::Tui(a)) => tui::run(a),
         Some(Command::Track(a)) => track::run(a),
         Some(Command::Sim(a)) => sim::run(a),
         Some(Command::Collect(a)) => collect::run(a),

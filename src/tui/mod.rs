@@ -11,6 +11,7 @@
 //! Trace and Steering share the s window: the episode's section, or +-`zoom_half_width` m
 //! around the vehicle in zoom mode (`z`, `+`, `-`); steering is the commanded angle in degrees.
 
+pub mod app;
 pub mod demo;
 pub mod keymap;
 mod panes;

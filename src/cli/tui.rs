@@ -1,0 +1,27 @@
+//! `lpt tui` (and `lpt` with no arguments): the interactive workbench in the terminal.
+
+use crate::tui::app::WorkbenchApp;
+use crate::tui::terminal::{TerminalGuard, install_panic_hook, run_app};
+use crate::workbench::{Command, Workbench};
+
+#[derive(clap::Args, Debug, Default)]
+pub struct TuiArgs {
+    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Start from a snapshot (`saves/NAME.json` or a path).
+    #[arg(long, value_name = "SAVE")]
+    pub load: Option<String>,
+}
+
+pub fn run(a: TuiArgs) -> anyhow::Result<()> {
+    let world = super::load_world(a.scenario.as_deref())?;
+    let mut wb = Workbench::new(world).map_err(anyhow::Error::msg)?;
+    if let Some(save) = a.load {
+        wb.execute(Command::Load(save))?;
+    }
+    let mut app = WorkbenchApp::new(wb);
+    install_panic_hook();
+    let mut guard = TerminalGuard::enter()?;
+    run_app(guard.terminal(), &mut app)
+}

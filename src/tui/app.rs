@@ -1,0 +1,168 @@
+//! The glue between the workbench and the TUI: it fills a [`ViewModel`] from the workbench
+//! every frame and turns keymap [`Action`]s into workbench [`Command`]s. The same commands a
+//! headless script would give, so a session by hand and a script reach the same state.
+
+use super::keymap::Action;
+use super::terminal::AppLike;
+use super::view_model::{Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel};
+use crate::workbench::{Command, Count, RunStatus, Workbench};
+use std::time::Duration;
+
+/// Control steps the episode advances per frame while playing (about 3x real time at 30 fps).
+pub const PLAY_STEPS_PER_FRAME: usize = 5;
+/// Save name used by the Save key, relative to `saves/`.
+pub const TUI_SAVE: &str = "tui";
+
+/// The workbench as an interactive application.
+pub struct WorkbenchApp {
+    pub wb: Workbench,
+    pub playing: bool,
+    pub message: String,
+    last_save: String,
+}
+
+impl WorkbenchApp {
+    pub fn new(mut wb: Workbench) -> Self {
+        wb.set_overlays(true);
+        WorkbenchApp { wb, playing: false, message: "press ? for help".into(), last_save: TUI_SAVE.into() }
+    }
+
+    /// The command an action stands for, if any (view actions and Quit have none).
+    pub fn command_for(&self, action: Action) -> Option<Command> {
+        let wb = &self.wb;
+        Some(match action {
+            Action::Step if wb.episode().is_none() => self.evaluation_episode(),
+            Action::Step => Command::Tick(1),
+            Action::RunToEnd if wb.episode().is_none() => self.evaluation_episode(),
+            Action::RunToEnd => Command::Run,
+            Action::NextTask => Command::Collect(Count::N(1)),
+            Action::Learn => Command::Learn(Count::N(1)),
+            Action::LearnAll => Command::Learn(Count::All),
+            Action::Evaluate => Command::Evaluate,
+            Action::CycleMethod => {
+                let methods = wb.methods();
+                let next = (wb.selected_index() + 1) % methods.len().max(1);
+                Command::Method(methods[next].name().to_string())
+            }
+            Action::CycleController => {
+                let names = wb.controller_names();
+                let i = names.iter().position(|n| n == wb.controller()).unwrap_or(0);
+                Command::Controller(names[(i + 1) % names.len()].clone())
+            }
+            Action::Save => Command::Save(TUI_SAVE.into()),
+            Action::Load => Command::Load(self.last_save.clone()),
+            _ => return None,
+        })
+    }
+
+    /// The scenario's evaluation episode with the selected controller.
+    fn evaluation_episode(&self) -> Command {
+        let e = &self.wb.scenario().evaluation;
+        Command::Episode { section: e.section.clone(), speed: e.speed, controller: None }
+    }
+
+    /// Apply a command, reporting the outcome in the status message.
+    pub fn apply(&mut self, cmd: Command) {
+        let word = cmd.word();
+        match self.wb.apply(cmd) {
+            Ok(()) => self.message = format!("{word}: ok"),
+            Err(e) => self.message = format!("{word}: {e}"),
+        }
+    }
+}
+
+impl AppLike for WorkbenchApp {
+    fn view_model(&self) -> ViewModel<'_> {
+        let wb = &self.wb;
+        let learned = wb.learned();
+        let tasks = wb.tasks();
+        let runs = wb
+            .run_statuses()
+            .into_iter()
+            .map(|(spec, status)| {
+                let label = format!("{}@{} {}", spec.section, spec.speed, spec.profile);
+                let mut row = TaskRow::planned(spec.id, label);
+                match status {
+                    RunStatus::Planned | RunStatus::Collecting => {}
+                    RunStatus::Dropped { reason } => row.status = TaskStatus::Dropped(reason),
+                    RunStatus::Kept { task, .. } => {
+                        row.task = Some(task);
+                        row.status = if task < learned { TaskStatus::Learned } else { TaskStatus::Kept };
+                        if let Some(t) = tasks.get(task) {
+                            row.train = t.train.len();
+                            row.test = t.test.len();
+                        }
+                    }
+                }
+                row
+            })
+            .collect();
+        let trace = wb.episode_trace();
+        let section_range = wb.episode().map(|e| [e.section().start, e.section().end]);
+        ViewModel {
+            scenario: wb.scenario().name.clone(),
+            method: wb.selected_method().name().to_string(),
+            controller: wb.episode_controller().unwrap_or(wb.controller()).to_string(),
+            tasks_learned: learned,
+            tasks_total: tasks.len(),
+            sim_time: wb.sim_time(),
+            playing: self.playing,
+            job: wb.activity().map(|a| Job {
+                progress: (a.total > 0).then(|| a.done as f64 / a.total as f64),
+                label: a.label,
+            }),
+            message: self.message.clone(),
+            road: Some(wb.road()),
+            section_range,
+            trace,
+            overlays: wb
+                .overlays()
+                .iter()
+                .map(|o| Overlay { name: &o.controller, trace: o.trace() })
+                .collect(),
+            vehicle: wb.episode().map(|e| {
+                let st = e.state();
+                Pose { x: st.x, y: st.y, psi: st.psi, s: trace.last().map_or(0.0, |r| r.s) }
+            }),
+            preview: None,
+            runs,
+            methods: wb.results().iter().map(MethodSeries::of_result).collect(),
+            memory: wb.memory(),
+        }
+    }
+
+    fn on_action(&mut self, action: Action) -> bool {
+        match action {
+            Action::Quit => return true,
+            Action::PlayPause => {
+                self.playing = !self.playing;
+                if self.playing && self.wb.episode().is_none_or(|e| e.is_done()) {
+                    let cmd = self.evaluation_episode();
+                    self.apply(cmd);
+                }
+            }
+            a => {
+                if let Some(cmd) = self.command_for(a) {
+                    if let Command::Load(name) | Command::Save(name) = &cmd {
+                        self.last_save = name.clone();
+                    }
+                    self.apply(cmd);
+                }
+            }
+        }
+        false
+    }
+
+    fn on_tick(&mut self, budget: Duration) {
+        if self.playing && !self.wb.busy() {
+            match self.wb.episode() {
+                Some(e) if !e.is_done() => self.apply(Command::Tick(PLAY_STEPS_PER_FRAME)),
+                _ => self.playing = false,
+            }
+        }
+        // Advance in small slices until the frame's budget is used: the wall clock decides only
+        // where work pauses, never what it computes.
+        let t0 = std::time::Instant::now();
+        while !self.wb.advance(16) && t0.elapsed() < budget {}
+    }
+}
