@@ -166,3 +166,55 @@ impl AppLike for WorkbenchApp {
         while !self.wb.advance(16) && t0.elapsed() < budget {}
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::tui::keymap::action_for;
+    use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+
+    fn fresh() -> Workbench {
+        Workbench::from_scenario(Scenario::quick()).unwrap()
+    }
+
+    /// Typing keys and running the equivalent script give the same workbench, bit for bit.
+    #[test]
+    fn key_presses_and_a_script_reach_identical_state() {
+        let mut app = WorkbenchApp::new(fresh());
+        for key in ['n', 'n', 'l', 'm', 'e', 'c'] {
+            let action = action_for(&KeyEvent::new(KeyCode::Char(key), KeyModifiers::NONE))
+                .unwrap_or_else(|| panic!("key {key} is bound"));
+            assert!(!app.on_action(action));
+            assert!(app.message.ends_with(": ok"), "key {key}: {}", app.message);
+            app.wb.run_until_idle().unwrap();
+        }
+        let mut scripted = fresh();
+        for line in ["collect 1", "collect 1", "learn 1", "method agem", "evaluate", "controller naive"] {
+            scripted.execute(Command::parse(line).unwrap().unwrap()).unwrap();
+        }
+        assert_eq!(app.wb.snapshot_json(), scripted.snapshot_json());
+        assert_eq!(app.wb.learned(), 1);
+        assert_eq!(app.wb.controller(), "naive");
+    }
+
+    #[test]
+    fn the_view_model_follows_the_workbench() {
+        let mut app = WorkbenchApp::new(fresh());
+        app.wb.execute(Command::Collect(Count::N(1))).unwrap();
+        let vm = app.view_model();
+        assert_eq!(vm.scenario, "quick");
+        assert_eq!(vm.runs.len(), app.wb.plan().len());
+        assert_eq!(vm.tasks_total, 1);
+        assert!(vm.road.is_some() && vm.trace.is_empty());
+        // Step starts the evaluation episode with the selected controller, then ticks it.
+        app.on_action(Action::Step);
+        app.wb.run_until_idle().unwrap();
+        app.on_action(Action::Step);
+        app.wb.run_until_idle().unwrap();
+        let vm = app.view_model();
+        assert_eq!(vm.trace.len(), 1);
+        assert_eq!(vm.section_range, Some([0.0, 320.0]));
+        assert!(vm.vehicle.is_some());
+    }
+}
