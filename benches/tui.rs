@@ -30,5 +30,42 @@ fn frame(c: &mut Criterion) {
     });
 }
 
+/// The frame interval while learning runs: the loop of `run_app` (tick with a 20 ms budget,
+/// then draw) on the paper scenario with `learn all` in progress. Prints median and max.
+fn frame_interval_while_learning() {
+    use lpt::tui::app::WorkbenchApp;
+    use lpt::tui::terminal::AppLike;
+    use lpt::workbench::{Command, Count, Workbench};
+    let mut wb = Workbench::from_scenario(lpt::scenario::Scenario::paper()).unwrap();
+    wb.execute(Command::Collect(Count::N(4))).unwrap();
+    let mut app = WorkbenchApp::new(wb);
+    app.wb.apply(Command::Learn(Count::All)).unwrap();
+    let mut terminal = Terminal::new(TestBackend::new(160, 48)).unwrap();
+    let ui = UiState::default();
+    let mut intervals = Vec::new();
+    let mut last = std::time::Instant::now();
+    while app.wb.busy() && intervals.len() < 2000 {
+        app.on_tick(std::time::Duration::from_millis(20));
+        let vm = app.view_model();
+        terminal.draw(|f| render(f, f.area(), &vm, &ui)).unwrap();
+        let now = std::time::Instant::now();
+        intervals.push((now - last).as_secs_f64() * 1e3);
+        last = now;
+    }
+    intervals.sort_by(f64::total_cmp);
+    eprintln!(
+        "frame interval while learning ({} frames): median {:.1} ms, p99 {:.1} ms, max {:.1} ms",
+        intervals.len(),
+        intervals[intervals.len() / 2],
+        intervals[intervals.len() * 99 / 100],
+        intervals[intervals.len() - 1]
+    );
+}
+
 criterion_group!(benches, frame);
-criterion_main!(benches);
+
+fn main() {
+    benches();
+    frame_interval_while_learning();
+    Criterion::default().configure_from_args().final_summary();
+}
