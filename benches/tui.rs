@@ -1,7 +1,7 @@
 //! TUI benchmark: one full frame at 160x48 into a `TestBackend` from a realistic view model
 //! (a full S1 MPC trace with PP and MPC overlays, 40 tasks, a 2000-entry memory).
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use lpt::tui::demo::DemoData;
 use lpt::tui::{UiState, render};
 use ratatui::Terminal;
