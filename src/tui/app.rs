@@ -27,14 +27,21 @@ impl WorkbenchApp {
         WorkbenchApp { wb, playing: false, message: "press ? for help".into(), last_save: TUI_SAVE.into() }
     }
 
-    /// The command an action stands for, if any (view actions and Quit have none).
-    pub fn command_for(&self, action: Action) -> Option<Command> {
+    /// The commands an action stands for (none for view actions and Quit). Step and run start
+    /// the scenario's evaluation episode first when there is none.
+    pub fn commands_for(&self, action: Action) -> Vec<Command> {
+        let start = self.wb.episode().is_none().then(|| self.evaluation_episode());
+        match action {
+            Action::Step => start.into_iter().chain([Command::Tick(1)]).collect(),
+            Action::RunToEnd => start.into_iter().chain([Command::Run]).collect(),
+            a => self.command_for(a).into_iter().collect(),
+        }
+    }
+
+    /// The single command an action stands for, if any.
+    fn command_for(&self, action: Action) -> Option<Command> {
         let wb = &self.wb;
         Some(match action {
-            Action::Step if wb.episode().is_none() => self.evaluation_episode(),
-            Action::Step => Command::Tick(1),
-            Action::RunToEnd if wb.episode().is_none() => self.evaluation_episode(),
-            Action::RunToEnd => Command::Run,
             Action::NextTask => Command::Collect(Count::N(1)),
             Action::Learn => Command::Learn(Count::N(1)),
             Action::LearnAll => Command::Learn(Count::All),
@@ -142,9 +149,13 @@ impl AppLike for WorkbenchApp {
                 }
             }
             a => {
-                if let Some(cmd) = self.command_for(a) {
+                for cmd in self.commands_for(a) {
                     if let Command::Load(name) | Command::Save(name) = &cmd {
                         self.last_save = name.clone();
+                    }
+                    // A command that must wait for the previous one's job (tick after episode).
+                    if self.wb.busy() && matches!(cmd, Command::Tick(_) | Command::Run) {
+                        while !self.wb.advance(1 << 12) {}
                     }
                     self.apply(cmd);
                 }
@@ -207,13 +218,14 @@ mod tests {
         assert_eq!(vm.runs.len(), app.wb.plan().len());
         assert_eq!(vm.tasks_total, 1);
         assert!(vm.road.is_some() && vm.trace.is_empty());
-        // Step starts the evaluation episode with the selected controller, then ticks it.
+        // Step starts the evaluation episode with the selected controller and ticks it once.
         app.on_action(Action::Step);
         app.wb.run_until_idle().unwrap();
+        assert_eq!(app.view_model().trace.len(), 1);
         app.on_action(Action::Step);
         app.wb.run_until_idle().unwrap();
         let vm = app.view_model();
-        assert_eq!(vm.trace.len(), 1);
+        assert_eq!(vm.trace.len(), 2);
         assert_eq!(vm.section_range, Some([0.0, 320.0]));
         assert!(vm.vehicle.is_some());
     }
