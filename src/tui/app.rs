@@ -1,0 +1,232 @@
+//! The glue between the workbench and the TUI: it fills a [`ViewModel`] from the workbench
+//! every frame and turns keymap [`Action`]s into workbench [`Command`]s. The same commands a
+//! headless script would give, so a session by hand and a script reach the same state.
+
+use super::keymap::Action;
+use super::terminal::AppLike;
+use super::view_model::{Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel};
+use crate::workbench::{Command, Count, RunStatus, Workbench};
+use std::time::Duration;
+
+/// Control steps the episode advances per frame while playing (about 3x real time at 30 fps).
+pub const PLAY_STEPS_PER_FRAME: usize = 5;
+/// Save name used by the Save key, relative to `saves/`.
+pub const TUI_SAVE: &str = "tui";
+
+/// The workbench as an interactive application.
+pub struct WorkbenchApp {
+    pub wb: Workbench,
+    pub playing: bool,
+    pub message: String,
+    last_save: String,
+}
+
+impl WorkbenchApp {
+    pub fn new(mut wb: Workbench) -> Self {
+        wb.set_overlays(true);
+        WorkbenchApp { wb, playing: false, message: "press ? for help".into(), last_save: TUI_SAVE.into() }
+    }
+
+    /// The commands an action stands for (none for view actions and Quit). Step and run start
+    /// the scenario's evaluation episode first when there is none.
+    pub fn commands_for(&self, action: Action) -> Vec<Command> {
+        let start = self.wb.episode().is_none().then(|| self.evaluation_episode());
+        match action {
+            Action::Step => start.into_iter().chain([Command::Tick(1)]).collect(),
+            Action::RunToEnd => start.into_iter().chain([Command::Run]).collect(),
+            a => self.command_for(a).into_iter().collect(),
+        }
+    }
+
+    /// The single command an action stands for, if any.
+    fn command_for(&self, action: Action) -> Option<Command> {
+        let wb = &self.wb;
+        Some(match action {
+            Action::NextTask => Command::Collect(Count::N(1)),
+            Action::Learn => Command::Learn(Count::N(1)),
+            Action::LearnAll => Command::Learn(Count::All),
+            Action::Evaluate => Command::Evaluate,
+            Action::CycleMethod => {
+                let methods = wb.methods();
+                let next = (wb.selected_index() + 1) % methods.len().max(1);
+                Command::Method(methods[next].name().to_string())
+            }
+            Action::CycleController => {
+                let names = wb.controller_names();
+                let i = names.iter().position(|n| n == wb.controller()).unwrap_or(0);
+                Command::Controller(names[(i + 1) % names.len()].clone())
+            }
+            Action::Save => Command::Save(TUI_SAVE.into()),
+            Action::Load => Command::Load(self.last_save.clone()),
+            _ => return None,
+        })
+    }
+
+    /// The scenario's evaluation episode with the selected controller.
+    fn evaluation_episode(&self) -> Command {
+        let e = &self.wb.scenario().evaluation;
+        Command::Episode { section: e.section.clone(), speed: e.speed, controller: None }
+    }
+
+    /// Apply a command, reporting the outcome in the status message.
+    pub fn apply(&mut self, cmd: Command) {
+        let word = cmd.word();
+        match self.wb.apply(cmd) {
+            Ok(()) => self.message = format!("{word}: ok"),
+            Err(e) => self.message = format!("{word}: {e}"),
+        }
+    }
+}
+
+impl AppLike for WorkbenchApp {
+    fn view_model(&self) -> ViewModel<'_> {
+        let wb = &self.wb;
+        let learned = wb.learned();
+        let tasks = wb.tasks();
+        let runs = wb
+            .run_statuses()
+            .into_iter()
+            .map(|(spec, status)| {
+                let label = format!("{}@{} {}", spec.section, spec.speed, spec.profile);
+                let mut row = TaskRow::planned(spec.id, label);
+                match status {
+                    RunStatus::Planned | RunStatus::Collecting => {}
+                    RunStatus::Dropped { reason } => row.status = TaskStatus::Dropped(reason),
+                    RunStatus::Kept { task, .. } => {
+                        row.task = Some(task);
+                        row.status = if task < learned { TaskStatus::Learned } else { TaskStatus::Kept };
+                        if let Some(t) = tasks.get(task) {
+                            row.train = t.train.len();
+                            row.test = t.test.len();
+                        }
+                    }
+                }
+                row
+            })
+            .collect();
+        let trace = wb.episode_trace();
+        let section_range = wb.episode().map(|e| [e.section().start, e.section().end]);
+        ViewModel {
+            scenario: wb.scenario().name.clone(),
+            method: wb.selected_method().name().to_string(),
+            controller: wb.episode_controller().unwrap_or(wb.controller()).to_string(),
+            tasks_learned: learned,
+            tasks_total: tasks.len(),
+            sim_time: wb.sim_time(),
+            playing: self.playing,
+            job: wb.activity().map(|a| Job {
+                progress: (a.total > 0).then(|| a.done as f64 / a.total as f64),
+                label: a.label,
+            }),
+            message: self.message.clone(),
+            road: Some(wb.road()),
+            section_range,
+            trace,
+            overlays: wb
+                .overlays()
+                .iter()
+                .map(|o| Overlay { name: &o.controller, trace: o.trace() })
+                .collect(),
+            vehicle: wb.episode().map(|e| {
+                let st = e.state();
+                Pose { x: st.x, y: st.y, psi: st.psi, s: trace.last().map_or(0.0, |r| r.s) }
+            }),
+            preview: None,
+            runs,
+            methods: wb.results().iter().map(MethodSeries::of_result).collect(),
+            memory: wb.memory(),
+        }
+    }
+
+    fn on_action(&mut self, action: Action) -> bool {
+        match action {
+            Action::Quit => return true,
+            Action::PlayPause => {
+                self.playing = !self.playing;
+                if self.playing && self.wb.episode().is_none_or(|e| e.is_done()) {
+                    let cmd = self.evaluation_episode();
+                    self.apply(cmd);
+                }
+            }
+            a => {
+                for cmd in self.commands_for(a) {
+                    if let Command::Load(name) | Command::Save(name) = &cmd {
+                        self.last_save = name.clone();
+                    }
+                    // A command that must wait for the previous one's job (tick after episode).
+                    if self.wb.busy() && matches!(cmd, Command::Tick(_) | Command::Run) {
+                        while !self.wb.advance(1 << 12) {}
+                    }
+                    self.apply(cmd);
+                }
+            }
+        }
+        false
+    }
+
+    fn on_tick(&mut self, budget: Duration) {
+        if self.playing && !self.wb.busy() {
+            match self.wb.episode() {
+                Some(e) if !e.is_done() => self.apply(Command::Tick(PLAY_STEPS_PER_FRAME)),
+                _ => self.playing = false,
+            }
+        }
+        // Advance in small slices until the frame's budget is used: the wall clock decides only
+        // where work pauses, never what it computes.
+        let t0 = std::time::Instant::now();
+        while !self.wb.advance(16) && t0.elapsed() < budget {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::tui::keymap::action_for;
+    use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+
+    fn fresh() -> Workbench {
+        Workbench::from_scenario(Scenario::quick()).unwrap()
+    }
+
+    /// Typing keys and running the equivalent script give the same workbench, bit for bit.
+    #[test]
+    fn key_presses_and_a_script_reach_identical_state() {
+        let mut app = WorkbenchApp::new(fresh());
+        for key in ['n', 'n', 'l', 'm', 'e', 'c'] {
+            let action = action_for(&KeyEvent::new(KeyCode::Char(key), KeyModifiers::NONE))
+                .unwrap_or_else(|| panic!("key {key} is bound"));
+            assert!(!app.on_action(action));
+            assert!(app.message.ends_with(": ok"), "key {key}: {}", app.message);
+            app.wb.run_until_idle().unwrap();
+        }
+        let mut scripted = fresh();
+        for line in ["collect 1", "collect 1", "learn 1", "method agem", "evaluate", "controller naive"] {
+            scripted.execute(Command::parse(line).unwrap().unwrap()).unwrap();
+        }
+        assert_eq!(app.wb.snapshot_json(), scripted.snapshot_json());
+        assert_eq!(app.wb.learned(), 1);
+        assert_eq!(app.wb.controller(), "naive");
+    }
+
+    #[test]
+    fn the_view_model_follows_the_workbench() {
+        let mut app = WorkbenchApp::new(fresh());
+        app.wb.execute(Command::Collect(Count::N(1))).unwrap();
+        let vm = app.view_model();
+        assert_eq!(vm.scenario, "quick");
+        assert_eq!(vm.runs.len(), app.wb.plan().len());
+        assert_eq!(vm.tasks_total, 1);
+        assert!(vm.road.is_some() && vm.trace.is_empty());
+        // Step starts the evaluation episode with the selected controller and ticks it once.
+        app.on_action(Action::Step);
+        app.wb.run_until_idle().unwrap();
+        assert_eq!(app.view_model().trace.len(), 1);
+        app.on_action(Action::Step);
+        app.wb.run_until_idle().unwrap();
+        let vm = app.view_model();
+        assert_eq!(vm.trace.len(), 2);
+        assert_eq!(vm.section_range, Some([0.0, 320.0]));
+        assert!(vm.vehicle.is_some());
+    }
+}
