@@ -1,14 +1,14 @@
 //! Seed derivation: one master seed in the scenario, independent sub-seeds per stream.
 //!
-//! `derive(master, stream, index)` = splitmix64(master ^ fnv1a(stream) ^ splitmix64(index)):
+//! `derive(master, stream, index)` = splitmix64(master ^ fnv1a64(stream) ^ splitmix64(index)):
 //! portable, stable across platforms and releases, and independent of thread order.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// FNV-1a 64-bit hash of a string.
-fn fnv1a(text: &str) -> u64 {
-    text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+/// FNV-1a 64-bit hash of bytes (also the save files' checksum).
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
 /// The splitmix64 finaliser (Steele et al.), a bijective bit mixer.
@@ -21,7 +21,7 @@ fn splitmix64(mut z: u64) -> u64 {
 
 /// A sub-seed for `stream` (e.g. "task", "method:agem") and `index`.
 pub fn derive(master: u64, stream: &str, index: u64) -> u64 {
-    splitmix64(master ^ fnv1a(stream) ^ splitmix64(index))
+    splitmix64(master ^ fnv1a64(stream.as_bytes()) ^ splitmix64(index))
 }
 
 /// A ChaCha8 generator seeded from a derived sub-seed.

@@ -171,10 +171,7 @@ impl AppLike for WorkbenchApp {
                 _ => self.playing = false,
             }
         }
-        // Advance in small slices until the frame's budget is used: the wall clock decides only
-        // where work pauses, never what it computes.
-        let t0 = std::time::Instant::now();
-        while !self.wb.advance(16) && t0.elapsed() < budget {}
+        self.wb.advance_for(budget);
     }
 }
 

@@ -69,10 +69,7 @@ pub struct Snapshot {
     pub episode: Option<EpisodeSnapshot>,
 }
 
-/// FNV-1a 64-bit.
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
-}
+pub use crate::seed::fnv1a64;
 
 /// The full file contents for a payload.
 pub fn encode(payload: &[u8]) -> Vec<u8> {
