@@ -178,3 +178,12 @@ fn collect_and_experiment_write_the_documented_files() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown method `sgd`"));
 }
+
+#[test]
+fn the_tui_without_a_terminal_is_a_clean_error() {
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_lpt")).stdin(std::process::Stdio::null()).output().expect("run lpt");
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("needs a terminal") && err.contains("lpt run"), "{err}");
+}

@@ -15,6 +15,12 @@ pub struct TuiArgs {
 }
 
 pub fn run(a: TuiArgs) -> anyhow::Result<()> {
+    use std::io::IsTerminal;
+    anyhow::ensure!(
+        std::io::stdout().is_terminal() && std::io::stdin().is_terminal(),
+        "the terminal workbench needs a terminal (stdin/stdout are not a TTY); \
+         for headless use run a script: lpt run SCRIPT (see lpt --help)"
+    );
     let world = super::load_world(a.scenario.as_deref())?;
     let mut wb = Workbench::new(world).map_err(anyhow::Error::msg)?;
     if let Some(save) = a.load {
