@@ -1,0 +1,415 @@
+//! Jobs: the long-running work a command starts (collecting runs, learning tasks, evaluating
+//! the methods, driving the current episode) and how [`Workbench::advance`] steps it in bounded
+//! slices. Each job is a plain value ([`Job`]) holding exactly the progress made so far, so a
+//! job can be paused between any two budget units; `stop` marks a collect or learn job to end
+//! after its current run or task, and ends the other jobs at once.
+
+use super::{Count, Event, MethodEvaluation, Result, Workbench, invalid};
+use crate::control::Controller;
+use crate::episode::{Episode, EpisodeMetrics};
+use crate::learn::experiment::{ClosedLoopRecord, policy_controller};
+use crate::learn::metrics;
+use crate::learn::policy_controller::PolicyController;
+use crate::learn::tasks::{RunSpec, episode_samples, run_episode_spec};
+
+/// A closed-loop test of one learner's policy in progress.
+pub(super) struct TestRun {
+    row: Vec<f64>,
+    episode: Episode,
+    controller: PolicyController,
+}
+
+pub(super) enum LearnPhase {
+    /// Learner `i` is training on the task.
+    Train(usize),
+    /// Learner `i` is being evaluated.
+    Test(usize, Option<Box<TestRun>>),
+}
+
+pub(super) struct CollectRun {
+    pub(super) spec: RunSpec,
+    pub(super) episode: Episode,
+    mpc: Box<dyn Controller>,
+}
+
+pub(super) enum Job {
+    Collect {
+        done: usize,
+        total: usize,
+        current: Option<Box<CollectRun>>,
+        stop: bool,
+    },
+    Learn {
+        done: usize,
+        total: usize,
+        task: usize,
+        phase: LearnPhase,
+        stop: bool,
+    },
+    Evaluate {
+        next: usize,
+        current: Option<Box<TestRun>>,
+        evals: Vec<MethodEvaluation>,
+    },
+    /// Drive the current episode `remaining` more steps (`None`: to its end).
+    Drive {
+        remaining: Option<usize>,
+        done: usize,
+    },
+}
+
+impl Workbench {
+    pub(super) fn start_collect(&mut self, count: Count) -> Result<()> {
+        let left = self.plan.len() - self.stream.runs.len();
+        let total = match count {
+            Count::All if left == 0 => {
+                self.events.push(Event::Note {
+                    message: format!(
+                        "collect: nothing left ({} of {} runs collected)",
+                        self.plan.len(),
+                        self.plan.len()
+                    ),
+                });
+                return Ok(());
+            }
+            Count::All => left,
+            Count::N(n) if n > left => {
+                return Err(invalid(format!(
+                    "collect {n}: only {left} of {} planned runs are left to collect",
+                    self.plan.len()
+                )));
+            }
+            Count::N(n) => n,
+        };
+        self.job = Some(Job::Collect { done: 0, total, current: None, stop: false });
+        Ok(())
+    }
+
+    pub(super) fn start_learn(&mut self, count: Count) -> Result<()> {
+        let n_tasks = self.stream.tasks.len();
+        let left = n_tasks - self.learned;
+        let total = match count {
+            _ if n_tasks == 0 => return Err(invalid("learn: no task collected yet (run `collect` first)")),
+            Count::All if left == 0 => {
+                self.events.push(Event::Note {
+                    message: format!("learn: nothing left (all {n_tasks} collected tasks learned)"),
+                });
+                return Ok(());
+            }
+            Count::All => left,
+            Count::N(n) if n > left => {
+                return Err(invalid(format!(
+                    "learn {n}: only {left} collected task(s) not learned yet (collect more first)"
+                )));
+            }
+            Count::N(n) => n,
+        };
+        self.job =
+            Some(Job::Learn { done: 0, total, task: self.learned, phase: LearnPhase::Train(0), stop: false });
+        Ok(())
+    }
+
+    pub(super) fn start_drive(&mut self, steps: Option<usize>) -> Result<()> {
+        let Some(e) = &self.episode else {
+            return Err(invalid("no episode (start one with `episode SECTION SPEED [CONTROLLER]`)"));
+        };
+        if e.episode.is_done() {
+            self.events.push(Event::Note { message: "episode already ended".into() });
+            return Ok(());
+        }
+        self.job = Some(Job::Drive { remaining: steps, done: 0 });
+        Ok(())
+    }
+
+    pub(super) fn stop(&mut self) {
+        match self.job.take() {
+            None => self.events.push(Event::Note { message: "stop: nothing is running".into() }),
+            Some(Job::Drive { done, .. }) => {
+                self.events.push(Event::Stopped { what: format!("episode after {done} steps") });
+                self.push_tick(done);
+            }
+            Some(Job::Evaluate { .. }) => self.events.push(Event::Stopped { what: "evaluate".into() }),
+            Some(Job::Collect { done, total, current, .. }) => {
+                self.job = Some(Job::Collect { done, total, current, stop: true });
+            }
+            Some(Job::Learn { done, total, task, phase, .. }) => {
+                self.job = Some(Job::Learn { done, total, task, phase, stop: true });
+            }
+        }
+    }
+
+    fn push_tick(&mut self, steps: usize) {
+        if let Some(e) = &self.episode {
+            let last = e.episode.trace().last();
+            self.events.push(Event::Ticked {
+                steps,
+                total_steps: e.steps,
+                t: e.episode.time(),
+                s: last.map_or(f64::NAN, |r| r.s),
+                e_y: last.map_or(0.0, |r| r.e_y),
+            });
+        }
+    }
+
+    /// Evaluation numbers of learner `i` for a test row and closed-loop metrics.
+    fn method_evaluation(&self, i: usize, row: Option<&[f64]>, test: &EpisodeMetrics) -> MethodEvaluation {
+        let k = self.learned;
+        let mut rows: Vec<Vec<f64>> = self.results[i].b.rows().to_vec();
+        if let (Some(row), true) = (row, k > 0) {
+            rows[k - 1] = row.to_vec();
+        }
+        let (b, bwt, f) = if k > 0 {
+            (
+                Some(metrics::average_mse(&rows, k - 1)),
+                metrics::backward_transfer(&rows, k - 1),
+                metrics::forgetting(&rows, k - 1),
+            )
+        } else {
+            (None, None, None)
+        };
+        let l = &self.learners[i];
+        MethodEvaluation::new(l.method.name(), k, b, bwt, f, test, l.memory.as_ref().map_or(0, |m| m.len()))
+    }
+
+    /// Start the closed-loop test (and b row) of learner `i`. Costs one unit per task.
+    fn begin_test(&self, i: usize) -> std::result::Result<(Box<TestRun>, usize), String> {
+        let l = &self.learners[i];
+        let row: Vec<f64> = self.stream.tasks.iter().map(|t| l.policy.mse(&t.test)).collect();
+        let controller = policy_controller(&self.world, l);
+        let episode = self.world.episode(self.world.evaluation_spec())?;
+        Ok((Box::new(TestRun { row, episode, controller }), self.stream.tasks.len().max(1)))
+    }
+
+    /// Step a test; returns units used.
+    fn step_test(t: &mut TestRun, budget: usize) -> usize {
+        let mut used = 0;
+        while used < budget && !t.episode.is_done() {
+            t.episode.step(&mut t.controller);
+            used += 1;
+        }
+        used.max(1)
+    }
+
+    fn fail_job(&mut self, message: String) -> (Option<Job>, usize) {
+        self.events.push(Event::Failed { message: message.clone() });
+        self.job_error = Some(message);
+        (None, 1)
+    }
+
+    /// Advance a job by up to `budget` units; returns the job if unfinished and the units used.
+    pub(super) fn step_job(&mut self, job: Job, budget: usize) -> (Option<Job>, usize) {
+        match job {
+            Job::Drive { remaining, mut done } => {
+                let Some(e) = self.episode.as_mut() else { return (None, 1) };
+                let want = remaining.map_or(budget, |r| r.min(budget));
+                let mut used = 0;
+                let mut ended = e.episode.is_done();
+                while used < want && !ended {
+                    ended = e.step();
+                    used += 1;
+                }
+                done += used;
+                let remaining = remaining.map(|r| r - used);
+                if ended || remaining == Some(0) {
+                    if remaining.is_some() {
+                        self.push_tick(done);
+                    }
+                    if ended {
+                        let e = self.episode.as_ref().expect("episode");
+                        self.events.push(Event::EpisodeEnded {
+                            controller: e.controller_name.clone(),
+                            metrics: e.episode.metrics(),
+                        });
+                    }
+                    (None, used.max(1))
+                } else {
+                    (Some(Job::Drive { remaining, done }), used.max(1))
+                }
+            }
+            Job::Collect { mut done, total, current, stop } => {
+                let mut run = match current {
+                    Some(r) => r,
+                    None => {
+                        if done >= total || stop {
+                            if stop && done < total {
+                                self.events
+                                    .push(Event::Stopped { what: format!("collect after {done} runs") });
+                            }
+                            return (None, 0);
+                        }
+                        let spec = self.plan[self.stream.runs.len()].clone();
+                        match self.world.episode(run_episode_spec(&spec)) {
+                            Ok(episode) => {
+                                let mut mpc = match self.world.baseline("mpc") {
+                                    Ok(m) => m,
+                                    Err(e) => return self.fail_job(e),
+                                };
+                                mpc.reset();
+                                Box::new(CollectRun { spec, episode, mpc })
+                            }
+                            Err(e) => {
+                                self.finish_run(spec, Err(e));
+                                done += 1;
+                                return (Some(Job::Collect { done, total, current: None, stop }), 1);
+                            }
+                        }
+                    }
+                };
+                let mut used = 0;
+                while used < budget && !run.episode.is_done() {
+                    run.episode.step(run.mpc.as_mut());
+                    used += 1;
+                }
+                if run.episode.is_done() {
+                    let result = episode_samples(&self.world, &run.episode);
+                    self.finish_run(run.spec, result);
+                    done += 1;
+                    (Some(Job::Collect { done, total, current: None, stop }), used.max(1))
+                } else {
+                    (Some(Job::Collect { done, total, current: Some(run), stop }), used.max(1))
+                }
+            }
+            Job::Learn { done, total, task, phase, stop } => match phase {
+                LearnPhase::Train(i) => {
+                    let l = &mut self.learners[i];
+                    if !l.busy() && l.learned == task {
+                        l.begin_task(&self.stream.tasks, task);
+                    }
+                    let before = l.stats.steps;
+                    let finished = l.advance(&self.stream.tasks, budget);
+                    let used = ((l.stats.steps - before) as usize).max(1);
+                    let next = if finished {
+                        if i + 1 < self.learners.len() {
+                            LearnPhase::Train(i + 1)
+                        } else {
+                            LearnPhase::Test(0, None)
+                        }
+                    } else {
+                        LearnPhase::Train(i)
+                    };
+                    (Some(Job::Learn { done, total, task, phase: next, stop }), used)
+                }
+                LearnPhase::Test(i, None) => match self.begin_test(i) {
+                    Ok((t, used)) => (
+                        Some(Job::Learn { done, total, task, phase: LearnPhase::Test(i, Some(t)), stop }),
+                        used,
+                    ),
+                    Err(e) => self.fail_job(e),
+                },
+                LearnPhase::Test(i, Some(mut t)) => {
+                    let used = Self::step_test(&mut t, budget);
+                    if !t.episode.is_done() {
+                        return (
+                            Some(Job::Learn { done, total, task, phase: LearnPhase::Test(i, Some(t)), stop }),
+                            used,
+                        );
+                    }
+                    // As `experiment::record`.
+                    let metrics = t.episode.metrics();
+                    let l = &self.learners[i];
+                    let r = &mut self.results[i];
+                    r.b.push_row(t.row);
+                    r.closed_loop.push(ClosedLoopRecord {
+                        task: l.learned.saturating_sub(1),
+                        metrics: metrics.clone(),
+                    });
+                    r.memory_size.push(l.memory.as_ref().map_or(0, |m| m.len()));
+                    r.stats = l.stats.clone();
+                    self.last_test[i] = Some(metrics);
+                    if i + 1 < self.learners.len() {
+                        return (
+                            Some(Job::Learn {
+                                done,
+                                total,
+                                task,
+                                phase: LearnPhase::Test(i + 1, None),
+                                stop,
+                            }),
+                            used,
+                        );
+                    }
+                    self.learned = task + 1;
+                    let methods = (0..self.learners.len())
+                        .map(|j| {
+                            let m = self.last_test[j].clone().expect("just tested");
+                            self.method_evaluation(j, None, &m)
+                        })
+                        .collect();
+                    self.events.push(Event::Learned {
+                        task,
+                        tasks: self.stream.tasks.len(),
+                        label: self.stream.tasks[task].label(),
+                        methods,
+                    });
+                    let done = done + 1;
+                    if done >= total || stop {
+                        if stop && done < total {
+                            self.events.push(Event::Stopped { what: format!("learn after {done} tasks") });
+                        }
+                        (None, used)
+                    } else {
+                        (
+                            Some(Job::Learn {
+                                done,
+                                total,
+                                task: task + 1,
+                                phase: LearnPhase::Train(0),
+                                stop,
+                            }),
+                            used,
+                        )
+                    }
+                }
+            },
+            Job::Evaluate { next, current, mut evals } => match current {
+                None => {
+                    if next >= self.learners.len() {
+                        self.events.push(Event::Evaluate {
+                            learned: self.learned,
+                            tasks: self.stream.tasks.len(),
+                            methods: evals.clone(),
+                        });
+                        self.evaluation = Some(evals);
+                        return (None, 0);
+                    }
+                    match self.begin_test(next) {
+                        Ok((t, used)) => (Some(Job::Evaluate { next, current: Some(t), evals }), used),
+                        Err(e) => self.fail_job(e),
+                    }
+                }
+                Some(mut t) => {
+                    let used = Self::step_test(&mut t, budget);
+                    if !t.episode.is_done() {
+                        return (Some(Job::Evaluate { next, current: Some(t), evals }), used);
+                    }
+                    let metrics = t.episode.metrics();
+                    evals.push(self.method_evaluation(next, Some(&t.row), &metrics));
+                    self.last_test[next] = Some(metrics);
+                    (Some(Job::Evaluate { next: next + 1, current: None, evals }), used)
+                }
+            },
+        }
+    }
+
+    fn finish_run(
+        &mut self,
+        spec: RunSpec,
+        result: std::result::Result<Vec<crate::learn::dataset::Sample>, String>,
+    ) {
+        let label = format!("{}@{} {}", spec.section, spec.speed, spec.profile);
+        let run = spec.id;
+        self.stream.push_run(&self.world, spec, result);
+        let rec = self.stream.runs.last().expect("just pushed");
+        let samples =
+            rec.task.map_or(0, |t| self.stream.tasks[t].train.len() + self.stream.tasks[t].test.len());
+        self.events.push(Event::Collected {
+            run,
+            planned: self.plan.len(),
+            label,
+            kept: rec.kept,
+            task: rec.task,
+            samples,
+            reason: rec.reason.clone(),
+        });
+    }
+}

@@ -1,0 +1,251 @@
+//! Read-only queries of the workbench state, as a UI shows it: the world and plan, the
+//! status of every run and task, the methods with their learners and results, the selection,
+//! the current episode, the overlays, what is running ([`Activity`]) and the event log.
+
+use super::jobs::{Job, LearnPhase};
+use super::{Event, MethodEvaluation, Overlay, Workbench};
+use crate::episode::{Episode, EpisodeMetrics, TraceRow};
+use crate::learn::experiment::MethodResult;
+use crate::learn::learner::Learner;
+use crate::learn::memory::EpisodicMemory;
+use crate::learn::strategy::Method;
+use crate::learn::tasks::{RunRecord, RunSpec, Task};
+use crate::road::Road;
+use crate::scenario::Scenario;
+use crate::world::World;
+use std::sync::Arc;
+
+/// Status of a planned run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunStatus {
+    Planned,
+    /// Being driven now.
+    Collecting,
+    /// Kept as task `task` with this many samples (train + test).
+    Kept {
+        task: usize,
+        samples: usize,
+    },
+    Dropped {
+        reason: String,
+    },
+}
+
+/// Status of a collected task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskStatus {
+    Collected,
+    /// Being learned (or evaluated after learning) now.
+    Learning,
+    Learned,
+}
+
+/// What is running, for a status bar: a label and progress `done / total` in the label's units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Activity {
+    pub label: String,
+    pub done: usize,
+    pub total: usize,
+}
+
+impl Workbench {
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+    pub fn scenario(&self) -> &Scenario {
+        &self.world.scenario
+    }
+    pub fn road(&self) -> &Arc<Road> {
+        &self.world.road
+    }
+    /// Every planned run, in stream order.
+    pub fn plan(&self) -> &[RunSpec] {
+        &self.plan
+    }
+    /// Records of the runs collected so far (a prefix of the plan).
+    pub fn runs(&self) -> &[RunRecord] {
+        &self.stream.runs
+    }
+    /// Every planned run with its status.
+    pub fn run_statuses(&self) -> Vec<(&RunSpec, RunStatus)> {
+        let collecting = match &self.job {
+            Some(Job::Collect { current: Some(c), .. }) => Some(c.spec.id),
+            _ => None,
+        };
+        self.plan
+            .iter()
+            .map(|spec| {
+                let status = match self.stream.runs.get(spec.id) {
+                    Some(r) if r.kept => {
+                        let task = r.task.unwrap_or(0);
+                        let t = &self.stream.tasks[task];
+                        RunStatus::Kept { task, samples: t.train.len() + t.test.len() }
+                    }
+                    Some(r) => RunStatus::Dropped { reason: r.reason.clone().unwrap_or_default() },
+                    None if collecting == Some(spec.id) => RunStatus::Collecting,
+                    None => RunStatus::Planned,
+                };
+                (spec, status)
+            })
+            .collect()
+    }
+    /// Tasks kept so far.
+    pub fn tasks(&self) -> &[Task] {
+        &self.stream.tasks
+    }
+    pub fn task_status(&self, k: usize) -> TaskStatus {
+        if k < self.learned {
+            TaskStatus::Learned
+        } else if matches!(&self.job, Some(Job::Learn { task, .. }) if *task == k) {
+            TaskStatus::Learning
+        } else {
+            TaskStatus::Collected
+        }
+    }
+    /// Tasks learned by every method.
+    pub fn learned(&self) -> usize {
+        self.learned
+    }
+    /// The methods, in the scenario's order.
+    pub fn methods(&self) -> Vec<Method> {
+        self.learners.iter().map(|l| l.method).collect()
+    }
+    pub fn learners(&self) -> &[Learner] {
+        &self.learners
+    }
+    /// Per method (same order as `methods()`).
+    pub fn results(&self) -> &[MethodResult] {
+        &self.results
+    }
+    pub fn result(&self, method: Method) -> Option<&MethodResult> {
+        self.results.iter().find(|r| r.method == method)
+    }
+    pub fn selected_method(&self) -> Method {
+        self.learners[self.selected].method
+    }
+    pub fn selected_index(&self) -> usize {
+        self.selected
+    }
+    pub fn selected_learner(&self) -> &Learner {
+        &self.learners[self.selected]
+    }
+    pub fn selected_result(&self) -> &MethodResult {
+        &self.results[self.selected]
+    }
+    /// B_k after each learned task, for method index `i`.
+    pub fn b_curve(&self, i: usize) -> Vec<f64> {
+        let b = &self.results[i].b;
+        (0..b.len()).map(|k| b.average_mse(k)).collect()
+    }
+    /// Closed-loop tests after each learned task for method index `i`: (task, completed,
+    /// max |e_y|).
+    pub fn closed_loop_max_ey(&self, i: usize) -> Vec<(usize, bool, f64)> {
+        self.results[i]
+            .closed_loop
+            .iter()
+            .map(|c| (c.task, c.metrics.completed, c.metrics.max_abs_ey))
+            .collect()
+    }
+    /// The last closed-loop test of method index `i`.
+    pub fn last_test(&self, i: usize) -> Option<&EpisodeMetrics> {
+        self.last_test[i].as_ref()
+    }
+    /// The last `evaluate`.
+    pub fn evaluation(&self) -> Option<&[MethodEvaluation]> {
+        self.evaluation.as_deref()
+    }
+    /// Episodic memory of the selected method (`None` for methods without one).
+    pub fn memory(&self) -> Option<&EpisodicMemory> {
+        self.selected_learner().memory.as_ref()
+    }
+    pub fn memory_of(&self, method: Method) -> Option<&EpisodicMemory> {
+        self.learners.iter().find(|l| l.method == method)?.memory.as_ref()
+    }
+    /// The selected controller (for the next episode).
+    pub fn controller(&self) -> &str {
+        &self.controller
+    }
+    /// Every controller name `controller` accepts: `pp`, `mpc`, then the methods.
+    pub fn controller_names(&self) -> Vec<String> {
+        let mut v: Vec<String> = crate::world::BASELINES.iter().map(|s| s.to_string()).collect();
+        v.extend(self.learners.iter().map(|l| l.method.name().to_string()));
+        v
+    }
+    pub fn episode(&self) -> Option<&Episode> {
+        self.episode.as_ref().map(|e| &e.episode)
+    }
+    /// Controller of the current episode.
+    pub fn episode_controller(&self) -> Option<&str> {
+        self.episode.as_ref().map(|e| e.controller_name.as_str())
+    }
+    pub fn episode_trace(&self) -> &[TraceRow] {
+        self.episode().map_or(&[], |e| e.trace())
+    }
+    /// Control steps taken by the current episode.
+    pub fn episode_steps(&self) -> usize {
+        self.episode.as_ref().map_or(0, |e| e.steps)
+    }
+    /// Simulated time of the current episode, s (0 without one).
+    pub fn sim_time(&self) -> f64 {
+        self.episode().map_or(0.0, |e| e.time())
+    }
+    /// Baseline runs of the current episode's spec (see [`set_overlays`](Self::set_overlays)).
+    pub fn overlays(&self) -> &[Overlay] {
+        &self.overlays
+    }
+    pub fn busy(&self) -> bool {
+        self.job.is_some()
+    }
+    /// What is running, with its progress.
+    pub fn activity(&self) -> Option<Activity> {
+        let n_tasks = self.stream.tasks.len();
+        Some(match self.job.as_ref()? {
+            Job::Collect { done, total, current, .. } => {
+                let run = self.stream.runs.len();
+                let what = current.as_ref().map_or(String::new(), |c| {
+                    format!(
+                        " {}@{} {} t={:.1} s",
+                        c.spec.section,
+                        c.spec.speed,
+                        c.spec.profile,
+                        c.episode.time()
+                    )
+                });
+                Activity {
+                    label: format!("collecting run {}/{}{what}", run + 1, self.plan.len()),
+                    done: *done,
+                    total: *total,
+                }
+            }
+            Job::Learn { done, total, task, phase, .. } => {
+                let what = match phase {
+                    LearnPhase::Train(i) => {
+                        let l = &self.learners[*i];
+                        let (s, t) = l.progress().unwrap_or((0, 0));
+                        format!("{} step {s}/{t}", l.method.name())
+                    }
+                    LearnPhase::Test(i, _) => format!("testing {}", self.learners[*i].method.name()),
+                };
+                Activity {
+                    label: format!("learning task {}/{n_tasks}: {what}", task + 1),
+                    done: *done,
+                    total: *total,
+                }
+            }
+            Job::Evaluate { next, .. } => Activity {
+                label: format!("evaluating {}", self.learners.get(*next).map_or("", |l| l.method.name())),
+                done: *next,
+                total: self.learners.len(),
+            },
+            Job::Drive { remaining, done } => Activity {
+                label: format!("driving episode (step {})", self.episode_steps()),
+                done: *done,
+                total: remaining.map_or(0, |r| r + done),
+            },
+        })
+    }
+    /// Every event so far.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+}
