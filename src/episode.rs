@@ -118,7 +118,7 @@ pub struct EpisodeMetrics {
     pub rms_ey: f64,
     /// Max |e_psi|, rad.
     pub max_abs_epsi: f64,
-    /// Steering smoothness: mean |delta_cmd[k] - delta_cmd[k-1]| / Tc, rad/s.
+    /// Steering smoothness: mean `|delta_cmd[k] - delta_cmd[k-1]| / Tc`, rad/s.
     pub mean_abs_steer_rate: f64,
     /// Arc length driven within the section, m.
     pub distance: f64,

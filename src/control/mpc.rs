@@ -20,7 +20,7 @@
 //! ```
 //!
 //! vx is floored at 1 m/s. Cf, Cr are the magic-formula slopes B C mu Fz at the static axle
-//! loads (m g b / L front, m g a / L rear), see [`nominal_bicycle`].
+//! loads (m g b / L front, m g a / L rear), see [`LinearBicycle::from_config`].
 //!
 //! # Discretisation
 //!
@@ -223,7 +223,7 @@ struct QpCache {
 /// Dynamic MPC.
 pub struct Mpc {
     pub cfg: MpcConfig,
-    /// The model's vehicle parameters (see [`nominal_bicycle`]).
+    /// The model's vehicle parameters (see [`LinearBicycle::from_config`]).
     pub model: LinearBicycle,
     /// Number of solves that fell back.
     pub fallbacks: usize,

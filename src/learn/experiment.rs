@@ -1,5 +1,5 @@
 //! The paper's protocol for one method (IV.B-C): learn the tasks in stream order; after each
-//! task k evaluate the b[k][j] row (test MSE on every task j, rad^2) and drive the closed-loop
+//! task k evaluate the `b[k][j]` row (test MSE on every task j, rad^2) and drive the closed-loop
 //! test episode with the policy. Also the `results.json` document of `lpt experiment`.
 
 use super::learner::{Learner, LearnerStats};
@@ -24,7 +24,7 @@ pub struct ClosedLoopRecord {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MethodResult {
     pub method: Method,
-    /// b[k][j]: test MSE on task j after learning task k.
+    /// `b[k][j]`: test MSE on task j after learning task k.
     pub b: MetricsMatrix,
     pub closed_loop: Vec<ClosedLoopRecord>,
     /// Memory size after each task (0 without memory).

@@ -1,5 +1,5 @@
 //! The one keymap table: it decides what a key does ([`action_for`]), draws the help overlay
-//! ([`crate::tui::render`] lists every [`Binding`]) and the status-bar hints ([`hints`]).
+//! ([`crate::tui::render()`] lists every [`Binding`]) and the status-bar hints ([`hints`]).
 //!
 //! [`Action`]s are UI-level: the ones for which [`Action::is_ui`] is true change only the view
 //! ([`crate::tui::UiState::handle`]); the others are for the application glue, which maps them
