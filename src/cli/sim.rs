@@ -1,6 +1,6 @@
 //! `lpt sim`: the plant open loop, for validating it against any other simulator.
 
-use crate::vehicle::open_loop::{SteerProfile, simulate_open_loop};
+use crate::vehicle::open_loop::{OpenLoopRow, SteerProfile, simulate_open_loop};
 use anyhow::Context;
 use std::io::Write;
 
@@ -35,9 +35,9 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
     let file =
         std::fs::File::create(&a.csv).with_context(|| format!("{}: cannot create", a.csv.display()))?;
     let mut w = std::io::BufWriter::new(file);
-    writeln!(w, "t,x,y,psi,vx,vy,r,delta")?;
+    writeln!(w, "{}", OpenLoopRow::CSV_HEADER)?;
     for r in &rows {
-        writeln!(w, "{},{},{},{},{},{},{},{}", r.t, r.x, r.y, r.psi, r.vx, r.vy, r.r, r.delta)?;
+        writeln!(w, "{}", r.csv_line())?;
     }
     w.flush()?;
     let last = rows.last().expect("at least the t = 0 row");
