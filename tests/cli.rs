@@ -187,3 +187,10 @@ fn the_tui_without_a_terminal_is_a_clean_error() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("needs a terminal") && err.contains("lpt run"), "{err}");
 }
+
+#[test]
+fn plot_of_a_missing_folder_is_a_clean_error() {
+    let out = lpt(&["plot", "/nonexistent/experiment"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("results.json: cannot read"));
+}

@@ -6,6 +6,7 @@
 mod collect;
 mod experiment;
 mod memory;
+mod plot;
 mod run;
 mod scenario_check;
 mod sim;
@@ -40,6 +41,8 @@ pub enum Command {
     Tui(tui::TuiArgs),
     /// Export the episodic memory of a save as CSV (entries and decision log).
     Memory(memory::MemoryArgs),
+    /// SVG figures (B_k, closed-loop max |e_y|) of an experiment folder.
+    Plot(plot::PlotArgs),
     /// Scenario files.
     Scenario {
         #[command(subcommand)]
@@ -82,6 +85,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Sim(a)) => sim::run(a),
         Some(Command::Collect(a)) => collect::run(a),
         Some(Command::Experiment(a)) => experiment::run(a),
+        Some(Command::Plot(a)) => plot::run(a),
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Memory(a)) => memory::run(a),
         Some(Command::Scenario { action: ScenarioAction::Check { file } }) => scenario_check::run(&file),
