@@ -164,6 +164,19 @@ impl AppLike for WorkbenchApp {
         false
     }
 
+    fn on_command_line(&mut self, line: &str) {
+        match Command::parse(line) {
+            Ok(Some(cmd)) => {
+                if let Command::Load(name) | Command::Save(name) = &cmd {
+                    self.last_save = name.clone();
+                }
+                self.apply(cmd);
+            }
+            Ok(None) => {}
+            Err(e) => self.message = format!("`{line}`: {e}"),
+        }
+    }
+
     fn on_tick(&mut self, budget: Duration) {
         if self.playing && !self.wb.busy() {
             match self.wb.episode() {
@@ -225,5 +238,37 @@ mod tests {
         assert_eq!(vm.trace.len(), 2);
         assert_eq!(vm.section_range, Some([0.0, 320.0]));
         assert!(vm.vehicle.is_some());
+    }
+}
+
+#[cfg(test)]
+mod command_line_tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::tui::UiState;
+    use crate::tui::terminal::{LoopConfig, ScriptedEvents, run_app_with};
+    use crossterm::event::KeyCode;
+    use ratatui::Terminal;
+    use ratatui::backend::TestBackend;
+
+    /// `:` opens the command line; typed script words run as the script command would.
+    #[test]
+    fn the_command_line_runs_script_commands() {
+        let mut app = WorkbenchApp::new(Workbench::from_scenario(Scenario::quick()).unwrap());
+        let mut keys = vec![KeyCode::Char(':')];
+        keys.extend("collect 1".chars().map(KeyCode::Char));
+        keys.push(KeyCode::Enter);
+        keys.push(KeyCode::Char(':'));
+        keys.extend("bogus".chars().map(KeyCode::Char));
+        keys.push(KeyCode::Backspace);
+        keys.push(KeyCode::Enter);
+        let mut events = ScriptedEvents::keys(keys);
+        let mut terminal = Terminal::new(TestBackend::new(100, 30)).unwrap();
+        let mut ui = UiState::default();
+        run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
+        app.wb.run_until_idle().unwrap();
+        assert_eq!(app.wb.runs().len(), 1, "collect 1 ran");
+        assert!(app.message.contains("`bogu`") && app.message.contains("unknown command"), "{}", app.message);
+        assert!(ui.command_line.is_none());
     }
 }

@@ -36,6 +36,8 @@ pub enum Action {
     /// Quit (the event loop always ends on it).
     Quit,
     // --- view actions (handled by UiState) ---
+    /// Open the command line: type any script command (`episode S2 12 pp`, `save run1`, ...).
+    CommandLine,
     /// Toggle the help overlay.
     Help,
     /// Close the help overlay.
@@ -73,6 +75,7 @@ impl Action {
         matches!(
             self,
             Help | Dismiss
+                | CommandLine
                 | ToggleZoom
                 | ZoomIn
                 | ZoomOut
@@ -184,6 +187,7 @@ pub static KEYMAP: &[Binding] = &[
     b(Key::ch('e'), Action::Evaluate, "evaluate (b row, B, BWT)", None),
     b(Key::ch('m'), Action::CycleMethod, "cycle method", Some("method")),
     b(Key::ch('c'), Action::CycleController, "cycle controller", Some("ctrl")),
+    b(Key::ch(':'), Action::CommandLine, "type a script command", None),
     b(Key::ch('S'), Action::Save, "save workbench", None),
     b(Key::ch('O'), Action::Load, "load last save", None),
     b(Key::ch('z'), Action::ToggleZoom, "zoom around vehicle", Some("zoom")),

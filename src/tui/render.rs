@@ -140,7 +140,7 @@ pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) {
                     .areas(area);
             render_tabs(frame, tabs, ui, theme);
             render_pane(frame, main, ui.pane, vm, ui, theme, false);
-            render_status(frame, status, vm, theme);
+            render_status(frame, status, vm, ui, theme);
         }
         LayoutKind::Full => {
             let [main, status] = Layout::vertical([Constraint::Min(0), Constraint::Length(2)]).areas(area);
@@ -161,7 +161,7 @@ pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) {
             ] {
                 render_pane(frame, r, pane, vm, ui, theme, ui.pane == pane);
             }
-            render_status(frame, status, vm, theme);
+            render_status(frame, status, vm, ui, theme);
         }
     }
     if ui.show_help {
@@ -215,7 +215,7 @@ fn progress_bar(p: f64, width: usize) -> String {
     format!("[{}{}] {:>3.0}%", "#".repeat(full), "-".repeat(width - full), p * 100.0)
 }
 
-fn render_status(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme) {
+fn render_status(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, theme: Theme) {
     let [line1, line2] = Layout::vertical([Constraint::Length(1), Constraint::Length(1)]).areas(area);
     let dash = |s: &str| if s.is_empty() { "-".to_string() } else { s.to_string() };
     let sep = Span::styled(" | ", theme.fg(Color::DarkGray));
@@ -263,6 +263,15 @@ fn render_status(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme) {
     }
     let bar_style = if theme.mono { Style::new().add_modifier(Modifier::REVERSED) } else { Style::new() };
     frame.render_widget(Paragraph::new(Line::from(spans)).style(bar_style), line1);
+    if let Some(line) = &ui.command_line {
+        let prompt = Line::from(vec![
+            Span::styled(" :", theme.em(Color::Yellow).add_modifier(Modifier::BOLD)),
+            Span::raw(format!("{line}_")),
+            Span::styled("   (enter runs, esc cancels)", theme.fg(Color::Gray)),
+        ]);
+        frame.render_widget(Paragraph::new(prompt), line2);
+        return;
+    }
     let mut spans = vec![Span::raw(" ")];
     for (k, h) in hint_items(area.width.saturating_sub(2) as usize) {
         spans.push(Span::styled(k, theme.em(Color::Yellow).add_modifier(Modifier::BOLD)));

@@ -59,6 +59,8 @@ pub struct UiState {
     pub scatter_y: usize,
     /// Rows of the memory table at the last render (page size for PgUp/PgDn).
     pub memory_page: usize,
+    /// The command line being typed (`:` opens it; Enter runs it, Esc drops it).
+    pub command_line: Option<String>,
 }
 
 impl Default for UiState {
@@ -73,6 +75,7 @@ impl Default for UiState {
             scatter_x: 1,
             scatter_y: 5,
             memory_page: 10,
+            command_line: None,
         }
     }
 }
@@ -96,6 +99,7 @@ impl UiState {
         let page = self.memory_page.max(1);
         match action {
             Action::Help => self.show_help = !self.show_help,
+            Action::CommandLine => self.command_line = Some(String::new()),
             Action::Dismiss => self.show_help = false,
             Action::ToggleZoom => self.zoom = !self.zoom,
             Action::ZoomIn => self.zoom_half_width = (self.zoom_half_width / 2.0).max(ZOOM_MIN),

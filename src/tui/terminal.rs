@@ -109,6 +109,23 @@ pub trait AppLike {
     fn on_action(&mut self, action: Action) -> bool;
     /// Advance running work by about `budget` of wall-clock time (called once per frame).
     fn on_tick(&mut self, budget: Duration);
+    /// A line typed on the command line (`:`), in the script vocabulary.
+    fn on_command_line(&mut self, _line: &str) {}
+}
+
+/// Edit the open command line with a key; `Some(line)` when Enter submits it.
+pub fn edit_command_line(ui: &mut UiState, key: &KeyEvent) -> Option<String> {
+    let line = ui.command_line.as_mut()?;
+    match key.code {
+        KeyCode::Enter => return ui.command_line.take(),
+        KeyCode::Esc => ui.command_line = None,
+        KeyCode::Backspace => {
+            line.pop();
+        }
+        KeyCode::Char(c) if !key.modifiers.contains(KeyModifiers::CONTROL) => line.push(c),
+        _ => {}
+    }
+    None
 }
 
 /// Where input comes from.
@@ -201,6 +218,13 @@ where
         while let Some(ev) = events.next_event(timeout)? {
             timeout = Duration::ZERO;
             match ev {
+                Event::Key(k) if ui.command_line.is_some() => {
+                    if k.kind != crossterm::event::KeyEventKind::Release
+                        && let Some(line) = edit_command_line(ui, &k)
+                    {
+                        app.on_command_line(&line);
+                    }
+                }
                 Event::Key(k) => {
                     if let Some(a) = action_for(&k)
                         && dispatch(a, app, ui)
