@@ -68,8 +68,12 @@ impl WorkbenchApp {
         Command::Episode { section: e.section.clone(), speed: e.speed, controller: None }
     }
 
-    /// Apply a command, reporting the outcome in the status message.
+    /// Apply a command, reporting the outcome in the status message; a save or load also
+    /// becomes the file the Load key opens.
     pub fn apply(&mut self, cmd: Command) {
+        if let Command::Load(name) | Command::Save(name) = &cmd {
+            self.last_save = name.clone();
+        }
         let word = cmd.word();
         match self.wb.apply(cmd) {
             Ok(()) => self.message = format!("{word}: ok"),
@@ -150,9 +154,6 @@ impl AppLike for WorkbenchApp {
             }
             a => {
                 for cmd in self.commands_for(a) {
-                    if let Command::Load(name) | Command::Save(name) = &cmd {
-                        self.last_save = name.clone();
-                    }
                     // A command that must wait for the previous one's job (tick after episode).
                     if self.wb.busy() && matches!(cmd, Command::Tick(_) | Command::Run) {
                         while !self.wb.advance(1 << 12) {}
@@ -166,12 +167,7 @@ impl AppLike for WorkbenchApp {
 
     fn on_command_line(&mut self, line: &str) {
         match Command::parse(line) {
-            Ok(Some(cmd)) => {
-                if let Command::Load(name) | Command::Save(name) = &cmd {
-                    self.last_save = name.clone();
-                }
-                self.apply(cmd);
-            }
+            Ok(Some(cmd)) => self.apply(cmd),
             Ok(None) => {}
             Err(e) => self.message = format!("`{line}`: {e}"),
         }
