@@ -6,12 +6,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct CollectArgs {
-    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
-    #[arg(long)]
-    pub scenario: Option<String>,
-    /// Override the scenario's seed.
-    #[arg(long)]
-    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub scenario: super::ScenarioChoice,
     /// Output folder (tasks.json and task_NNN_{train,test}.csv).
     #[arg(long)]
     pub out: PathBuf,
@@ -21,7 +17,7 @@ pub struct CollectArgs {
 }
 
 pub fn run(a: CollectArgs) -> anyhow::Result<()> {
-    let world = super::load_world_seeded(a.scenario.as_deref(), a.seed)?;
+    let world = a.scenario.world()?;
     let t0 = std::time::Instant::now();
     let stream = collect(&world, !a.serial);
     write_stream(&a.out, &stream)?;

@@ -13,16 +13,12 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct ExperimentArgs {
-    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
-    #[arg(long)]
-    pub scenario: Option<String>,
+    #[command(flatten)]
+    pub scenario: super::ScenarioChoice,
     /// Comma-separated methods (naive, agem, agem-me, gem, replay, ewc, joint); default: the
     /// scenario's `learner.methods`.
     #[arg(long)]
     pub methods: Option<String>,
-    /// Override the scenario's seed.
-    #[arg(long)]
-    pub seed: Option<u64>,
     /// Reuse a collection written by `lpt collect` instead of collecting.
     #[arg(long, value_name = "DIR")]
     pub tasks: Option<PathBuf>,
@@ -39,7 +35,7 @@ pub struct ExperimentArgs {
 
 pub fn run(a: ExperimentArgs) -> anyhow::Result<()> {
     let t_start = std::time::Instant::now();
-    let world = super::load_world_seeded(a.scenario.as_deref(), a.seed)?;
+    let world = a.scenario.world()?;
     let seed = world.scenario.seed;
     let methods = match &a.methods {
         Some(text) => Method::parse_list(text),

@@ -108,14 +108,33 @@ pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
 
 /// Load a scenario and build its world.
 pub fn load_world(name: Option<&str>) -> anyhow::Result<crate::world::World> {
-    load_world_seeded(name, None)
+    ScenarioChoice { scenario: name.map(str::to_string), seed: None }.world()
 }
 
-/// Load a scenario, optionally override its seed, and build its world.
-pub fn load_world_seeded(name: Option<&str>, seed: Option<u64>) -> anyhow::Result<crate::world::World> {
-    let mut scenario = load_scenario(name)?;
-    if let Some(seed) = seed {
-        scenario.seed = seed;
+/// The `--scenario F` and `--seed N` options every simulating subcommand takes.
+#[derive(clap::Args, Debug, Default)]
+pub struct ScenarioChoice {
+    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+impl ScenarioChoice {
+    /// The chosen scenario, with the seed override applied.
+    pub fn load(&self) -> anyhow::Result<Scenario> {
+        let mut scenario = load_scenario(self.scenario.as_deref())?;
+        if let Some(seed) = self.seed {
+            scenario.seed = seed;
+        }
+        Ok(scenario)
     }
-    crate::world::World::new(scenario).map_err(|e| anyhow::anyhow!("{}: {e}", name.unwrap_or("paper")))
+
+    /// The chosen scenario with its road built.
+    pub fn world(&self) -> anyhow::Result<crate::world::World> {
+        let name = self.scenario.as_deref().unwrap_or("paper");
+        crate::world::World::new(self.load()?).map_err(|e| anyhow::anyhow!("{name}: {e}"))
+    }
 }

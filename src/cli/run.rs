@@ -8,9 +8,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
-    #[arg(long)]
-    pub scenario: Option<String>,
+    #[command(flatten)]
+    pub scenario: super::ScenarioChoice,
     /// Print each event as one JSON object per line.
     #[arg(long)]
     pub json: bool,
@@ -22,7 +21,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let name = a.script.display().to_string();
     let text = std::fs::read_to_string(&a.script).map_err(|e| anyhow::anyhow!("{name}: cannot read: {e}"))?;
     let commands = parse_script(&text).map_err(|e| anyhow::anyhow!("{name}:{}: {}", e.line, e.message))?;
-    let world = super::load_world(a.scenario.as_deref())?;
+    let world = a.scenario.world()?;
     let mut wb = Workbench::new(world).map_err(anyhow::Error::msg)?;
     let stdout = std::io::stdout();
     let mut printed = 0;

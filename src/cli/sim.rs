@@ -6,9 +6,8 @@ use std::io::Write;
 
 #[derive(clap::Args, Debug)]
 pub struct SimArgs {
-    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
-    #[arg(long)]
-    pub scenario: Option<String>,
+    #[command(flatten)]
+    pub scenario: super::ScenarioChoice,
     /// Speed held by the PI speed controller, m/s.
     #[arg(long)]
     pub speed: f64,
@@ -24,7 +23,7 @@ pub struct SimArgs {
 }
 
 pub fn run(a: SimArgs) -> anyhow::Result<()> {
-    let scenario = super::load_scenario(a.scenario.as_deref())?;
+    let scenario = a.scenario.load()?;
     let profile = SteerProfile::parse(&a.steer).map_err(anyhow::Error::msg)?;
     anyhow::ensure!(a.speed.is_finite() && a.speed > 0.0, "--speed must be > 0");
     anyhow::ensure!(

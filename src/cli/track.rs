@@ -6,9 +6,8 @@ use std::io::Write;
 
 #[derive(clap::Args, Debug)]
 pub struct TrackArgs {
-    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
-    #[arg(long)]
-    pub scenario: Option<String>,
+    #[command(flatten)]
+    pub scenario: super::ScenarioChoice,
     /// Road section to drive.
     #[arg(long)]
     pub section: String,
@@ -30,7 +29,7 @@ pub struct TrackArgs {
 }
 
 pub fn run(a: TrackArgs) -> anyhow::Result<()> {
-    let world = super::load_world(a.scenario.as_deref())?;
+    let world = a.scenario.world()?;
     let mut controller = world.baseline(&a.controller).map_err(anyhow::Error::msg)?;
     let spec = EpisodeSpec { profile: a.profile.clone(), ..EpisodeSpec::constant(&a.section, a.speed) };
     let ep = world.drive(spec, controller.as_mut()).map_err(anyhow::Error::msg)?;

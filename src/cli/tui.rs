@@ -6,9 +6,8 @@ use crate::workbench::{Command, Workbench};
 
 #[derive(clap::Args, Debug, Default)]
 pub struct TuiArgs {
-    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
-    #[arg(long)]
-    pub scenario: Option<String>,
+    #[command(flatten)]
+    pub scenario: super::ScenarioChoice,
     /// Start from a snapshot (`saves/NAME.json` or a path).
     #[arg(long, value_name = "SAVE")]
     pub load: Option<String>,
@@ -21,7 +20,7 @@ pub fn run(a: TuiArgs) -> anyhow::Result<()> {
         "the terminal workbench needs a terminal (stdin/stdout are not a TTY); \
          for headless use run a script: lpt run SCRIPT (see lpt --help)"
     );
-    let world = super::load_world(a.scenario.as_deref())?;
+    let world = a.scenario.world()?;
     let mut wb = Workbench::new(world).map_err(anyhow::Error::msg)?;
     if let Some(save) = a.load {
         wb.execute(Command::Load(save))?;
