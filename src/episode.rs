@@ -10,6 +10,7 @@
 //! 4. record the trace row, then integrate the plant with RK4 for `Tc / dt` steps, inputs held.
 
 use crate::control::{Controller, Observation, SolveStatus};
+use crate::excitation::{Disturbance, DisturbanceState, Kick};
 use crate::road::{Road, Section, wrap_angle};
 use crate::scenario::{FailureConfig, Scenario, SpeedProfile};
 use crate::vehicle::speed::SpeedController;
@@ -28,12 +29,25 @@ pub struct EpisodeSpec {
     pub profile: String,
     /// Initial lateral offset from the road, m (positive left).
     pub initial_offset: f64,
+    /// Initial heading offset from the road, rad (counter-clockwise).
+    #[serde(default)]
+    pub initial_heading: f64,
+    /// Kicks and steering noise during the run (collection runs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<Disturbance>,
 }
 
 impl EpisodeSpec {
     /// A constant-speed run from the road centre.
     pub fn constant(section: &str, speed: f64) -> Self {
-        EpisodeSpec { section: section.to_string(), speed, profile: "constant".into(), initial_offset: 0.0 }
+        EpisodeSpec {
+            section: section.to_string(),
+            speed,
+            profile: "constant".into(),
+            initial_offset: 0.0,
+            initial_heading: 0.0,
+            disturbance: None,
+        }
     }
 }
 
@@ -87,6 +101,10 @@ pub struct TraceRow {
     pub solve_us: f64,
     /// Whether this step's QP fell back.
     pub fallback: bool,
+    /// Steering noise added to the controller's command this step, rad (`delta_cmd` includes it).
+    pub noise: f64,
+    /// Whether a kick moved the vehicle just before this row (the driven path breaks here).
+    pub kicked: bool,
 }
 
 impl TraceRow {
@@ -150,11 +168,14 @@ pub struct Episode {
     prev_cmd: f64,
     trace: Vec<TraceRow>,
     outcome: Option<Result<(), Failure>>,
+    disturbance: Option<DisturbanceState>,
+    kicked: bool,
 }
 
 impl Episode {
     /// Place the vehicle at the section start (offset to the left by `initial_offset`),
-    /// heading along the road, at the profile's initial reference speed.
+    /// heading along the road turned by `initial_heading`, at the profile's initial reference
+    /// speed.
     pub fn new(scenario: &Scenario, road: Arc<Road>, spec: EpisodeSpec) -> Result<Self, String> {
         let section = road
             .section(&spec.section)
@@ -170,7 +191,7 @@ impl Episode {
         let state = VehicleState {
             x: start.x - sin * spec.initial_offset,
             y: start.y + cos * spec.initial_offset,
-            psi: start.heading,
+            psi: start.heading + spec.initial_heading,
             vx: profile.speed(spec.speed, 0.0, length),
             ..VehicleState::default()
         };
@@ -192,6 +213,8 @@ impl Episode {
             prev_cmd: 0.0,
             trace: Vec::new(),
             outcome: None,
+            disturbance: spec.disturbance.map(|d| DisturbanceState::new(d, sim.control_period)),
+            kicked: false,
             spec,
             road,
             section,
@@ -243,7 +266,11 @@ impl Episode {
             dt: self.control_period,
         };
         let decision = controller.steer(&obs);
-        let delta_cmd = if decision.delta_cmd.is_finite() { decision.delta_cmd } else { 0.0 };
+        let commanded = if decision.delta_cmd.is_finite() { decision.delta_cmd } else { 0.0 };
+        // Steering noise is a disturbance the controller does not know of: it sees its own
+        // previous command (`prev_cmd`), while the plant and the log get the executed one.
+        let noise = self.disturbance.as_mut().map_or(0.0, DisturbanceState::next_noise);
+        let delta_cmd = if noise != 0.0 { commanded + noise } else { commanded };
         let force = self.speed.force(
             v_ref,
             st.vx,
@@ -270,13 +297,18 @@ impl Episode {
             preview_y,
             solve_us: decision.solve.map(|s| s.micros).unwrap_or(f64::NAN),
             fallback: decision.solve.is_some_and(|s| s.status == SolveStatus::Fallback),
+            noise,
+            kicked: std::mem::take(&mut self.kicked),
         });
         let input = PlantInput { delta_cmd, force_cmd: force };
         for _ in 0..self.substeps {
             self.plant.step(&mut self.state, &input, self.dt);
         }
         self.t += self.control_period;
-        self.prev_cmd = delta_cmd;
+        self.prev_cmd = commanded;
+        if let Some(d) = self.disturbance.as_mut() {
+            self.kicked = d.kick_if_due(self.t, &mut self.state);
+        }
         false
     }
 
@@ -307,6 +339,11 @@ impl Episode {
 
     pub fn trace(&self) -> &[TraceRow] {
         &self.trace
+    }
+
+    /// The kicks applied so far (empty without a disturbance).
+    pub fn kicks(&self) -> &[Kick] {
+        self.disturbance.as_ref().map_or(&[], |d| d.kicks())
     }
 
     pub fn state(&self) -> &VehicleState {

@@ -7,6 +7,7 @@
 pub mod cli;
 pub mod control;
 pub mod episode;
+pub mod excitation;
 pub mod learn;
 pub mod report;
 pub mod road;

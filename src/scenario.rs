@@ -10,6 +10,9 @@ use std::path::Path;
 
 /// The built-in default scenario (`scenarios/paper.toml`), embedded so `lpt` works anywhere.
 pub const PAPER_TOML: &str = include_str!("../scenarios/paper.toml");
+/// The paper's experiment under its strict protocol (`scenarios/paper-strict.toml`): no
+/// excitation beyond the initial lateral offsets.
+pub const PAPER_STRICT_TOML: &str = include_str!("../scenarios/paper-strict.toml");
 /// The small scenario used by fast tests (`scenarios/quick.toml`).
 pub const QUICK_TOML: &str = include_str!("../scenarios/quick.toml");
 
@@ -194,6 +197,21 @@ pub struct EvaluationConfig {
     pub speed: f64,
     /// Speed profile name, see [`SpeedProfile`].
     pub profile: String,
+    /// Closed-loop validation drives after each task (optional): episodes on the training
+    /// sections at speeds and profiles outside the stream, used to choose settings without
+    /// looking at the test section.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub validation: Vec<ValidationDrive>,
+}
+
+/// One closed-loop validation episode.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ValidationDrive {
+    pub section: String,
+    pub speed: f64,
+    /// Speed profile name, see [`SpeedProfile`].
+    pub profile: String,
 }
 
 /// How driving experience becomes tasks.
@@ -210,8 +228,44 @@ pub struct TaskStreamConfig {
     pub shuffle: bool,
     /// Largest random initial lateral offset of a run, m (repetitions differ by it).
     pub initial_offset: f64,
+    /// Excitation of the experience beyond the initial lateral offset (optional; all off when
+    /// absent, which is the paper's strict protocol).
+    #[serde(default)]
+    pub excitation: ExcitationConfig,
     /// What to drive: every (section, speed, profile, repetition) combination is one run.
     pub entries: Vec<TaskEntry>,
+}
+
+/// How the collection runs are excited so that the relabelled experience contains recovery
+/// manoeuvres (see [`crate::excitation`]). Every field is optional; a zero turns its part off.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExcitationConfig {
+    /// Largest random initial heading offset of a run, rad (uniform in [-a, a]).
+    pub initial_heading: f64,
+    /// Mean time between kicks, s (each gap uniform in [0.5, 1.5] x this); 0 = no kicks.
+    pub kick_interval: f64,
+    /// Largest lateral jump of a kick, m (uniform in [-a, a], to the vehicle's left).
+    pub kick_lateral: f64,
+    /// Largest heading jump of a kick, rad (uniform in [-a, a]).
+    pub kick_heading: f64,
+    /// Standard deviation of the steering noise added to the MPC's command, rad; 0 = none.
+    pub noise_std: f64,
+    /// Corner frequency of the noise's first-order low-pass, Hz.
+    pub noise_bandwidth: f64,
+}
+
+impl Default for ExcitationConfig {
+    fn default() -> Self {
+        ExcitationConfig {
+            initial_heading: 0.0,
+            kick_interval: 0.0,
+            kick_lateral: 0.0,
+            kick_heading: 0.0,
+            noise_std: 0.0,
+            noise_bandwidth: 1.0,
+        }
+    }
 }
 
 /// A group of runs of the task stream.
@@ -465,11 +519,28 @@ impl Scenario {
         self.check_section(&mut c, &e.section, "evaluation.section");
         c.range(e.speed, 0.5, 60.0, "evaluation.speed");
         c.profile(&e.profile, "evaluation.profile");
+        for (i, v) in e.validation.iter().enumerate() {
+            self.check_section(&mut c, &v.section, &format!("evaluation.validation[{i}].section"));
+            c.range(v.speed, 0.5, 60.0, &format!("evaluation.validation[{i}].speed"));
+            c.profile(&v.profile, &format!("evaluation.validation[{i}].profile"));
+        }
         let t = &self.tasks;
         c.range(t.lookahead, 0.1, 50.0, "tasks.lookahead");
         c.range(t.test_fraction, 0.01, 0.9, "tasks.test_fraction");
         c.check((1..=100).contains(&t.test_blocks), "tasks.test_blocks", "must be in 1..=100");
         c.range(t.initial_offset, 0.0, 5.0, "tasks.initial_offset");
+        let x = &t.excitation;
+        c.range(x.initial_heading, 0.0, 0.5, "tasks.excitation.initial_heading");
+        c.check(
+            x.kick_interval == 0.0 || (x.kick_interval.is_finite() && (0.2..=1e4).contains(&x.kick_interval)),
+            "tasks.excitation.kick_interval",
+            &format!("{} must be 0 (no kicks) or in [0.2, 10000] s", x.kick_interval),
+        );
+        c.range(x.kick_lateral, 0.0, 2.0, "tasks.excitation.kick_lateral");
+        c.range(x.kick_heading, 0.0, 0.5, "tasks.excitation.kick_heading");
+        c.range(x.noise_std, 0.0, 0.3, "tasks.excitation.noise_std");
+        let nyquist = 0.5 / self.simulation.control_period;
+        c.range(x.noise_bandwidth, 1e-3, nyquist.max(1e-3), "tasks.excitation.noise_bandwidth");
         for (i, en) in t.entries.iter().enumerate() {
             self.check_section(&mut c, &en.section, &format!("tasks.entries[{i}].section"));
             c.check(!en.speeds.is_empty(), &format!("tasks.entries[{i}].speeds"), "needs at least one speed");

@@ -57,7 +57,19 @@ impl World {
             speed: e.speed,
             profile: e.profile.clone(),
             initial_offset: 0.0,
+            initial_heading: 0.0,
+            disturbance: None,
         }
+    }
+
+    /// The scenario's validation episodes (from the road centre, undisturbed).
+    pub fn validation_specs(&self) -> Vec<EpisodeSpec> {
+        self.scenario
+            .evaluation
+            .validation
+            .iter()
+            .map(|v| EpisodeSpec { profile: v.profile.clone(), ..EpisodeSpec::constant(&v.section, v.speed) })
+            .collect()
     }
 
     /// Metrics of a baseline on the evaluation episode.

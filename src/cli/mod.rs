@@ -13,7 +13,7 @@ mod sim;
 mod track;
 mod tui;
 
-use crate::scenario::{PAPER_TOML, QUICK_TOML, Scenario};
+use crate::scenario::{PAPER_STRICT_TOML, PAPER_TOML, QUICK_TOML, Scenario};
 use clap::{Parser, Subcommand};
 use std::path::Path;
 
@@ -54,7 +54,7 @@ pub enum Command {
 pub enum ScenarioAction {
     /// Validate a scenario file and print a summary.
     Check {
-        /// Scenario file (or the built-in name `paper` / `quick`).
+        /// Scenario file (or the built-in name `paper` / `paper-strict` / `quick`).
         file: String,
     },
 }
@@ -92,7 +92,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-/// Load a scenario: a file path, or the built-in names `paper` (the default) and `quick`.
+/// Load a scenario: a file path, or the built-in names `paper` (the default), `paper-strict`
+/// and `quick`.
 pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
     let name = name.unwrap_or("paper");
     let path = Path::new(name);
@@ -101,8 +102,11 @@ pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
     }
     match name {
         "paper" => Ok(Scenario::from_toml_str(PAPER_TOML, "scenarios/paper.toml (built in)")?),
+        "paper-strict" => {
+            Ok(Scenario::from_toml_str(PAPER_STRICT_TOML, "scenarios/paper-strict.toml (built in)")?)
+        }
         "quick" => Ok(Scenario::from_toml_str(QUICK_TOML, "scenarios/quick.toml (built in)")?),
-        _ => anyhow::bail!("{name}: no such scenario file (built-in names: paper, quick)"),
+        _ => anyhow::bail!("{name}: no such scenario file (built-in names: paper, paper-strict, quick)"),
     }
 }
 
@@ -114,7 +118,7 @@ pub fn load_world(name: Option<&str>) -> anyhow::Result<crate::world::World> {
 /// The `--scenario F` and `--seed N` options every simulating subcommand takes.
 #[derive(clap::Args, Debug, Default)]
 pub struct ScenarioChoice {
-    /// Scenario file (or built-in `paper` / `quick`); default: the built-in paper scenario.
+    /// Scenario file (or built-in `paper` / `paper-strict` / `quick`); default: `paper`.
     #[arg(long)]
     pub scenario: Option<String>,
     /// Override the scenario's seed.

@@ -29,6 +29,9 @@ pub struct MethodResult {
     pub closed_loop: Vec<ClosedLoopRecord>,
     /// Memory size after each task (0 without memory).
     pub memory_size: Vec<usize>,
+    /// Per task, the scenario's validation drives (empty without any).
+    #[serde(default)]
+    pub validation: Vec<Vec<EpisodeMetrics>>,
     pub stats: LearnerStats,
 }
 
@@ -39,6 +42,7 @@ impl MethodResult {
             b: MetricsMatrix::new(),
             closed_loop: Vec::new(),
             memory_size: Vec::new(),
+            validation: Vec::new(),
             stats: LearnerStats::default(),
         }
     }
@@ -62,7 +66,7 @@ impl MethodResult {
                 })
             })
             .collect();
-        serde_json::json!({
+        let mut doc = serde_json::json!({
             "label": self.method.paper_label(),
             "b": self.b.rows(),
             "B": (0..t).map(|k| self.b.average_mse(k)).collect::<Vec<_>>(),
@@ -72,8 +76,27 @@ impl MethodResult {
             "memory_size": self.memory_size,
             "steps": self.stats.steps,
             "projections": self.stats.projections,
-        })
+        });
+        if self.validation.iter().any(|v| !v.is_empty()) {
+            doc["validation"] = serde_json::json!(
+                self.validation
+                    .iter()
+                    .map(|drives| drives.iter().map(validation_json).collect::<Vec<_>>())
+                    .collect::<Vec<_>>()
+            );
+        }
+        doc
     }
+}
+
+/// One validation drive in `results.json`: outcome and tracking error.
+fn validation_json(m: &EpisodeMetrics) -> serde_json::Value {
+    serde_json::json!({
+        "completed": m.completed,
+        "failure": m.failure,
+        "mean_abs_ey": m.mean_abs_ey,
+        "max_abs_ey": m.max_abs_ey,
+    })
 }
 
 /// The learner's policy as a controller named after its method.
@@ -95,9 +118,20 @@ pub fn evaluate(world: &World, tasks: &[Task], learner: &Learner) -> (Vec<f64>, 
     (row, metrics)
 }
 
+/// The learner's policy on each of the scenario's validation drives.
+pub fn validate(world: &World, learner: &Learner) -> Vec<EpisodeMetrics> {
+    let mut ctrl = policy_controller(world, learner);
+    world
+        .validation_specs()
+        .into_iter()
+        .map(|spec| world.drive(spec, &mut ctrl).expect("validation section exists").metrics())
+        .collect()
+}
+
 /// Record the evaluation after the learner's latest task into `result`.
 pub fn record(world: &World, tasks: &[Task], learner: &Learner, result: &mut MethodResult) {
     let (row, metrics) = evaluate(world, tasks, learner);
+    result.validation.push(validate(world, learner));
     result.b.push_row(row);
     result.closed_loop.push(ClosedLoopRecord { task: learner.learned.saturating_sub(1), metrics });
     result.memory_size.push(learner.memory.as_ref().map_or(0, |m| m.len()));

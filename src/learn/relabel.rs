@@ -10,6 +10,9 @@
 //!
 //! The state is s_k = [x_ref, y_ref, vx, vy, r] and the action a_k = the commanded steering.
 //! Steps whose preview point would lie beyond the end of the log are dropped.
+//!
+//! A kick during the run (see [`crate::excitation`]) breaks the driven path: the log between
+//! two breaks is one path, relabelled on its own, so no preview point spans a jump.
 
 use crate::vehicle::VehicleState;
 
@@ -57,6 +60,20 @@ pub fn relabel(log: &[LoggedStep], lookahead: f64) -> Vec<([f64; 5], f64)> {
         let py = p.y + u * (q.y - p.y);
         let [x_ref, y_ref] = to_vehicle_frame(st.x, st.y, st.psi, px, py);
         out.push(([x_ref, y_ref, st.vx, st.vy, st.r], step.delta_cmd));
+    }
+    out
+}
+
+/// Relabel a log whose path breaks before the rows listed in `breaks` (sorted indices): each
+/// unbroken piece is relabelled by [`relabel`] and the pieces are concatenated in order. With
+/// no breaks this is exactly `relabel(log, lookahead)`.
+pub fn relabel_segments(log: &[LoggedStep], breaks: &[usize], lookahead: f64) -> Vec<([f64; 5], f64)> {
+    let mut out = Vec::with_capacity(log.len());
+    let mut start = 0;
+    for &b in breaks.iter().chain(std::iter::once(&log.len())) {
+        let b = b.clamp(start, log.len());
+        out.extend(relabel(&log[start..b], lookahead));
+        start = b;
     }
     out
 }
@@ -112,6 +129,29 @@ mod tests {
         for (st, _) in &s {
             assert!((st[0] - 2.0).abs() < 1e-9 && st[1].abs() < 1e-9);
         }
+    }
+
+    /// Two straight pieces 1 m apart laterally (a kick between them): relabelled as segments,
+    /// every preview point lies straight ahead on its own piece; relabelled as one path, the
+    /// samples before the jump would see a point off to the side.
+    #[test]
+    fn a_break_keeps_previews_on_their_own_piece() {
+        let log: Vec<LoggedStep> = (0..200)
+            .map(|i| {
+                let y = if i < 100 { 0.0 } else { 1.0 };
+                let state = VehicleState { x: i as f64 * 0.1, y, vx: 5.0, ..VehicleState::default() };
+                LoggedStep { state, delta_cmd: i as f64 }
+            })
+            .collect();
+        let pieces = relabel_segments(&log, &[100], 2.0);
+        assert_eq!(pieces.len(), 80 + 80);
+        assert!(pieces.iter().all(|(st, _)| (st[0] - 2.0).abs() < 1e-9 && st[1].abs() < 1e-9));
+        // Actions stay attached to their own rows: 0..=79 and 100..=179.
+        let actions: Vec<f64> = pieces.iter().map(|p| p.1).collect();
+        assert_eq!(actions[79], 79.0);
+        assert_eq!(actions[80], 100.0);
+        assert_eq!(relabel_segments(&log, &[], 2.0), relabel(&log, 2.0));
+        assert!(relabel(&log, 2.0).iter().any(|(st, _)| st[1].abs() > 0.1));
     }
 
     #[test]

@@ -2,14 +2,17 @@
 //! `lpt experiment --tasks DIR`, and by any other tool:
 //!
 //! - `DIR/tasks.json`: a list with one object per planned run: `id`, `section`, `speed`,
-//!   `profile`, `repetition`, `initial_offset`, `kept`, `reason`, `task` (index among kept runs
-//!   or null), `train`, `test`, `samples` (sample counts);
+//!   `profile`, `repetition`, `initial_offset`, `initial_heading`, `disturbance` (the kick and
+//!   noise settings with the run's seed, or absent), `kicks` (each applied kick: `t`,
+//!   `lateral`, `heading`), `noise_rms`, `kept`, `reason`, `task` (index among kept runs or
+//!   null), `train`, `test`, `samples` (sample counts);
 //! - per kept run `DIR/task_NNN_train.csv` and `DIR/task_NNN_test.csv` (NNN = the run id) with
 //!   the header `x_ref,y_ref,vx,vy,r,delta` (SI units, shortest round-trip decimals, so reading
 //!   back gives the same bits).
 
 use super::dataset::{Dataset, Sample};
-use super::tasks::{RunRecord, RunSpec, Task, TaskStream};
+use super::tasks::{ExcitationLog, RunRecord, RunSpec, Task, TaskStream};
+use crate::excitation::{Disturbance, Kick};
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -25,6 +28,14 @@ pub struct TaskFileEntry {
     pub profile: String,
     pub repetition: usize,
     pub initial_offset: f64,
+    #[serde(default)]
+    pub initial_heading: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<Disturbance>,
+    #[serde(default)]
+    pub kicks: Vec<Kick>,
+    #[serde(default)]
+    pub noise_rms: f64,
     pub kept: bool,
     pub reason: Option<String>,
     pub task: Option<usize>,
@@ -86,6 +97,10 @@ pub fn write_stream(dir: &Path, stream: &TaskStream) -> anyhow::Result<()> {
             profile: s.profile.clone(),
             repetition: s.repetition,
             initial_offset: s.initial_offset,
+            initial_heading: s.initial_heading,
+            disturbance: s.disturbance,
+            kicks: rec.excitation.kicks.clone(),
+            noise_rms: rec.excitation.noise_rms,
             kept: rec.kept,
             reason: rec.reason.clone(),
             task: rec.task,
@@ -120,6 +135,8 @@ pub fn read_stream(dir: &Path) -> anyhow::Result<TaskStream> {
             profile: e.profile,
             repetition: e.repetition,
             initial_offset: e.initial_offset,
+            initial_heading: e.initial_heading,
+            disturbance: e.disturbance,
         };
         let task = if e.kept {
             let index = tasks.len();
@@ -133,7 +150,8 @@ pub fn read_stream(dir: &Path) -> anyhow::Result<TaskStream> {
         } else {
             None
         };
-        runs.push(RunRecord { spec, kept: e.kept, reason: e.reason, task });
+        let excitation = ExcitationLog { kicks: e.kicks, noise_rms: e.noise_rms };
+        runs.push(RunRecord { spec, kept: e.kept, reason: e.reason, task, excitation });
     }
     Ok(TaskStream { runs, tasks })
 }

@@ -394,7 +394,7 @@ impl Workbench {
     fn finish_run(
         &mut self,
         spec: RunSpec,
-        result: std::result::Result<Vec<crate::learn::dataset::Sample>, String>,
+        result: std::result::Result<crate::learn::tasks::DrivenRun, String>,
     ) {
         let label = format!("{}@{} {}", spec.section, spec.speed, spec.profile);
         let run = spec.id;
