@@ -713,6 +713,36 @@ fn locate_field(text: &str, field: &str) -> (usize, usize) {
 mod tests {
     use super::*;
 
+    /// The excitation table is optional (absent = the strict protocol), range-checked, and its
+    /// errors are located like any other field's.
+    #[test]
+    fn excitation_is_optional_checked_and_located() {
+        let strict = Scenario::from_toml_str(PAPER_STRICT_TOML, "paper-strict.toml").unwrap();
+        assert_eq!(strict.tasks.excitation, ExcitationConfig::default());
+        let with = |body: &str| format!("{PAPER_STRICT_TOML}\n[tasks.excitation]\n{body}\n");
+        let ok = Scenario::from_toml_str(&with("noise_std = 0.02\nkick_interval = 3.0"), "x.toml").unwrap();
+        assert_eq!((ok.tasks.excitation.noise_std, ok.tasks.excitation.kick_interval), (0.02, 3.0));
+        assert_eq!(ok.tasks.excitation.noise_bandwidth, 1.0, "absent fields take their defaults");
+        let lines = PAPER_STRICT_TOML.lines().count();
+        for (body, field, needle) in [
+            ("noise_std = 0.9", "tasks.excitation.noise_std", "out of range"),
+            ("kick_interval = 0.05", "tasks.excitation.kick_interval", "must be 0"),
+            ("kick_lateral = -1.0", "tasks.excitation.kick_lateral", "out of range"),
+            ("noise_bandwidth = 40.0", "tasks.excitation.noise_bandwidth", "out of range"),
+            ("initial_heading = nan", "tasks.excitation.initial_heading", "out of range"),
+            ("bogus = 1", "tasks.excitation.bogus", "unknown field"),
+        ] {
+            let e = Scenario::from_toml_str(&with(body), "x.toml").unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains(needle), "{body}: {e}");
+            assert!(e.starts_with(&format!("x.toml:{}:", lines + 3)), "{body}: {e}");
+        }
+        let bad = format!(
+            "{PAPER_STRICT_TOML}\n[[evaluation.validation]]\nsection = \"S9\"\nspeed = 3.0\nprofile = \"constant\"\n"
+        );
+        let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
+        assert!(e.contains("evaluation.validation[0].section") && e.contains("unknown section"), "{e}");
+    }
+
     #[test]
     fn embedded_scenarios_are_valid() {
         let p = Scenario::paper();
