@@ -336,6 +336,16 @@ impl Scenario {
         Self::from_toml_str(QUICK_TOML, "scenarios/quick.toml").expect("embedded quick.toml is valid")
     }
 
+    /// Seed-independent fingerprint of the scenario: FNV-1a 64 ([`crate::seed::fnv1a64`]) of
+    /// the canonical `serde_json` serialisation (fields in declaration order) of a copy with
+    /// `seed = 0`, as 16 lower-case hex digits. Two experiments are comparable across seeds
+    /// when their hashes are equal.
+    pub fn seedless_hash(&self) -> String {
+        let canonical = Scenario { seed: 0, ..self.clone() };
+        let json = serde_json::to_string(&canonical).expect("a scenario serialises");
+        format!("{:016x}", crate::seed::fnv1a64(json.as_bytes()))
+    }
+
     /// Read and validate a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
@@ -648,6 +658,18 @@ mod tests {
         assert_eq!(p.name, "paper");
         let q = Scenario::quick();
         assert_eq!(q.name, "quick");
+    }
+
+    #[test]
+    fn seedless_hash_ignores_only_the_seed() {
+        let q = Scenario::quick();
+        let h = q.seedless_hash();
+        assert_eq!(h.len(), 16);
+        assert_eq!(Scenario { seed: 12345, ..q.clone() }.seedless_hash(), h);
+        let mut other = q.clone();
+        other.learner.epochs += 1;
+        assert_ne!(other.seedless_hash(), h);
+        assert_ne!(Scenario::paper().seedless_hash(), h);
     }
 
     #[test]

@@ -123,6 +123,18 @@ pub fn run_method(
     seed: u64,
     on_task: &(dyn Fn(usize) + Sync),
 ) -> (MethodResult, Learner, MethodTiming) {
+    run_method_observed(world, tasks, method, seed, &|k, _| on_task(k))
+}
+
+/// [`run_method`] that also shows the learner to `on_task(k, learner)` after each task `k`
+/// (0-based), after its evaluation.
+pub fn run_method_observed(
+    world: &World,
+    tasks: &[Task],
+    method: Method,
+    seed: u64,
+    on_task: &(dyn Fn(usize, &Learner) + Sync),
+) -> (MethodResult, Learner, MethodTiming) {
     let mut learner = Learner::new(method, &world.scenario.learner, seed);
     let mut result = MethodResult::new(method);
     let mut timing = MethodTiming::default();
@@ -133,7 +145,7 @@ pub fn run_method(
         record(world, tasks, &learner, &mut result);
         timing.train_seconds += (t1 - t0).as_secs_f64();
         timing.eval_seconds += t1.elapsed().as_secs_f64();
-        on_task(k);
+        on_task(k, &learner);
     }
     timing.samples_per_second = learner.stats.samples as f64 / timing.train_seconds.max(1e-9);
     (result, learner, timing)
