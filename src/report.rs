@@ -1,6 +1,8 @@
 //! Figures of an experiment (`lpt plot`): B_k per method (paper Fig. 3) and the closed-loop
 //! max |e_y| on the test section after each task, next to pure pursuit and MPC (Fig. 4), as SVG
-//! drawn from `results.json`.
+//! drawn from `results.json`. [`seeds`] draws the same over seeds (`lpt reproduce`).
+
+pub mod seeds;
 
 use anyhow::{Context, bail};
 use plotters::prelude::*;
@@ -66,15 +68,27 @@ pub fn plot_results(results_json: &Path, out: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn plot_b(curves: &[Curves], path: &Path, title: &str) -> anyhow::Result<()> {
-    let t = curves.iter().map(|c| c.b.len()).max().unwrap_or(1).max(2);
-    let positive = curves.iter().flat_map(|c| c.b.iter().copied()).filter(|v| *v > 0.0);
-    let (lo, hi) = positive.fold((f64::INFINITY, 0.0f64), |(l, h), v| (l.min(v), h.max(v)));
-    let (lo, hi) = if lo.is_finite() { (lo / 2.0, hi * 2.0) } else { (1e-8, 1.0) };
-    let root = SVGBackend::new(path, (900, 500)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(format!("B_k: average test MSE over tasks learned so far ({title})"), ("sans-serif", 18))
+/// A chart of B_k over tasks 1..=t on a log y axis.
+type LogChart<'a, 'b> =
+    ChartContext<'a, SVGBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, LogCoord<f64>>>;
+
+/// The log-axis range for positive `values`: from half the smallest to twice the largest
+/// (1e-8..1 without any).
+fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) =
+        values.filter(|v| *v > 0.0).fold((f64::INFINITY, 0.0f64), |(l, h), v| (l.min(v), h.max(v)));
+    if lo.is_finite() { (lo / 2.0, hi * 2.0) } else { (1e-8, 1.0) }
+}
+
+/// The axes of a B_k figure (paper Fig. 3): tasks 1..=t, B_k on a log scale over `range`.
+fn b_axes<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    t: usize,
+    (lo, hi): (f64, f64),
+) -> anyhow::Result<LogChart<'a, 'b>> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 18))
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(70)
@@ -82,9 +96,25 @@ fn plot_b(curves: &[Curves], path: &Path, title: &str) -> anyhow::Result<()> {
     chart
         .configure_mesh()
         .x_desc("task k")
+        .x_label_formatter(&task_label)
         .y_desc("B_k [rad^2]")
         .y_label_formatter(&|v| format!("{v:.0e}"))
         .draw()?;
+    Ok(chart)
+}
+
+/// Axis labels of a task axis: whole numbers only.
+fn task_label(v: &f64) -> String {
+    if (v - v.round()).abs() < 1e-9 { format!("{}", v.round()) } else { String::new() }
+}
+
+fn plot_b(curves: &[Curves], path: &Path, title: &str) -> anyhow::Result<()> {
+    let t = curves.iter().map(|c| c.b.len()).max().unwrap_or(1).max(2);
+    let range = log_range(curves.iter().flat_map(|c| c.b.iter().copied()));
+    let root = SVGBackend::new(path, (900, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let caption = format!("B_k: average test MSE over tasks learned so far ({title})");
+    let mut chart = b_axes(&root, &caption, t, range)?;
     for (i, c) in curves.iter().enumerate() {
         let color = COLORS[i % COLORS.len()];
         let pts = c.b.iter().enumerate().filter(|(_, v)| **v > 0.0).map(|(k, v)| (k as f64 + 1.0, *v));

@@ -1,15 +1,23 @@
 //! `lpt experiment`: the paper's protocol for several methods, with baselines, written to a
-//! folder (`results.json` deterministic, `timing.json` wall clock, CSVs for plotting).
+//! folder (`results.json` deterministic, `timing.json` wall clock, CSVs for plotting, the traces
+//! of the evaluation episode after one task). [`run_experiment`] is the body, shared with
+//! `lpt reproduce`.
 
-use crate::learn::experiment::{MethodResult, MethodTiming, results_json, run_method};
+use crate::episode::EpisodeMetrics;
+use crate::learn::experiment::{MethodResult, MethodTiming, results_json, run_method_observed};
 use crate::learn::strategy::Method;
 use crate::learn::task_files::read_stream;
-use crate::learn::tasks::collect;
+use crate::learn::tasks::{TaskStream, collect};
+use crate::learn::trace::{self, ControllerTrace};
+use crate::scenario::Scenario;
+use crate::workbench::save::write_atomic;
+use crate::world::World;
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
 
 #[derive(clap::Args, Debug)]
 pub struct ExperimentArgs {
@@ -22,6 +30,10 @@ pub struct ExperimentArgs {
     /// Reuse a collection written by `lpt collect` instead of collecting.
     #[arg(long, value_name = "DIR")]
     pub tasks: Option<PathBuf>,
+    /// Write `trace_task_K.csv`: the evaluation episode of PP, MPC and every policy after task K
+    /// (1-based, clamped to the number of tasks).
+    #[arg(long, value_name = "K", default_value_t = crate::learn::summary::LATE_TASK)]
+    pub trace_task: usize,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -34,62 +46,161 @@ pub struct ExperimentArgs {
 }
 
 pub fn run(a: ExperimentArgs) -> anyhow::Result<()> {
-    let t_start = std::time::Instant::now();
     let world = a.scenario.world()?;
-    let seed = world.scenario.seed;
-    let methods = match &a.methods {
-        Some(text) => Method::parse_list(text),
-        None => Method::parse_list(&world.scenario.learner.methods.join(",")),
+    let methods = methods_of(a.methods.as_deref(), &world.scenario)?;
+    let plan =
+        Plan { methods: &methods, tasks_dir: a.tasks.as_deref(), out: &a.out, trace_task: a.trace_task };
+    let bars = Bars { multi: MultiProgress::with_draw_target(draw_target(a.quiet)), bars: OnceLock::new() };
+    let outcome = run_experiment(&world, &plan, &bars)?;
+    if a.json {
+        print!("{}", outcome.results_text);
     }
-    .map_err(anyhow::Error::msg)?;
+    eprint!("{}", summary(&outcome.stream, &outcome.results, &outcome.baselines));
+    Ok(())
+}
+
+/// The methods of `--methods TEXT`, or the scenario's `learner.methods` without it.
+pub fn methods_of(text: Option<&str>, scenario: &Scenario) -> anyhow::Result<Vec<Method>> {
+    match text {
+        Some(text) => Method::parse_list(text),
+        None => Method::parse_list(&scenario.learner.methods.join(",")),
+    }
+    .map_err(|e| anyhow::anyhow!("--methods: {e}"))
+}
+
+/// Progress bars on stderr, or hidden.
+pub fn draw_target(quiet: bool) -> ProgressDrawTarget {
+    if quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() }
+}
+
+/// What [`run_experiment`] reports while it runs (called from its worker threads).
+pub trait Progress: Sync {
+    /// The stream is collected: `tasks` tasks to learn for each of `methods`.
+    fn started(&self, tasks: usize, methods: &[Method]);
+    /// Method number `i` (in `methods` order) has learned and evaluated one more task.
+    fn task_done(&self, i: usize);
+    /// Method number `i` is done.
+    fn method_done(&self, i: usize);
+}
+
+/// One bar per method (`lpt experiment`).
+struct Bars {
+    multi: MultiProgress,
+    bars: OnceLock<Vec<ProgressBar>>,
+}
+
+impl Progress for Bars {
+    fn started(&self, tasks: usize, methods: &[Method]) {
+        let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} tasks {elapsed}")
+            .expect("valid template")
+            .progress_chars("=> ");
+        let bars = methods
+            .iter()
+            .map(|m| {
+                let b = self.multi.add(ProgressBar::new(tasks as u64));
+                b.set_style(style.clone());
+                b.set_prefix(m.name());
+                b
+            })
+            .collect();
+        let _ = self.bars.set(bars);
+    }
+
+    fn task_done(&self, i: usize) {
+        if let Some(b) = self.bars.get() {
+            b[i].inc(1);
+        }
+    }
+
+    fn method_done(&self, i: usize) {
+        if let Some(b) = self.bars.get() {
+            b[i].finish();
+        }
+    }
+}
+
+/// What to run and where to write it.
+pub struct Plan<'a> {
+    pub methods: &'a [Method],
+    /// A collection written by `lpt collect`, instead of collecting.
+    pub tasks_dir: Option<&'a Path>,
+    pub out: &'a Path,
+    /// 1-based task after which the traces are written (clamped).
+    pub trace_task: usize,
+}
+
+/// What an experiment computed (also on disk in `Plan::out`).
+pub struct Outcome {
+    pub stream: TaskStream,
+    pub results: Vec<MethodResult>,
+    pub baselines: Vec<(String, EpisodeMetrics)>,
+    /// The text of `results.json`.
+    pub results_text: String,
+}
+
+/// The body of `lpt experiment`: collect (or read) the stream, run every method of the plan
+/// (in parallel on the current rayon pool) with the baselines, and write the folder:
+/// `timing.json`, the CSVs, `trace_task_K.csv`, and last, atomically, `results.json` (a stale one
+/// is removed first, so a folder with a results.json is always complete).
+pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> anyhow::Result<Outcome> {
+    let t_start = std::time::Instant::now();
+    let seed = world.scenario.seed;
+    let methods = plan.methods;
     let t0 = std::time::Instant::now();
-    let stream = match &a.tasks {
+    let stream = match plan.tasks_dir {
         Some(dir) => read_stream(dir)?,
-        None => collect(&world, true),
+        None => collect(world, true),
     };
     let collect_seconds = t0.elapsed().as_secs_f64();
     anyhow::ensure!(!stream.tasks.is_empty(), "the task stream has no kept task");
     let tasks = &stream.tasks;
-    let baselines: Vec<(String, crate::episode::EpisodeMetrics)> = ["pp", "mpc"]
+    let baselines: Vec<(String, EpisodeMetrics)> = crate::world::BASELINES
         .iter()
         .map(|n| world.evaluate_baseline(n).map(|m| (n.to_string(), m)))
         .collect::<Result<_, _>>()
         .map_err(anyhow::Error::msg)?;
+    let trace_k = trace::clamp_task(plan.trace_task, tasks.len());
+    let mut traces = trace::baseline_traces(world).map_err(anyhow::Error::msg)?;
 
-    let multi = MultiProgress::with_draw_target(if a.quiet {
-        ProgressDrawTarget::hidden()
-    } else {
-        ProgressDrawTarget::stderr()
-    });
-    let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} tasks {elapsed}")
-        .expect("valid template")
-        .progress_chars("=> ");
-    let bars: Vec<ProgressBar> = methods
-        .iter()
-        .map(|m| {
-            let b = multi.add(ProgressBar::new(tasks.len() as u64));
-            b.set_style(style.clone());
-            b.set_prefix(m.name());
-            b
-        })
-        .collect();
-    let runs: Vec<(MethodResult, MethodTiming)> = methods
+    progress.started(tasks.len(), methods);
+    type Run = (MethodResult, MethodTiming, Option<Result<ControllerTrace, String>>);
+    let runs: Vec<Run> = methods
         .par_iter()
-        .zip(bars.par_iter())
-        .map(|(m, bar)| {
-            let (r, _, t) = run_method(&world, tasks, *m, seed, &|_| bar.inc(1));
-            bar.finish();
-            (r, t)
+        .enumerate()
+        .map(|(i, m)| {
+            let policy_trace = Mutex::new(None);
+            let (r, _, t) = run_method_observed(world, tasks, *m, seed, &|k, learner| {
+                if k + 1 == trace_k {
+                    *policy_trace.lock().expect("not poisoned") = Some(trace::policy_trace(world, learner));
+                }
+                progress.task_done(i);
+            });
+            progress.method_done(i);
+            (r, t, policy_trace.into_inner().expect("not poisoned"))
         })
         .collect();
-    let results: Vec<MethodResult> = runs.iter().map(|(r, _)| r.clone()).collect();
+    for (r, _, tr) in &runs {
+        let tr =
+            tr.clone().with_context(|| format!("{}: no policy after task {trace_k}", r.method.name()))?;
+        traces.push(tr.map_err(anyhow::Error::msg)?);
+    }
+    let results: Vec<MethodResult> = runs.iter().map(|(r, _, _)| r.clone()).collect();
 
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
-    let doc = results_json(&world.scenario.name, seed, &results, &baselines);
+    let out = plan.out;
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let results_path = out.join("results.json");
+    if results_path.exists() {
+        std::fs::remove_file(&results_path)
+            .with_context(|| format!("{}: cannot remove the old file", results_path.display()))?;
+    }
+    let mut doc = results_json(&world.scenario.name, seed, &results, &baselines);
+    let fields = doc.as_object_mut().expect("results_json is an object");
+    fields.insert("scenario_hash".into(), world.scenario.seedless_hash().into());
+    fields.insert("tasks".into(), tasks.len().into());
+    fields.insert("methods_list".into(), methods.iter().map(|m| m.name()).collect::<Vec<_>>().into());
     let text = serde_json::to_string_pretty(&doc)? + "\n";
-    write(&a.out.join("results.json"), &text)?;
     let mut timing = serde_json::Map::new();
-    for (r, t) in &runs {
+    for (r, t, _) in &runs {
         timing.insert(r.method.name().into(), serde_json::to_value(t)?);
     }
     let timing = serde_json::json!({
@@ -98,13 +209,12 @@ pub fn run(a: ExperimentArgs) -> anyhow::Result<()> {
         "total_seconds": t_start.elapsed().as_secs_f64(),
         "threads": rayon::current_num_threads(),
     });
-    write(&a.out.join("timing.json"), &(serde_json::to_string_pretty(&timing)? + "\n"))?;
-    write_csvs(&a.out, &results, &baselines)?;
-    if a.json {
-        print!("{text}");
-    }
-    eprint!("{}", summary(&stream, &results, &baselines));
-    Ok(())
+    write(&out.join("timing.json"), &(serde_json::to_string_pretty(&timing)? + "\n"))?;
+    write_csvs(out, &results, &baselines)?;
+    write_atomic(&out.join(trace::file_name(trace_k)), trace::to_csv(&traces).as_bytes())
+        .map_err(anyhow::Error::msg)?;
+    write_atomic(&results_path, text.as_bytes()).map_err(anyhow::Error::msg)?;
+    Ok(Outcome { stream, results, baselines, results_text: text })
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {
@@ -115,7 +225,7 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
 fn write_csvs(
     dir: &Path,
     results: &[MethodResult],
-    baselines: &[(String, crate::episode::EpisodeMetrics)],
+    baselines: &[(String, EpisodeMetrics)],
 ) -> anyhow::Result<()> {
     let t = results.first().map_or(0, |r| r.b.len());
     let mut b = String::from("k");
@@ -172,7 +282,7 @@ fn write_csvs(
 fn summary(
     stream: &crate::learn::tasks::TaskStream,
     results: &[MethodResult],
-    baselines: &[(String, crate::episode::EpisodeMetrics)],
+    baselines: &[(String, EpisodeMetrics)],
 ) -> String {
     let t = stream.tasks.len();
     let mut s =

@@ -7,6 +7,7 @@ mod collect;
 mod experiment;
 mod memory;
 mod plot;
+mod reproduce;
 mod run;
 mod scenario_check;
 mod sim;
@@ -34,6 +35,9 @@ pub enum Command {
     Collect(collect::CollectArgs),
     /// Run the continual-learning protocol for several methods and write results.json.
     Experiment(experiment::ExperimentArgs),
+    /// The experiment over many seeds (in parallel, resumable) with a summary and figures, or
+    /// `--merge` of seed folders produced anywhere.
+    Reproduce(reproduce::ReproduceArgs),
     /// Execute a workbench script headless: one command per line (collect, learn, evaluate,
     /// method, controller, episode, tick, run, stop, save, load, assert; `#` comments).
     Run(run::RunArgs),
@@ -86,6 +90,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Collect(a)) => collect::run(a),
         Some(Command::Experiment(a)) => experiment::run(a),
         Some(Command::Plot(a)) => plot::run(a),
+        Some(Command::Reproduce(a)) => reproduce::run(a),
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Memory(a)) => memory::run(a),
         Some(Command::Scenario { action: ScenarioAction::Check { file } }) => scenario_check::run(&file),

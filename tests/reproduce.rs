@@ -1,0 +1,310 @@
+//! End-to-end tests of `lpt reproduce` through the binary: seed folders, summary, figures,
+//! resume, merge and clean errors. Quick scenario only (about 1-2 s per experiment).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+fn lpt(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lpt")).args(args).output().expect("run lpt")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = lpt(args);
+    assert!(out.status.success(), "lpt {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// A fresh folder for one test.
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("lpt-reproduce-{}", std::process::id())).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())))
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// `lpt reproduce --scenario quick --seeds 2`, run once for all tests (read only: tests that
+/// change it work on a copy).
+fn reproduced() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = tmp("shared");
+        let t0 = std::time::Instant::now();
+        let out = ok(&["reproduce", "--scenario", "quick", "--seeds", "2", "--out", s(&dir), "--quiet"]);
+        eprintln!("lpt reproduce --scenario quick --seeds 2: {:.1} s", t0.elapsed().as_secs_f64());
+        let err = stderr(&out);
+        assert!(!err.contains("reused"), "{err}");
+        dir
+    })
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.path().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
+
+/// Every file below `dir` with its bytes.
+fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(snapshot(&p));
+        } else {
+            out.insert(p.clone(), std::fs::read(&p).unwrap());
+        }
+    }
+    out
+}
+
+/// The text contents of every `<text>` element of an SVG (which must parse as XML).
+fn svg_texts(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let doc =
+        roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{}: not XML: {e}", path.display()));
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    doc.descendants()
+        .filter(|n| n.tag_name().name() == "text")
+        .map(|n| {
+            n.descendants()
+                .filter(|d| d.is_text())
+                .filter_map(|d| d.text())
+                .collect::<String>()
+                .trim()
+                .to_string()
+        })
+        .collect()
+}
+
+fn methods_of(results: &serde_json::Value) -> Vec<String> {
+    results["methods_list"].as_array().unwrap().iter().map(|m| m.as_str().unwrap().to_string()).collect()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300)
+}
+
+fn without_timing(mut v: serde_json::Value) -> serde_json::Value {
+    v.as_object_mut().unwrap().remove("timing");
+    v
+}
+
+#[test]
+fn reproduce_writes_seed_folders_a_summary_and_figures() {
+    let dir = reproduced();
+    let r: Vec<serde_json::Value> =
+        [1, 2].iter().map(|n| json(&dir.join(format!("seed_{n}/results.json")))).collect();
+    for (n, res) in [1u64, 2].iter().zip(&r) {
+        assert_eq!(res["seed"].as_u64(), Some(*n));
+        assert_eq!(res["scenario_hash"], r[0]["scenario_hash"]);
+        assert!(dir.join(format!("seed_{n}/timing.json")).exists());
+        assert!(dir.join(format!("seed_{n}/B.csv")).exists());
+    }
+    let methods = methods_of(&r[0]);
+    assert_eq!(methods, ["naive", "agem", "agem-me"]);
+    let t = r[0]["tasks"].as_u64().unwrap() as usize;
+    let summary = json(&dir.join("summary.json"));
+    assert_eq!(summary["seeds"], serde_json::json!([1, 2]));
+    assert_eq!(summary["scenario_hash"], r[0]["scenario_hash"]);
+    for m in &methods {
+        // Final B by hand: mean and standard deviation (n - 1) over the two seeds.
+        let fb: Vec<f64> = r
+            .iter()
+            .map(|x| x["methods"][m]["B"].as_array().unwrap().last().unwrap().as_f64().unwrap())
+            .collect();
+        let mean = (fb[0] + fb[1]) / 2.0;
+        let sd = (((fb[0] - mean).powi(2) + (fb[1] - mean).powi(2)) / 1.0).sqrt();
+        let got = &summary["per_method"][m]["final_B"];
+        assert_eq!(got["per_seed"], serde_json::json!(fb), "{m}");
+        assert!(close(got["mean"].as_f64().unwrap(), mean), "{m}: {got}");
+        assert!(close(got["std"].as_f64().unwrap(), sd), "{m}: {got}");
+        // 95 % interval with t(0.975, 1) = 12.706.
+        let half = 12.706_204_736 * sd / 2f64.sqrt();
+        assert!((got["ci95_high"].as_f64().unwrap() - (mean + half)).abs() <= 1e-8 * (mean + half), "{got}");
+        // Completion "after task 20": fewer than 21 tasks, so the second half (k > floor(T/2)).
+        let (mut done, mut tests) = (0, 0);
+        for x in &r {
+            for c in &x["methods"][m]["closed_loop"].as_array().unwrap()[t / 2..] {
+                tests += 1;
+                done += usize::from(c["completed"].as_bool().unwrap());
+            }
+        }
+        let comp = &summary["per_method"][m]["completion_after_20"];
+        assert_eq!(
+            (comp["completed"].as_u64(), comp["tests"].as_u64()),
+            (Some(done as u64), Some(tests as u64)),
+            "{m}"
+        );
+        assert!(summary["timing"]["samples_per_second"][m]["mean"].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(summary["after_task_20"]["first_task_per_seed"], serde_json::json!([t / 2 + 1, t / 2 + 1]));
+    assert_eq!(
+        summary["comparisons"].as_array().unwrap().len(),
+        8,
+        "naive-agem and agem-agem-me, 4 metrics each"
+    );
+    let md = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    assert!(
+        md.contains("second half") && md.contains("| final B [rad^2] |") && md.contains("Wilcoxon"),
+        "{md}"
+    );
+
+    // One legend entry (series) per method in each figure; Fig. 5 also has PP and MPC.
+    for fig in ["fig3_average_mse.svg", "fig4_max_deviation.svg", "fig5_tracking.svg"] {
+        let texts = svg_texts(&dir.join(fig));
+        for m in &methods {
+            assert_eq!(texts.iter().filter(|x| *x == m).count(), 1, "{fig}: {m} in {texts:?}");
+        }
+        if fig.starts_with("fig5") {
+            for b in ["pp", "mpc"] {
+                assert_eq!(texts.iter().filter(|x| *x == b).count(), 1, "{fig}: {b}");
+            }
+        }
+    }
+    let fig4 = svg_texts(&dir.join("fig4_max_deviation.svg"));
+    assert!(fig4.iter().any(|x| x == "mpc (baseline)") && fig4.iter().any(|x| x == "pp (baseline)"));
+    // The trace of Fig. 5 (task 39 clamped to the last task) is in the first seed's folder.
+    let trace = std::fs::read_to_string(dir.join(format!("seed_1/trace_task_{t}.csv"))).unwrap();
+    assert!(trace.starts_with("controller,t,s,e_y,e_psi,delta_cmd\n"));
+    for c in ["pp", "mpc", "naive", "agem", "agem-me"] {
+        assert!(trace.lines().any(|l| l.starts_with(&format!("{c},"))), "no {c} rows");
+    }
+}
+
+#[test]
+fn merge_of_separate_experiments_gives_the_same_summary() {
+    let shared = reproduced();
+    let a = tmp("merge-a");
+    let b = tmp("merge-b");
+    ok(&["experiment", "--scenario", "quick", "--seed", "1", "--out", s(&a.join("seed_1")), "--quiet"]);
+    ok(&["experiment", "--scenario", "quick", "--seed", "2", "--out", s(&b.join("seed_2")), "--quiet"]);
+    // The same experiment gives the same results.json, bit for bit, inside or outside reproduce.
+    for (dir, n) in [(&a, 1), (&b, 2)] {
+        let name = format!("seed_{n}/results.json");
+        assert_eq!(std::fs::read(dir.join(&name)).unwrap(), std::fs::read(shared.join(&name)).unwrap());
+    }
+    // A folder of seed_* folders and a seed folder itself.
+    let m = tmp("merge-out");
+    ok(&["reproduce", "--merge", s(&a), s(&b.join("seed_2")), "--out", s(&m), "--quiet"]);
+    let merged = json(&m.join("summary.json"));
+    assert_eq!(without_timing(merged), without_timing(json(&shared.join("summary.json"))));
+    for fig in ["fig3_average_mse.svg", "fig4_max_deviation.svg", "fig5_tracking.svg"] {
+        assert!(m.join(fig).exists(), "{fig}");
+    }
+}
+
+#[test]
+fn a_second_run_reuses_finished_seeds_and_recomputes_damaged_ones() {
+    let dir = tmp("resume");
+    copy_dir(reproduced(), &dir);
+    let seeds_before: BTreeMap<PathBuf, Vec<u8>> =
+        snapshot(&dir).into_iter().filter(|(p, _)| p.to_string_lossy().contains("seed_")).collect();
+    let args = ["reproduce", "--scenario", "quick", "--seeds", "2", "--out", s(&dir), "--quiet"];
+    let err = stderr(&ok(&args));
+    assert!(err.contains("seed 1: reused") && err.contains("seed 2: reused"), "{err}");
+    let after = snapshot(&dir);
+    for (p, bytes) in &seeds_before {
+        assert_eq!(after.get(p), Some(bytes), "{} changed", p.display());
+    }
+
+    // A truncated results.json is named, not used, and recomputed to the same bytes.
+    let results = dir.join("seed_2/results.json");
+    let original = std::fs::read(&results).unwrap();
+    std::fs::write(&results, &original[..original.len() / 2]).unwrap();
+    let err = stderr(&ok(&args));
+    assert!(err.contains("seed 1: reused"), "{err}");
+    assert!(err.contains("seed 2:") && err.contains("damaged") && err.contains("recomputing"), "{err}");
+    assert!(err.contains("seed 2: computed"), "{err}");
+    assert_eq!(std::fs::read(&results).unwrap(), original);
+
+    // A missing Fig. 5 trace is recomputed (deterministic: the same bytes).
+    let t = json(&results)["tasks"].as_u64().unwrap();
+    let trace = dir.join(format!("seed_1/trace_task_{t}.csv"));
+    let original = std::fs::read(&trace).unwrap();
+    std::fs::remove_file(&trace).unwrap();
+    let err = stderr(&ok(&args));
+    assert!(err.contains("recomputing the traces of seed 1"), "{err}");
+    assert_eq!(std::fs::read(&trace).unwrap(), original);
+}
+
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let out = lpt(args);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "lpt {args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "lpt {args:?}: `{n}` not in {err}");
+    }
+}
+
+#[test]
+fn bad_input_is_a_clean_error_naming_the_folder() {
+    let out = tmp("errors-out");
+    let o = s(&out);
+    for (option, value, needle) in [
+        ("--seed-list", "1,x", "`x` is not a seed"),
+        ("--seed-list", "", "--seed-list: no seed"),
+        ("--methods", "", "--methods: no method given"),
+        ("--methods", "sgd", "unknown method `sgd`"),
+    ] {
+        fails_with(&["reproduce", "--scenario", "quick", option, value, "--out", o], &[needle]);
+    }
+
+    let empty = tmp("errors-empty");
+    fails_with(&["reproduce", "--merge", s(&empty), "--out", o], &[s(&empty), "no results.json"]);
+    let unfinished = tmp("errors-unfinished");
+    std::fs::create_dir_all(unfinished.join("seed_3")).unwrap();
+    std::fs::write(unfinished.join("seed_3/timing.json"), "{}").unwrap();
+    fails_with(
+        &["reproduce", "--merge", s(&unfinished), "--out", o],
+        &[s(&unfinished.join("seed_3")), "no results.json"],
+    );
+
+    let shared = reproduced();
+    let seed_1 = shared.join("seed_1");
+    let broken = tmp("errors-broken");
+    copy_dir(&seed_1, &broken);
+    std::fs::write(broken.join("results.json"), "{\"scenario\": ").unwrap();
+    fails_with(
+        &["reproduce", "--merge", s(&seed_1), s(&broken), "--out", o],
+        &[s(&broken), "not a valid results.json"],
+    );
+    let twin = tmp("errors-twin");
+    copy_dir(&seed_1, &twin);
+    fails_with(
+        &["reproduce", "--merge", s(&seed_1), s(&twin), "--out", o],
+        &["seed 1 appears twice", s(&twin)],
+    );
+
+    // A folder produced with another scenario file (fewer epochs) is refused.
+    let other = tmp("errors-other");
+    let toml = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quick.toml")).unwrap();
+    let file = other.join("quick-2-epochs.toml");
+    std::fs::write(&file, toml.replace("epochs = 5", "epochs = 2")).unwrap();
+    ok(&["experiment", "--scenario", s(&file), "--seed", "3", "--out", s(&other.join("seed_3")), "--quiet"]);
+    fails_with(
+        &["reproduce", "--merge", s(shared), s(&other.join("seed_3")), "--out", o],
+        &[s(&other.join("seed_3")), "scenario_hash", "another scenario"],
+    );
+}
