@@ -499,22 +499,21 @@ impl Summary {
         }
         let spm = &self.timing.samples_per_second;
         row(&mut s, "training samples/s (wall clock)", &|name, _| cell(&spm[name], Style::Kilo));
-        // Notes on the missing values after task 39, grouped by reason.
-        let mut notes: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+        // Why values after task 39 are missing: one line, shortened when it is the same reason
+        // for every method and seed.
+        let mut notes: Vec<(String, &str)> = Vec::new();
         for m in &self.methods {
             for (seed, note) in self.seeds.iter().zip(&self.per_method[m].max_abs_ey_after_39_notes) {
                 if let Some(note) = note {
-                    notes.entry(note).or_default().push(format!("{m} seed {seed}"));
+                    notes.push((format!("{m} seed {seed}"), note));
                 }
             }
         }
-        for (note, who) in notes {
-            let who = if who.len() == n * self.methods.len() {
-                "every method and seed".into()
-            } else {
-                who.join(", ")
-            };
-            let _ = writeln!(s, "\nNo value after task 39 ({note}): {who}.");
+        if notes.len() == n * self.methods.len() && notes.iter().all(|(_, x)| *x == notes[0].1) {
+            let _ = writeln!(s, "\nNo value after task 39 for any method and seed ({}).", notes[0].1);
+        } else if !notes.is_empty() {
+            let who: Vec<String> = notes.iter().map(|(w, x)| format!("{w} ({x})")).collect();
+            let _ = writeln!(s, "\nNo value after task 39: {}.", who.join("; "));
         }
         let _ = writeln!(s, "\n## Baselines (same episode every seed)\n");
         let _ =
@@ -668,6 +667,7 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("3/6"), "{md}");
+        assert!(md.contains("No value after task 39 for any method and seed (only 4 tasks)."), "{md}");
         let json = serde_json::to_value(&s).unwrap();
         assert_eq!(json["per_method"]["naive"]["final_B"]["mean"], 8.0);
     }
