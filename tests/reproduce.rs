@@ -297,6 +297,16 @@ fn bad_input_is_a_clean_error_naming_the_folder() {
         &["seed 1 appears twice", s(&twin)],
     );
 
+    // Another method set (agem dropped from a copy relabelled as seed 5).
+    let fewer = tmp("errors-fewer");
+    copy_dir(&seed_1, &fewer);
+    let mut r = json(&fewer.join("results.json"));
+    r["seed"] = 5.into();
+    r["methods"].as_object_mut().unwrap().remove("agem");
+    r["methods_list"] = serde_json::json!(["naive", "agem-me"]);
+    std::fs::write(fewer.join("results.json"), r.to_string()).unwrap();
+    fails_with(&["reproduce", "--merge", s(&seed_1), s(&fewer), "--out", o], &[s(&fewer), "methods"]);
+
     // A folder produced with another scenario file (fewer epochs) is refused.
     let other = tmp("errors-other");
     let toml = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/quick.toml")).unwrap();

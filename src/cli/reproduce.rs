@@ -148,6 +148,9 @@ fn compute(a: &ReproduceArgs) -> anyhow::Result<()> {
     let methods = methods_of(a.methods.as_deref(), &base)?;
     let names: Vec<String> = methods.iter().map(|m| m.name().to_string()).collect();
     let seeds = seed_list(a.seeds, a.seed_list.as_deref())?;
+    if let Some(f) = a.fig5_seed {
+        anyhow::ensure!(seeds.contains(&f), "--fig5-seed {f}: not among the seeds {seeds:?}");
+    }
     let jobs = match a.jobs {
         Some(j) => j,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
