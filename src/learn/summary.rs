@@ -32,6 +32,13 @@ pub struct ClosedLoopEntry {
     pub coverage: Option<f64>,
 }
 
+/// One validation drive as `results.json` holds it (other keys are ignored).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct ValidationEntry {
+    pub completed: bool,
+    pub max_abs_ey: Option<f64>,
+}
+
 /// The part of `results.json`'s `methods.NAME` that the summary reads.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct MethodRecord {
@@ -43,6 +50,9 @@ pub struct MethodRecord {
     pub bwt: Vec<Option<f64>>,
     pub forgetting: Vec<Option<f64>>,
     pub closed_loop: Vec<ClosedLoopEntry>,
+    /// Per task, the scenario's validation drives (absent without any).
+    #[serde(default)]
+    pub validation: Vec<Vec<ValidationEntry>>,
 }
 
 /// A baseline's metrics on the evaluation episode.
@@ -151,6 +161,11 @@ pub struct SeedMetrics {
     pub task39_note: Option<String>,
     /// Median over all late tests that carry a `coverage` number.
     pub late_median_coverage: Option<f64>,
+    /// Share of the validation drives after the late tasks that completed (`None` without
+    /// validation drives).
+    pub late_validation_rate: Option<f64>,
+    /// Median max |e_y| of those that completed (m).
+    pub late_validation_median_max_abs_ey: Option<f64>,
 }
 
 /// [`SeedMetrics`] of one method record over `tasks` tasks (see the module doc for the rules).
@@ -162,6 +177,10 @@ pub fn seed_metrics(m: &MethodRecord, tasks: usize) -> SeedMetrics {
     let done_values =
         |f: fn(&ClosedLoopEntry) -> Option<f64>| -> Vec<f64> { done.iter().filter_map(|c| f(c)).collect() };
     let coverage: Vec<f64> = late.iter().filter_map(|c| c.coverage).collect();
+    let drives: Vec<&ValidationEntry> =
+        m.validation.iter().skip(late_from(tasks)).flat_map(|task| task.iter()).collect();
+    let drives_done: Vec<f64> = drives.iter().filter(|d| d.completed).filter_map(|d| d.max_abs_ey).collect();
+    let drives_completed = drives.iter().filter(|d| d.completed).count();
     let (max_abs_ey_task39, task39_note) = match m.closed_loop.get(LATE_TASK - 1) {
         None => (None, Some(format!("only {tasks} tasks"))),
         Some(c) if !c.completed => {
@@ -181,6 +200,8 @@ pub fn seed_metrics(m: &MethodRecord, tasks: usize) -> SeedMetrics {
         max_abs_ey_task39,
         task39_note,
         late_median_coverage: median(&coverage),
+        late_validation_rate: (!drives.is_empty()).then(|| drives_completed as f64 / drives.len() as f64),
+        late_validation_median_max_abs_ey: median(&drives_done),
     }
 }
 
@@ -224,6 +245,12 @@ pub struct MethodSummary {
     pub max_abs_ey_after_39: Metric,
     /// Per seed: why the value after task 39 is missing (`null` when present).
     pub max_abs_ey_after_39_notes: Vec<Option<String>>,
+    /// Only with validation drives: the share completed after task 20, over seeds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub validation_completion_after_20: Option<Metric>,
+    /// Only with validation drives: their median max |e_y| after task 20 (m), over seeds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub validation_median_max_abs_ey_after_20: Option<Metric>,
     /// Only when the closed-loop entries carry `coverage`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub median_coverage_after_20: Option<Metric>,
@@ -319,6 +346,7 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
     for m in methods {
         let rows = &per_seed[m.as_str()];
         let has_coverage = rows.iter().any(|r| r.late_median_coverage.is_some());
+        let has_validation = rows.iter().any(|r| r.late_validation_rate.is_some());
         per_method.insert(
             m.clone(),
             MethodSummary {
@@ -337,6 +365,9 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
                 max_abs_ey_after_39: metric(m, |r| r.max_abs_ey_task39),
                 max_abs_ey_after_39_notes: rows.iter().map(|r| r.task39_note.clone()).collect(),
                 median_coverage_after_20: has_coverage.then(|| metric(m, |r| r.late_median_coverage)),
+                validation_completion_after_20: has_validation.then(|| metric(m, |r| r.late_validation_rate)),
+                validation_median_max_abs_ey_after_20: has_validation
+                    .then(|| metric(m, |r| r.late_validation_median_max_abs_ey)),
             },
         );
     }
@@ -497,6 +528,14 @@ impl Summary {
                 m.median_coverage_after_20.as_ref().map_or("-".into(), |c| cell(c, Style::Fixed))
             });
         }
+        if self.per_method.values().any(|m| m.validation_completion_after_20.is_some()) {
+            row(&mut s, "validation drives completed after 20 (rate)", &|_, m| {
+                m.validation_completion_after_20.as_ref().map_or("-".into(), |c| cell(c, Style::Fixed))
+            });
+            row(&mut s, "validation median max abs(e_y) after 20 [m]", &|_, m| {
+                m.validation_median_max_abs_ey_after_20.as_ref().map_or("-".into(), |c| cell(c, Style::Fixed))
+            });
+        }
         let spm = &self.timing.samples_per_second;
         row(&mut s, "training samples/s (wall clock)", &|name, _| cell(&spm[name], Style::Kilo));
         // Why values after task 39 are missing: one line, shortened when it is the same reason
@@ -588,6 +627,7 @@ mod tests {
             bwt: (0..t).map(|k| (k > 0).then_some(scale * k as f64)).collect(),
             forgetting: (0..t).map(|k| (k > 0).then_some(scale)).collect(),
             closed_loop: (0..t).map(|k| entry(k, !fail_at.contains(&k), 0.1 * (k + 1) as f64)).collect(),
+            validation: Vec::new(),
         }
     }
 
@@ -638,6 +678,23 @@ mod tests {
         assert_eq!(m.task39_note.as_deref(), Some("failed: off-road"));
         let m = seed_metrics(&record(40, 1.0, &[]), 40);
         assert!((m.max_abs_ey_task39.unwrap() - 3.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn validation_drives_are_counted_after_the_late_task() {
+        let mut r = record(4, 1.0, &[]);
+        let drive = |completed, e| ValidationEntry { completed, max_abs_ey: Some(e) };
+        // Late = 0-based tasks 2 and 3: drives (ok 0.1, failed), (ok 0.3, ok 0.2); task 0-1 ignored.
+        r.validation = vec![
+            vec![drive(false, 9.0), drive(false, 9.0)],
+            vec![drive(true, 9.0), drive(true, 9.0)],
+            vec![drive(true, 0.1), drive(false, 5.0)],
+            vec![drive(true, 0.3), drive(true, 0.2)],
+        ];
+        let m = seed_metrics(&r, 4);
+        assert_eq!(m.late_validation_rate, Some(0.75));
+        assert_eq!(m.late_validation_median_max_abs_ey, Some(0.2));
+        assert_eq!(seed_metrics(&record(4, 1.0, &[]), 4).late_validation_rate, None);
     }
 
     #[test]
