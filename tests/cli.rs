@@ -168,6 +168,17 @@ fn collect_and_experiment_write_the_documented_files() {
         assert!(naive.get(key).is_some(), "methods.naive lacks {key}");
     }
     assert!(r["baselines"]["mpc"]["max_abs_ey"].as_f64().is_some());
+    // Every closed-loop test has a coverage (tasks are learned before each test).
+    for c in naive["closed_loop"].as_array().unwrap() {
+        let (p95, max) = (c["coverage"].as_f64().unwrap(), c["coverage_max"].as_f64().unwrap());
+        assert!(p95.is_finite() && p95 >= 0.0 && p95 <= max, "{c}");
+    }
+    let csv = std::fs::read_to_string(exp.join("closed_loop.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert!(lines.next().unwrap().ends_with(",mean_abs_steer_rate,coverage"));
+    let first = lines.next().unwrap();
+    let cov: f64 = first.rsplit(',').next().unwrap().parse().unwrap();
+    assert_eq!(cov, naive["closed_loop"][0]["coverage"].as_f64().unwrap(), "{first}");
     let timing: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(exp.join("timing.json")).unwrap()).unwrap();
     assert!(timing["methods"]["agem"]["train_seconds"].as_f64().unwrap() > 0.0);

@@ -131,27 +131,30 @@ fn write_csvs(
         b.push('\n');
     }
     write(&dir.join("B.csv"), &b)?;
-    let mut cl = String::from("method,task,completed,mean_abs_ey,max_abs_ey,rms_ey,mean_abs_steer_rate\n");
+    let mut cl =
+        String::from("method,task,completed,mean_abs_ey,max_abs_ey,rms_ey,mean_abs_steer_rate,coverage\n");
     for r in results {
         for c in &r.closed_loop {
             let m = &c.metrics;
             writeln!(
                 cl,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{}",
                 r.method.name(),
                 c.task + 1,
                 m.completed,
                 m.mean_abs_ey,
                 m.max_abs_ey,
                 m.rms_ey,
-                m.mean_abs_steer_rate
+                m.mean_abs_steer_rate,
+                c.coverage.map_or(String::new(), |v| v.to_string())
             )?;
         }
     }
+    // Baselines learn nothing: their coverage is empty.
     for (name, m) in baselines {
         writeln!(
             cl,
-            "{name},,{},{},{},{},{}",
+            "{name},,{},{},{},{},{},",
             m.completed, m.mean_abs_ey, m.max_abs_ey, m.rms_ey, m.mean_abs_steer_rate
         )?;
     }

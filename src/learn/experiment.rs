@@ -1,13 +1,15 @@
 //! The paper's protocol for one method (IV.B-C): learn the tasks in stream order; after each
 //! task k evaluate the `b[k][j]` row (test MSE on every task j, rad^2) and drive the closed-loop
-//! test episode with the policy. Also the `results.json` document of `lpt experiment`.
+//! test episode with the policy, measuring its coverage ([`super::coverage`]) against the
+//! training states of tasks 0..=k. Also the `results.json` document of `lpt experiment`.
 
+use super::coverage::CoverageIndex;
 use super::learner::{Learner, LearnerStats};
 use super::metrics::MetricsMatrix;
 use super::policy_controller::PolicyController;
 use super::strategy::Method;
 use super::tasks::Task;
-use crate::episode::EpisodeMetrics;
+use crate::episode::{Episode, EpisodeMetrics};
 use crate::world::World;
 use serde::{Deserialize, Serialize};
 
@@ -18,6 +20,15 @@ pub struct ClosedLoopRecord {
     pub task: usize,
     #[serde(flatten)]
     pub metrics: EpisodeMetrics,
+    /// Coverage of the test episode: the 95th percentile over its steps of the distance (in
+    /// scaled state space) from the policy's observed state to the nearest training state of
+    /// the tasks learned so far ([`coverage`](super::coverage)); `None` when undefined (no
+    /// training state or no step) and in saves older than it.
+    #[serde(default)]
+    pub coverage: Option<f64>,
+    /// The largest of those distances.
+    #[serde(default)]
+    pub coverage_max: Option<f64>,
 }
 
 /// Everything measured for one method over the stream.
@@ -59,6 +70,8 @@ impl MethodResult {
                     "rms_ey": c.metrics.rms_ey,
                     "max_abs_epsi": c.metrics.max_abs_epsi,
                     "mean_abs_steer_rate": c.metrics.mean_abs_steer_rate,
+                    "coverage": c.coverage,
+                    "coverage_max": c.coverage_max,
                 })
             })
             .collect();
@@ -86,22 +99,53 @@ pub fn policy_controller(world: &World, learner: &Learner) -> PolicyController {
     }
 }
 
-/// The b row (test MSE of every task) and the closed-loop test of the learner's policy.
-pub fn evaluate(world: &World, tasks: &[Task], learner: &Learner) -> (Vec<f64>, EpisodeMetrics) {
-    let row = tasks.iter().map(|t| learner.policy.mse(&t.test)).collect();
-    let mut ctrl = policy_controller(world, learner);
-    let metrics =
-        world.drive(world.evaluation_spec(), &mut ctrl).expect("evaluation section exists").metrics();
-    (row, metrics)
+/// The b row: the policy's test MSE on every task.
+pub fn test_row(tasks: &[Task], learner: &Learner) -> Vec<f64> {
+    tasks.iter().map(|t| learner.policy.mse(&t.test)).collect()
 }
 
-/// Record the evaluation after the learner's latest task into `result`.
-pub fn record(world: &World, tasks: &[Task], learner: &Learner, result: &mut MethodResult) {
-    let (row, metrics) = evaluate(world, tasks, learner);
+/// The record of a finished closed-loop test `episode` of `learner`'s policy, driven by
+/// `controller` (its [`policy_controller`]): the metrics and the coverage against the training
+/// states of the tasks it has learned (`index` must hold at least those).
+pub fn closed_loop_record(
+    learner: &Learner,
+    controller: &PolicyController,
+    index: &CoverageIndex,
+    episode: &Episode,
+) -> ClosedLoopRecord {
+    let cov = index.trace_coverage(episode.road(), controller.lookahead, episode.trace(), learner.learned);
+    ClosedLoopRecord {
+        task: learner.learned.saturating_sub(1),
+        metrics: episode.metrics(),
+        coverage: cov.map(|c| c.p95),
+        coverage_max: cov.map(|c| c.max),
+    }
+}
+
+/// Push a test's b row and closed-loop record, with the learner's memory size and statistics,
+/// into `result`. [`record`] and the workbench's test phase both end here.
+pub fn push_test(result: &mut MethodResult, learner: &Learner, row: Vec<f64>, test: ClosedLoopRecord) {
     result.b.push_row(row);
-    result.closed_loop.push(ClosedLoopRecord { task: learner.learned.saturating_sub(1), metrics });
+    result.closed_loop.push(test);
     result.memory_size.push(learner.memory.as_ref().map_or(0, |m| m.len()));
     result.stats = learner.stats.clone();
+}
+
+/// Record the evaluation after the learner's latest task into `result`: the b row and the
+/// closed-loop test with its coverage (`index` is first extended to the tasks learned).
+pub fn record(
+    world: &World,
+    tasks: &[Task],
+    learner: &Learner,
+    index: &mut CoverageIndex,
+    result: &mut MethodResult,
+) {
+    index.extend_to(tasks, learner.learned);
+    let row = test_row(tasks, learner);
+    let mut ctrl = policy_controller(world, learner);
+    let episode = world.drive(world.evaluation_spec(), &mut ctrl).expect("evaluation section exists");
+    let test = closed_loop_record(learner, &ctrl, index, &episode);
+    push_test(result, learner, row, test);
 }
 
 /// Wall-clock timing of a method's run (reported apart from the deterministic results).
@@ -124,13 +168,14 @@ pub fn run_method(
     on_task: &(dyn Fn(usize) + Sync),
 ) -> (MethodResult, Learner, MethodTiming) {
     let mut learner = Learner::new(method, &world.scenario.learner, seed);
+    let mut index = CoverageIndex::new(learner.policy.scaling);
     let mut result = MethodResult::new(method);
     let mut timing = MethodTiming::default();
     for k in 0..tasks.len() {
         let t0 = std::time::Instant::now();
         learner.learn_task(tasks, k);
         let t1 = std::time::Instant::now();
-        record(world, tasks, &learner, &mut result);
+        record(world, tasks, &learner, &mut index, &mut result);
         timing.train_seconds += (t1 - t0).as_secs_f64();
         timing.eval_seconds += t1.elapsed().as_secs_f64();
         on_task(k);
@@ -155,4 +200,24 @@ pub fn results_json(
         b.insert(name.clone(), serde_json::to_value(metrics).expect("metrics serialise"));
     }
     serde_json::json!({ "scenario": scenario, "seed": seed, "methods": m, "baselines": b })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A record saved before coverage existed loads with `None`; a new one round-trips.
+    #[test]
+    fn closed_loop_records_without_coverage_still_load() {
+        let old = r#"{"task": 3, "completed": true, "failure": null, "mean_abs_ey": 0.01,
+            "max_abs_ey": 0.05, "rms_ey": 0.02, "max_abs_epsi": 0.03, "mean_abs_steer_rate": 0.1,
+            "distance": 320.0, "duration": 32.0, "steps": 1600, "fallbacks": 0}"#;
+        let r: ClosedLoopRecord = serde_json::from_str(old).unwrap();
+        assert_eq!((r.task, r.coverage, r.coverage_max), (3, None, None));
+        assert_eq!(r.metrics.steps, 1600);
+        let new = ClosedLoopRecord { coverage: Some(0.42), coverage_max: Some(0.5), ..r };
+        let json = serde_json::to_string(&new).unwrap();
+        assert!(json.contains(r#""coverage":0.42"#), "{json}");
+        assert_eq!(serde_json::from_str::<ClosedLoopRecord>(&json).unwrap(), new);
+    }
 }

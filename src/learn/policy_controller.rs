@@ -4,10 +4,36 @@
 //! s + L (s = the CG's projection, L = the scenario's lookahead), expressed in the vehicle frame
 //! exactly as in hindsight relabelling, and fed with [vx, vy, r] to the network. The output is
 //! clamped to the actuator's steering limit.
+//!
+//! [`observed_state`] is that network input as a function of the plant state and its
+//! projection; [`observed_states`] applies it to every row of an episode's trace (a row holds
+//! the state and projection the controller was given at that step), so the states a policy saw
+//! can be recomputed for any episode, whoever drove it.
 
-use super::dataset::Policy;
+use super::dataset::{Policy, STATE_DIM};
 use super::relabel::to_vehicle_frame;
 use crate::control::{Controller, Observation, SteerDecision};
+use crate::episode::TraceRow;
+use crate::road::Road;
+use crate::vehicle::VehicleState;
+
+/// The policy's input `[x_ref, y_ref, vx, vy, r]` for plant state `st` projected at arc length
+/// `s`, and the preview point (world frame) on the reference road `lookahead` m ahead.
+pub fn observed_state(
+    road: &Road,
+    lookahead: f64,
+    st: &VehicleState,
+    s: f64,
+) -> ([f64; STATE_DIM], [f64; 2]) {
+    let p = road.sample(s + lookahead);
+    let [x_ref, y_ref] = to_vehicle_frame(st.x, st.y, st.psi, p.x, p.y);
+    ([x_ref, y_ref, st.vx, st.vy, st.r], [p.x, p.y])
+}
+
+/// The policy's input at every control step of a trace (one per row, in order).
+pub fn observed_states(road: &Road, lookahead: f64, trace: &[TraceRow]) -> Vec<[f64; STATE_DIM]> {
+    trace.iter().map(|r| observed_state(road, lookahead, &r.state(), r.s).0).collect()
+}
 
 /// A policy driving the plant.
 #[derive(Debug, Clone)]
@@ -22,11 +48,8 @@ pub struct PolicyController {
 
 impl PolicyController {
     /// The network input at this observation: [x_ref, y_ref, vx, vy, r] and the preview point.
-    pub fn state(&self, obs: &Observation) -> ([f64; 5], [f64; 2]) {
-        let p = obs.road.sample(obs.projection.s + self.lookahead);
-        let st = obs.state;
-        let [x_ref, y_ref] = to_vehicle_frame(st.x, st.y, st.psi, p.x, p.y);
-        ([x_ref, y_ref, st.vx, st.vy, st.r], [p.x, p.y])
+    pub fn state(&self, obs: &Observation) -> ([f64; STATE_DIM], [f64; 2]) {
+        observed_state(obs.road, self.lookahead, obs.state, obs.projection.s)
     }
 }
 
@@ -39,5 +62,48 @@ impl Controller for PolicyController {
         let (state, preview) = self.state(obs);
         let delta = self.policy.predict(&state).clamp(-self.max_steer, self.max_steer);
         SteerDecision { delta_cmd: delta, preview: Some(preview), solve: None }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::world::World;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// Records the states the policy is fed.
+    struct Recording(PolicyController, Vec<[f64; STATE_DIM]>);
+
+    impl Controller for Recording {
+        fn name(&self) -> &str {
+            self.0.name()
+        }
+        fn reset(&mut self) {}
+        fn steer(&mut self, obs: &Observation) -> SteerDecision {
+            self.1.push(self.0.state(obs).0);
+            self.0.steer(obs)
+        }
+    }
+
+    /// The states recomputed from a trace are bit for bit the ones the network was fed.
+    #[test]
+    fn observed_states_of_a_trace_are_what_the_policy_saw() {
+        let world = World::new(Scenario::quick()).unwrap();
+        let cfg = &world.scenario.learner;
+        let policy = Policy::from_config(cfg, &mut ChaCha8Rng::seed_from_u64(1));
+        let ctrl = PolicyController {
+            name: "p".into(),
+            policy,
+            lookahead: world.scenario.tasks.lookahead,
+            max_steer: world.scenario.vehicle.steering.max_angle,
+        };
+        let mut rec = Recording(ctrl, Vec::new());
+        let ep = world.drive(world.evaluation_spec(), &mut rec).unwrap();
+        assert!(ep.trace().len() > 10);
+        let from_trace = observed_states(ep.road(), rec.0.lookahead, ep.trace());
+        let bits = |v: &[[f64; 5]]| v.iter().map(|s| s.map(f64::to_bits)).collect::<Vec<_>>();
+        assert_eq!(bits(&from_trace), bits(&rec.1));
     }
 }

@@ -4,7 +4,7 @@
 
 use super::keymap::Action;
 use super::terminal::AppLike;
-use super::view_model::{Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel};
+use super::view_model::{EpisodeStates, Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel};
 use crate::workbench::{Command, Count, RunStatus, Workbench};
 use std::time::Duration;
 
@@ -139,6 +139,12 @@ impl AppLike for WorkbenchApp {
             runs,
             methods: wb.results().iter().map(MethodSeries::of_result).collect(),
             memory: wb.memory(),
+            episode_states: EpisodeStates {
+                points: wb.episode_states().into_iter().zip(trace).map(|(s, r)| (s, r.delta_cmd)).collect(),
+                coverage: wb.episode_coverage().map(|c| c.p95),
+                policy: wb.episode_driven_by_policy(),
+                controller: wb.episode_controller().unwrap_or_default().to_string(),
+            },
         }
     }
 

@@ -151,6 +151,7 @@ impl DemoData {
             runs: self.runs.clone(),
             methods: self.methods.clone(),
             memory: Some(&self.memory),
+            episode_states: Default::default(),
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use super::render::{Theme, series_glyph};
 use super::state::{SCATTER_AXES, UiState};
-use super::view_model::{TaskStatus, ViewModel};
+use super::view_model::{EpisodeStates, TaskStatus, ViewModel};
 use crate::episode::TraceRow;
 use crate::learn::memory::{Entry, EpisodicMemory};
 use ratatui::Frame;
@@ -365,6 +365,9 @@ fn axis_value(e: &Entry, axis: usize) -> f64 {
     }
 }
 
+/// Colour of the current episode's states on the memory scatter (no task has it).
+const EPISODE_COLOR: Color = Color::White;
+
 /// Width of the memory table (border included).
 const MEMORY_TABLE_W: u16 = 58;
 
@@ -399,7 +402,7 @@ pub(crate) fn memory(
         Paragraph::new(text).wrap(Wrap { trim: true }).block(Block::new().borders(Borders::LEFT)),
         info,
     );
-    memory_scatter(frame, scatter, mem, ui, theme);
+    memory_scatter(frame, scatter, mem, &vm.episode_states, ui, theme);
 }
 
 fn memory_table(frame: &mut Frame, area: Rect, mem: &EpisodicMemory, ui: &UiState, theme: Theme) {
@@ -445,14 +448,85 @@ fn memory_text(mem: &EpisodicMemory, ui: &UiState, visible: usize, theme: Theme)
     lines
 }
 
-fn memory_scatter(frame: &mut Frame, area: Rect, mem: &EpisodicMemory, ui: &UiState, theme: Theme) {
+/// Value of scatter axis `axis` of a visited state and its steering command (none on EVAL).
+fn visited_axis_value(state: &[f64; 5], action: f64, axis: usize) -> Option<f64> {
+    match axis {
+        0..=4 => Some(state[axis]),
+        5 => Some(action),
+        _ => None,
+    }
+}
+
+/// Lines `text` takes when word-wrapped greedily to `width` columns (as a trimmed `Wrap`).
+fn wrapped_lines(text: &str, width: usize) -> usize {
+    let width = width.max(1);
+    let (mut lines, mut col) = (0, 0);
+    for w in text.split_whitespace().map(|w| w.chars().count()) {
+        if col > 0 && col + 1 + w <= width {
+            col += 1 + w;
+        } else {
+            // A new line; a word wider than the line is broken over several.
+            let n = w.div_ceil(width).max(1);
+            lines += n;
+            col = w - (n - 1) * width;
+        }
+    }
+    lines
+}
+
+/// Glyph of the episode's states on the scatter in mono.
+const EPISODE_GLYPH: char = '*';
+
+/// The legend of the episode's states on the scatter.
+fn episode_legend(ep: &EpisodeStates, on_axes: bool) -> String {
+    let what = match (ep.policy, ep.coverage) {
+        _ if !on_axes => "not on the EVAL axis".to_string(),
+        (true, Some(c)) => format!("coverage p95 = {c:.2}"),
+        (true, None) => "coverage n/a".to_string(),
+        (false, _) => ep.controller.clone(),
+    };
+    format!("episode states ({what})")
+}
+
+fn memory_scatter(
+    frame: &mut Frame,
+    area: Rect,
+    mem: &EpisodicMemory,
+    ep: &EpisodeStates,
+    ui: &UiState,
+    theme: Theme,
+) {
     let (ax, ay) = (ui.scatter_x % SCATTER_AXES.len(), ui.scatter_y % SCATTER_AXES.len());
     let title = format!("x:{} y:{}", SCATTER_AXES[ax], SCATTER_AXES[ay]);
     let block = Block::new().borders(Borders::LEFT | Borders::TOP).title(title);
+    // The episode's states on these axes, and its legend below the plot (wrapped).
+    let visited: Vec<(f64, f64)> = ep
+        .points
+        .iter()
+        .filter_map(|(s, a)| Some((visited_axis_value(s, *a, ax)?, visited_axis_value(s, *a, ay)?)))
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect();
+    let area = if ep.points.is_empty() {
+        area
+    } else {
+        let g = if theme.mono { format!("{EPISODE_GLYPH}=") } else { "• ".into() };
+        let legend = format!("{g}{}", episode_legend(ep, ax < 6 && ay < 6));
+        let w = area.width.saturating_sub(1).max(1) as usize;
+        let h = (wrapped_lines(&legend, w) as u16).min(area.height / 3);
+        let [plot, leg] = Layout::vertical([Constraint::Min(0), Constraint::Length(h)]).areas(area);
+        frame.render_widget(
+            Paragraph::new(Line::styled(legend, theme.em(EPISODE_COLOR)))
+                .wrap(Wrap { trim: true })
+                .block(Block::new().borders(Borders::LEFT)),
+            leg,
+        );
+        plot
+    };
     let entries = mem.entries();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for e in entries {
-        let (x, y) = (axis_value(e, ax), axis_value(e, ay));
+    let points =
+        entries.iter().map(|e| (axis_value(e, ax), axis_value(e, ay))).chain(visited.iter().copied());
+    for (x, y) in points {
         if x.is_finite() && y.is_finite() {
             x0 = x0.min(x);
             x1 = x1.max(x);
@@ -478,6 +552,9 @@ fn memory_scatter(frame: &mut Frame, area: Rect, mem: &EpisodicMemory, ui: &UiSt
                 ctx.marker(theme.marker(Marker::Braille, series_glyph(*t)));
                 ctx.draw(&Points::new(pts, theme.series(*t)));
             }
+            // The episode on top, in its own colour (its own glyph in mono).
+            ctx.marker(theme.marker(Marker::Braille, EPISODE_GLYPH));
+            ctx.draw(&Points::new(&visited, theme.c(EPISODE_COLOR)));
             ctx.print(xb[0], yb[1], Span::raw(format!("y<{:.2}", yb[1])));
             ctx.print(xb[0], yb[0], Span::raw(format!("x>{:.2}", xb[0])));
         });

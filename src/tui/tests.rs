@@ -252,3 +252,57 @@ fn real_quick_scenario_after_learning_renders() {
     let t = text(&draw(80, 24, &vm, &UiState { pane: Pane::Memory, ..UiState::default() }));
     assert!(t.contains("inserted"), "{t}");
 }
+
+/// The Memory scatter overlays the current episode's states as a policy sees them, with the
+/// coverage of a learned policy's episode (the number `lpt experiment` records for the same
+/// policy and episode); a baseline's episode is shown too, named by its controller.
+#[test]
+fn memory_scatter_overlays_the_episode_states() {
+    use super::app::WorkbenchApp;
+    use super::terminal::AppLike;
+    use crate::workbench::{Command, Workbench};
+    let mut wb = Workbench::from_scenario(crate::scenario::Scenario::quick()).unwrap();
+    let eval = wb.scenario().evaluation.clone();
+    let episode = format!("episode {} {} agem-me", eval.section, eval.speed);
+    for line in ["collect 2", "learn 2", "method agem-me", &episode, "run"] {
+        wb.execute(Command::parse(line).unwrap().unwrap()).unwrap();
+    }
+    let cov = wb.episode_coverage().expect("a learned policy's episode");
+    // The evaluation episode of the policy just tested: the recorded coverage.
+    let rec = wb.selected_result().closed_loop.last().unwrap();
+    assert_eq!((rec.coverage, rec.coverage_max), (Some(cov.p95), Some(cov.max)));
+    assert_eq!(cov.steps, wb.episode_trace().len());
+    let mut app = WorkbenchApp::new(wb);
+    let vm = app.view_model();
+    assert_eq!(vm.episode_states.points.len(), vm.trace.len());
+    assert!(vm.episode_states.policy);
+    assert_eq!(vm.episode_states.coverage, Some(cov.p95));
+    let legend = format!("episode states (coverage p95 = {:.2})", cov.p95);
+    let ui = UiState { pane: Pane::Memory, ..UiState::default() };
+    let big = text(&draw(200, 50, &vm, &ui));
+    assert!(big.contains(&legend), "{big}");
+    let small = text(&draw(80, 24, &vm, &ui));
+    // Wrapped in the narrow side column: every word is there.
+    for w in legend.split(' ') {
+        assert!(small.contains(w), "{w}:\n{small}");
+    }
+    insta::assert_snapshot!("memory_episode_states_80x24", small);
+    insta::assert_snapshot!("memory_episode_states_200x50", big);
+    // The episode's points are drawn in their own colour.
+    let buf = draw(200, 50, &vm, &ui);
+    assert!(buf.content().iter().any(|c| c.fg == Color::White
+        && c.symbol().starts_with(|ch: char| ('\u{2800}'..='\u{28ff}').contains(&ch))));
+    // EVAL axis: no state to draw there, and the legend says so.
+    let t = text(&draw(200, 50, &vm, &UiState { scatter_y: 6, ..ui.clone() }));
+    assert!(t.contains("episode states (not on the EVAL axis)"), "{t}");
+    // A baseline's episode: the states, no coverage.
+    for line in ["controller mpc", &format!("episode {} {}", eval.section, eval.speed), "tick 200"] {
+        app.wb.execute(Command::parse(line).unwrap().unwrap()).unwrap();
+    }
+    assert_eq!(app.wb.episode_coverage(), None);
+    let vm = app.view_model();
+    assert_eq!((vm.episode_states.points.len(), vm.episode_states.policy), (200, false));
+    let t = text(&draw(200, 50, &vm, &ui));
+    assert!(t.contains("episode states (mpc)"), "{t}");
+    assert!(!t.contains("coverage p95"), "{t}");
+}

@@ -130,6 +130,20 @@ impl MethodSeries {
     }
 }
 
+/// The current episode's visited states as a policy sees them, for the Memory scatter.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpisodeStates {
+    /// Per control step: `[x_ref, y_ref, vx, vy, r]` (physical units, as the memory holds
+    /// them) and the steering command (rad).
+    pub points: Vec<([f64; 5], f64)>,
+    /// Coverage p95 ([`crate::learn::coverage`]) when a learned policy drives the episode.
+    pub coverage: Option<f64>,
+    /// A learned policy drives the episode (else a baseline).
+    pub policy: bool,
+    /// The episode's controller.
+    pub controller: String,
+}
+
 /// A job in progress (collecting, learning, evaluating).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Job {
@@ -179,6 +193,8 @@ pub struct ViewModel<'a> {
     pub methods: Vec<MethodSeries>,
     /// Episodic memory of the selected method (none for methods without memory).
     pub memory: Option<&'a EpisodicMemory>,
+    /// The current episode's states, overlaid on the memory scatter (empty without one).
+    pub episode_states: EpisodeStates,
 }
 
 impl ViewModel<'_> {

@@ -7,7 +7,7 @@
 use super::{Count, Event, MethodEvaluation, Result, Workbench, invalid};
 use crate::control::Controller;
 use crate::episode::{Episode, EpisodeMetrics};
-use crate::learn::experiment::{ClosedLoopRecord, policy_controller};
+use crate::learn::experiment::{closed_loop_record, policy_controller, push_test, test_row};
 use crate::learn::metrics;
 use crate::learn::policy_controller::PolicyController;
 use crate::learn::tasks::{RunSpec, episode_samples, run_episode_spec};
@@ -174,7 +174,7 @@ impl Workbench {
     /// Start the closed-loop test (and b row) of learner `i`. Costs one unit per task.
     fn begin_test(&self, i: usize) -> std::result::Result<(Box<TestRun>, usize), String> {
         let l = &self.learners[i];
-        let row: Vec<f64> = self.stream.tasks.iter().map(|t| l.policy.mse(&t.test)).collect();
+        let row = test_row(&self.stream.tasks, l);
         let controller = policy_controller(&self.world, l);
         let episode = self.world.episode(self.world.evaluation_spec())?;
         Ok((Box::new(TestRun { row, episode, controller }), self.stream.tasks.len().max(1)))
@@ -305,17 +305,11 @@ impl Workbench {
                         );
                     }
                     // As `experiment::record`.
-                    let metrics = t.episode.metrics();
                     let l = &self.learners[i];
-                    let r = &mut self.results[i];
-                    r.b.push_row(t.row);
-                    r.closed_loop.push(ClosedLoopRecord {
-                        task: l.learned.saturating_sub(1),
-                        metrics: metrics.clone(),
-                    });
-                    r.memory_size.push(l.memory.as_ref().map_or(0, |m| m.len()));
-                    r.stats = l.stats.clone();
-                    self.last_test[i] = Some(metrics);
+                    self.coverage.extend_to(&self.stream.tasks, l.learned);
+                    let test = closed_loop_record(l, &t.controller, &self.coverage, &t.episode);
+                    self.last_test[i] = Some(test.metrics.clone());
+                    push_test(&mut self.results[i], l, t.row, test);
                     if i + 1 < self.learners.len() {
                         return (
                             Some(Job::Learn {

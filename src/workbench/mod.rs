@@ -18,7 +18,8 @@
 //!
 //! `learn N` learns the next N tasks with every method; after each task every method is
 //! evaluated exactly as `lpt experiment` does ([`crate::learn::experiment::record`]): the b row
-//! (test MSE on every collected task) and the closed-loop test episode of the scenario.
+//! (test MSE on every collected task) and the closed-loop test episode of the scenario with its
+//! coverage.
 //!
 //! # Layout
 //!
@@ -50,6 +51,8 @@ pub use queries::{Activity, RunStatus, TaskStatus};
 pub use save::{EpisodeSnapshot, Snapshot};
 
 use crate::episode::{EpisodeMetrics, EpisodeSpec};
+use crate::learn::coverage::CoverageIndex;
+use crate::learn::dataset::FeatureScaling;
 use crate::learn::experiment::MethodResult;
 use crate::learn::learner::Learner;
 use crate::learn::strategy::Method;
@@ -106,6 +109,8 @@ pub struct Workbench {
     events: Vec<Event>,
     overlays_enabled: bool,
     overlays: Vec<Overlay>,
+    /// The training states of the tasks learned (derived, not saved: rebuilt on load).
+    coverage: CoverageIndex,
 }
 
 /// Budget of one `advance` call in [`Workbench::run_until_idle`].
@@ -137,6 +142,7 @@ impl Workbench {
             events: Vec::new(),
             overlays_enabled: false,
             overlays: Vec::new(),
+            coverage: CoverageIndex::new(FeatureScaling::from_config(&world.scenario.learner)),
             world,
         })
     }

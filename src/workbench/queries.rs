@@ -1,13 +1,17 @@
 //! Read-only queries of the workbench state, as a UI shows it: the world and plan, the
 //! status of every run and task, the methods with their learners and results, the selection,
-//! the current episode, the overlays, what is running ([`Activity`]) and the event log.
+//! the current episode (with the states a policy sees and their coverage), the overlays,
+//! what is running ([`Activity`]) and the event log.
 
 use super::jobs::{Job, LearnPhase};
 use super::{Event, MethodEvaluation, Overlay, Workbench};
 use crate::episode::{Episode, EpisodeMetrics, TraceRow};
+use crate::learn::coverage::Coverage;
+use crate::learn::dataset::STATE_DIM;
 use crate::learn::experiment::MethodResult;
 use crate::learn::learner::Learner;
 use crate::learn::memory::EpisodicMemory;
+use crate::learn::policy_controller::observed_states;
 use crate::learn::strategy::Method;
 use crate::learn::tasks::{RunRecord, RunSpec, Task};
 use crate::road::Road;
@@ -180,6 +184,24 @@ impl Workbench {
     }
     pub fn episode_trace(&self) -> &[TraceRow] {
         self.episode().map_or(&[], |e| e.trace())
+    }
+    /// The current episode's states as a policy sees them: at every control step
+    /// `[x_ref, y_ref, vx, vy, r]` ([`observed_states`]), whoever drives it.
+    pub fn episode_states(&self) -> Vec<[f64; STATE_DIM]> {
+        observed_states(&self.world.road, self.world.scenario.tasks.lookahead, self.episode_trace())
+    }
+    /// Coverage of the current episode (see [`crate::learn::coverage`]) against the training
+    /// states of the tasks learned so far, when a learned policy drives it; `None` for a
+    /// baseline, without an episode, a learned task or a step.
+    pub fn episode_coverage(&self) -> Option<Coverage> {
+        if !self.episode_driven_by_policy() {
+            return None;
+        }
+        self.coverage.coverage(&self.episode_states(), self.learned)
+    }
+    /// A learned policy (not a baseline) drives the current episode.
+    pub fn episode_driven_by_policy(&self) -> bool {
+        self.episode.as_ref().is_some_and(|e| e.policy.is_some())
     }
     /// Control steps taken by the current episode.
     pub fn episode_steps(&self) -> usize {

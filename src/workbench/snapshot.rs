@@ -77,6 +77,7 @@ impl Workbench {
         wb.evaluation = s.evaluation;
         wb.learned = s.learned;
         wb.controller = s.controller;
+        wb.coverage.extend_to(&wb.stream.tasks, wb.learned);
         if let Some(e) = s.episode {
             wb.check_controller(&e.controller).map_err(|e| e.to_string())?;
             let (controller, policy) =
