@@ -45,8 +45,9 @@
 //! computed by one function (`dist2`, the box distance summed the same way) and compared
 //! exactly, so the result is bit for bit the brute-force minimum.
 //!
-//! On the paper stream (53 tasks, 149k training states) growing the index costs about 40 ms
-//! and a query about 1 us, so the 53 tests of a method add about 0.1 s.
+//! On the paper stream (53 tasks, 149k training states, the shared 2-core machine under load)
+//! growing the index takes about 60 ms and a query about 1.4 us, so the 53 tests of a method
+//! (about 85k steps) add about 0.15 s of one core.
 
 use super::dataset::{Dataset, FeatureScaling, STATE_DIM};
 use super::policy_controller::observed_states;
