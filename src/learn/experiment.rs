@@ -155,11 +155,18 @@ pub fn closed_loop_record(
     }
 }
 
-/// Push a test's b row and closed-loop record, with the learner's memory size and statistics,
-/// into `result`. [`record`] and the workbench's test phase both end here.
-pub fn push_test(result: &mut MethodResult, learner: &Learner, row: Vec<f64>, test: ClosedLoopRecord) {
+/// Push a test's b row, closed-loop record and validation drives, with the learner's memory
+/// size and statistics, into `result`. [`record`] and the workbench's test phase both end here.
+pub fn push_test(
+    result: &mut MethodResult,
+    learner: &Learner,
+    row: Vec<f64>,
+    test: ClosedLoopRecord,
+    validation: Vec<EpisodeMetrics>,
+) {
     result.b.push_row(row);
     result.closed_loop.push(test);
+    result.validation.push(validation);
     result.memory_size.push(learner.memory.as_ref().map_or(0, |m| m.len()));
     result.stats = learner.stats.clone();
 }
@@ -178,8 +185,7 @@ pub fn record(
     let mut ctrl = policy_controller(world, learner);
     let episode = world.drive(world.evaluation_spec(), &mut ctrl).expect("evaluation section exists");
     let test = closed_loop_record(learner, &ctrl, index, &episode);
-    push_test(result, learner, row, test);
-    result.validation.push(validate(world, learner));
+    push_test(result, learner, row, test, validate(world, learner));
 }
 
 /// Wall-clock timing of a method's run (reported apart from the deterministic results).

@@ -7,7 +7,7 @@
 use super::{Count, Event, MethodEvaluation, Result, Workbench, invalid};
 use crate::control::Controller;
 use crate::episode::{Episode, EpisodeMetrics};
-use crate::learn::experiment::{closed_loop_record, policy_controller, push_test, test_row};
+use crate::learn::experiment::{closed_loop_record, policy_controller, push_test, test_row, validate};
 use crate::learn::metrics;
 use crate::learn::policy_controller::PolicyController;
 use crate::learn::tasks::{RunSpec, episode_samples, run_episode_spec};
@@ -309,7 +309,9 @@ impl Workbench {
                     self.coverage.extend_to(&self.stream.tasks, l.learned);
                     let test = closed_loop_record(l, &t.controller, &self.coverage, &t.episode);
                     self.last_test[i] = Some(test.metrics.clone());
-                    push_test(&mut self.results[i], l, t.row, test);
+                    // Validation drives (when the scenario has any) run whole, in this slice.
+                    let validation = validate(&self.world, l);
+                    push_test(&mut self.results[i], l, t.row, test, validation);
                     if i + 1 < self.learners.len() {
                         return (
                             Some(Job::Learn {
