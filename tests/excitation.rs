@@ -167,3 +167,25 @@ fn kicks_and_noise_appear_in_the_logged_runs_as_configured() {
     assert!(text.contains("\"kicks\"") && text.contains("\"disturbance\"") && text.contains("\"noise_rms\""));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Validation drives run after every task when the scenario lists them, and are absent from
+/// `results.json` when it does not; they never change the other numbers.
+#[test]
+fn validation_drives_are_recorded_per_task_without_changing_the_results() {
+    let plain = quick_with(ExcitationConfig::default());
+    let mut s = plain.scenario.clone();
+    s.evaluation.validation = vec![lpt::scenario::ValidationDrive {
+        section: "S2".into(),
+        speed: 7.25,
+        profile: "sine:1:50".into(),
+    }];
+    let validated = World::new(s).unwrap();
+    let stream = collect(&plain, true);
+    let (a, _, _) = run_method(&plain, &stream.tasks, Method::Agem, 7, &|_| {});
+    let (b, _, _) = run_method(&validated, &stream.tasks, Method::Agem, 7, &|_| {});
+    assert_eq!(b.validation.len(), stream.tasks.len());
+    assert!(b.validation.iter().all(|drives| drives.len() == 1 && drives[0].steps > 100));
+    assert!(a.to_json().get("validation").is_none());
+    assert!(b.to_json()["validation"][0][0]["completed"].is_boolean());
+    assert_eq!((a.b, a.closed_loop), (b.b, b.closed_loop), "validation leaves the results alone");
+}
