@@ -37,6 +37,18 @@ fn bench_mpc(c: &mut Criterion) {
             });
             assert_eq!(mpc.fallbacks, 0, "{name}/{mode_name} fell back");
         }
+        // With the closed-form shortcut (issue 8): U* when feasible, clarabel otherwise.
+        let mut cfg = sc.mpc.clone();
+        cfg.closed_form_shortcut = true;
+        let mut mpc = Mpc::new(&cfg, &sc.vehicle);
+        let mut i = 0u32;
+        group.bench_function(format!("{name}/shortcut"), |bch| {
+            bch.iter(|| {
+                i = i.wrapping_add(1);
+                let v = vx + 1e-3 * (i % 7) as f64;
+                black_box(mpc.solve(black_box(x0), v, black_box(kappa), prev, dt))
+            })
+        });
         // The closed-form unconstrained solution, for scale.
         let mpc = Mpc::new(&sc.mpc, &sc.vehicle);
         group.bench_function(format!("{name}/closed_form"), |bch| {

@@ -101,6 +101,8 @@ pub struct TraceRow {
     pub solve_us: f64,
     /// Whether this step's QP fell back.
     pub fallback: bool,
+    /// How this step's QP was solved (`None` for controllers that solve none).
+    pub solve_status: Option<SolveStatus>,
     /// Steering noise added to the controller's command this step, rad (`delta_cmd` includes it).
     pub noise: f64,
     /// Whether a kick moved the vehicle just before this row (the driven path breaks here).
@@ -297,6 +299,7 @@ impl Episode {
             preview_y,
             solve_us: decision.solve.map(|s| s.micros).unwrap_or(f64::NAN),
             fallback: decision.solve.is_some_and(|s| s.status == SolveStatus::Fallback),
+            solve_status: decision.solve.map(|s| s.status),
             noise,
             kicked: std::mem::take(&mut self.kicked),
         });
@@ -392,6 +395,12 @@ impl Episode {
             steps: tr.len(),
             fallbacks: tr.iter().filter(|r| r.fallback).count(),
         }
+    }
+
+    /// QP solves by how they were solved: (closed form, clarabel, fallback).
+    pub fn solve_counts(&self) -> (usize, usize, usize) {
+        let count = |st| self.trace.iter().filter(|r| r.solve_status == Some(st)).count();
+        (count(SolveStatus::ClosedForm), count(SolveStatus::Solved), count(SolveStatus::Fallback))
     }
 
     /// Median and 99th percentile of the QP solve times, us (`None` without solves).

@@ -187,6 +187,11 @@ pub struct MpcConfig {
     pub max_steer: f64,
     /// Constraint |delta rate| <= max_steer_rate, rad/s.
     pub max_steer_rate: f64,
+    /// Use the unconstrained minimiser when it satisfies every constraint (then it is the QP's
+    /// solution) and call clarabel only otherwise. Optional, default off (results equal the
+    /// clarabel-only solver's to about 1e-7 rad, not bit for bit).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub closed_form_shortcut: bool,
 }
 
 /// The closed-loop test episode (paper: S1 at 10 m/s).

@@ -79,3 +79,85 @@ fn episodes_are_deterministic() {
         );
     }
 }
+
+/// Drives with the shortcut MPC and re-solves every step with clarabel alone.
+struct ShortcutCheck {
+    fast: lpt::control::mpc::Mpc,
+    exact: lpt::control::mpc::Mpc,
+    closed_form: usize,
+    clarabel: usize,
+    worst_gap: f64,
+    worst_kkt: f64,
+}
+
+impl lpt::control::Controller for ShortcutCheck {
+    fn name(&self) -> &str {
+        "mpc"
+    }
+    fn reset(&mut self) {
+        self.fast.reset();
+        self.exact.reset();
+    }
+    fn steer(&mut self, obs: &lpt::control::Observation) -> lpt::control::SteerDecision {
+        use lpt::control::SolveStatus;
+        use lpt::control::mpc::{constraint_adjoint, constraint_rows};
+        let (x0, kappa) = self.fast.error_state(obs);
+        let (vx, prev, dt) = (obs.state.vx, obs.prev_delta_cmd, obs.dt);
+        let exact = self.exact.solve(x0, vx, &kappa, prev, dt);
+        assert_eq!(exact.status, SolveStatus::Solved, "clarabel solves every step");
+        // KKT of min U'HU + 2f'U s.t. GU <= g at clarabel's (u, z): stationarity
+        // 2Hu + 2f + G'z = 0, primal and dual feasibility, complementary slackness.
+        let qp = self.exact.build_qp(&self.exact.condensed(vx), x0, vx, &kappa, prev, dt);
+        let u = nalgebra::DVector::from_column_slice(&exact.u);
+        let grad = 2.0 * (&qp.h * &u + &qp.f);
+        let gtz = constraint_adjoint(&exact.duals);
+        let stationarity = grad.iter().zip(&gtz).map(|(a, b)| (a + b).abs()).fold(0.0, f64::max);
+        let rows = constraint_rows(&exact.u);
+        let mut kkt = stationarity / (1.0 + grad.amax());
+        for ((gu, g), z) in rows.iter().zip(&qp.g_rhs).zip(&exact.duals) {
+            kkt = kkt.max(gu - g).max(-z).max((z * (g - gu)).abs());
+        }
+        self.worst_kkt = self.worst_kkt.max(kkt);
+        let fast = self.fast.solve(x0, vx, &kappa, prev, dt);
+        match fast.status {
+            SolveStatus::ClosedForm => {
+                self.closed_form += 1;
+                self.worst_gap = self.worst_gap.max((fast.u[0] - exact.u[0]).abs());
+            }
+            SolveStatus::Solved => self.clarabel += 1,
+            SolveStatus::Fallback => panic!("the shortcut MPC fell back"),
+        }
+        let delta_cmd = fast.u[0].clamp(-self.fast.cfg.max_steer, self.fast.cfg.max_steer);
+        lpt::control::SteerDecision { delta_cmd, preview: None, solve: None }
+    }
+}
+
+/// Issue 8: when the unconstrained minimiser is feasible it is the QP's solution. On S1, S2,
+/// S3 at several speeds, every step: the shortcut's first move equals clarabel's within 1e-6
+/// rad, and where the shortcut is not taken clarabel's answer satisfies the KKT conditions.
+#[test]
+fn closed_form_shortcut_equals_clarabel_and_clarabel_satisfies_kkt() {
+    let w = world();
+    let mut cfg = w.scenario.mpc.clone();
+    cfg.closed_form_shortcut = true;
+    let mut check = ShortcutCheck {
+        fast: lpt::control::mpc::Mpc::new(&cfg, &w.scenario.vehicle),
+        exact: lpt::control::mpc::Mpc::new(&w.scenario.mpc, &w.scenario.vehicle),
+        closed_form: 0,
+        clarabel: 0,
+        worst_gap: 0.0,
+        worst_kkt: 0.0,
+    };
+    for section in ["S1", "S2", "S3"] {
+        for speed in [5.0, 10.0, 14.0] {
+            w.drive(EpisodeSpec::constant(section, speed), &mut check).unwrap();
+        }
+    }
+    eprintln!(
+        "shortcut: {} closed-form steps, {} clarabel steps, worst first-move gap {:e} rad, worst KKT {:e}",
+        check.closed_form, check.clarabel, check.worst_gap, check.worst_kkt
+    );
+    assert!(check.closed_form > 1000 && check.clarabel > 100, "{} / {}", check.closed_form, check.clarabel);
+    assert!(check.worst_gap < 1e-6, "shortcut vs clarabel first move: {:e} rad", check.worst_gap);
+    assert!(check.worst_kkt < 1e-6, "worst KKT residual {:e}", check.worst_kkt);
+}

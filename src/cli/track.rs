@@ -51,6 +51,11 @@ pub fn run(a: TrackArgs) -> anyhow::Result<()> {
         o.insert("profile".into(), a.profile.clone().into());
         if let Some((median, p99)) = solve {
             o.insert("solve_us".into(), serde_json::json!({ "median": median, "p99": p99 }));
+            let (closed_form, clarabel, fallback) = ep.solve_counts();
+            o.insert(
+                "solves".into(),
+                serde_json::json!({ "closed_form": closed_form, "clarabel": clarabel, "fallback": fallback }),
+            );
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -66,9 +71,10 @@ pub fn run(a: TrackArgs) -> anyhow::Result<()> {
         println!("  mean |steer rate|  {:.4} rad/s", m.mean_abs_steer_rate);
         println!("  distance           {:.1} m in {:.2} s ({} steps)", m.distance, m.duration, m.steps);
         if let Some((median, p99)) = solve {
+            let (closed_form, clarabel, _) = ep.solve_counts();
             println!(
-                "  QP solve           median {median:.0} us, p99 {p99:.0} us, fallbacks {}",
-                m.fallbacks
+                "  QP solve           median {median:.0} us, p99 {p99:.0} us; closed form {}, clarabel {}, fallbacks {}",
+                closed_form, clarabel, m.fallbacks
             );
         }
     }

@@ -31,6 +31,8 @@ pub struct Observation<'a> {
 /// How an optimisation-based controller's solve went.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum SolveStatus {
+    /// The unconstrained minimiser satisfied every constraint: it is the QP's solution.
+    ClosedForm,
     /// The QP solver returned Solved.
     Solved,
     /// The solver did not return Solved; the defined fallback was used.

@@ -55,6 +55,13 @@
 //! return `Solved`, the fallback is U*'s first move clipped to all the constraints on delta_0
 //! ([`SolveStatus::Fallback`], counted in [`Mpc::fallbacks`]).
 //!
+//! # Closed-form shortcut (`mpc.closed_form_shortcut`)
+//!
+//! The QP is strictly convex (H positive definite), so when U* satisfies G U* <= g it is the
+//! constrained minimiser too (the KKT conditions hold with zero multipliers). With the shortcut
+//! on, [`Mpc::solve`] computes U* first and calls clarabel only when U* violates a constraint
+//! ([`SolveStatus::ClosedForm`] otherwise).
+//!
 //! # Solver setup
 //!
 //! The sparsity of P (dense upper triangle) and G (fixed +-1 pattern) does not change between
@@ -204,6 +211,8 @@ pub struct MpcSolution {
     pub status: SolveStatus,
     /// Wall-clock time of the whole solve (model, condensing, QP), microseconds.
     pub micros: f64,
+    /// The multipliers z >= 0 of G U <= g that clarabel returned (empty unless it solved).
+    pub duals: Vec<f64>,
 }
 
 /// How the clarabel problem is set up each step.
@@ -315,6 +324,19 @@ impl Mpc {
         solve_unconstrained(&qp).iter().copied().collect()
     }
 
+    /// The error state x0 = [e_y, e_y', e_psi, e_psi'] of an observation (e_y' = vy + vx
+    /// sin e_psi, e_psi' = r - vx kappa_0) and the curvature preview kappa_k at s + k vx h.
+    pub fn error_state(&self, obs: &Observation) -> ([f64; 4], Vec<f64>) {
+        let st = obs.state;
+        let s = obs.projection.s;
+        let ds = st.vx.max(MIN_MODEL_SPEED) * self.cfg.step;
+        let kappa: Vec<f64> =
+            (0..self.cfg.horizon).map(|k| obs.road.sample(s + ds * k as f64).curvature).collect();
+        let kappa0 = kappa.first().copied().unwrap_or(0.0);
+        let x0 = [obs.projection.e_y, st.vy + st.vx * obs.e_psi.sin(), obs.e_psi, st.r - st.vx * kappa0];
+        (x0, kappa)
+    }
+
     /// Phi, Gamma, Lambda at speed vx for the configured horizon and step.
     pub fn condensed(&self, vx: f64) -> Condensed {
         let d = discretise(&error_model(&self.model, vx), self.cfg.step);
@@ -335,17 +357,28 @@ impl Mpc {
         let cond = self.condensed(vx);
         let qp = self.build_qp(&cond, x0, vx, kappa, prev_delta, control_dt);
 
-        let (u, status) = match self.solve_qp(&qp) {
-            Some(u) => (u, SolveStatus::Solved),
-            None => {
-                self.fallbacks += 1;
-                (self.fallback(&qp, prev_delta, control_dt), SolveStatus::Fallback)
-            }
+        let shortcut = self.cfg.closed_form_shortcut.then(|| solve_unconstrained(&qp));
+        let feasible = shortcut.as_ref().is_some_and(|u| {
+            u.iter().all(|v| v.is_finite()) && constraint_slack(u.as_slice(), &qp.g_rhs) >= 0.0
+        });
+        let mut duals = Vec::new();
+        let (u, status) = match shortcut {
+            Some(u) if feasible => (u.iter().copied().collect(), SolveStatus::ClosedForm),
+            _ => match self.solve_qp(&qp) {
+                Some((u, z)) => {
+                    duals = z;
+                    (u, SolveStatus::Solved)
+                }
+                None => {
+                    self.fallbacks += 1;
+                    (self.fallback(&qp, prev_delta, control_dt), SolveStatus::Fallback)
+                }
+            },
         };
         let uv = DVector::from_column_slice(&u);
         let xs = &qp.free + &cond.gamma * uv;
         let x = (0..n).map(|k| [xs[4 * k], xs[4 * k + 1], xs[4 * k + 2], xs[4 * k + 3]]).collect();
-        MpcSolution { u, x, status, micros: start.elapsed().as_secs_f64() * 1e6 }
+        MpcSolution { u, x, status, micros: start.elapsed().as_secs_f64() * 1e6, duals }
     }
 
     /// The defined fallback: the unconstrained minimiser with its first move clipped to the
@@ -380,8 +413,9 @@ impl Mpc {
             .expect("valid clarabel settings")
     }
 
-    /// Solve the QP with clarabel; `None` unless the status is `Solved`.
-    fn solve_qp(&mut self, qp: &Qp) -> Option<Vec<f64>> {
+    /// Solve the QP with clarabel: the solution and the multipliers of G U <= g, `None` unless
+    /// the status is `Solved`.
+    fn solve_qp(&mut self, qp: &Qp) -> Option<(Vec<f64>, Vec<f64>)> {
         let n = self.cfg.horizon;
         let p_vals = upper_values(&qp.h);
         let q: Vec<f64> = qp.f.iter().map(|v| 2.0 * v).collect();
@@ -405,12 +439,45 @@ impl Mpc {
         cache.solver.solve();
         let sol = &cache.solver.solution;
         let ok = sol.status == SolverStatus::Solved && sol.x.iter().all(|v| v.is_finite());
-        let u = ok.then(|| sol.x.clone());
+        let u = ok.then(|| (sol.x.clone(), sol.z.clone()));
         if self.mode == QpMode::Rebuild {
             self.cache = None;
         }
         u
     }
+}
+
+/// min_i (g_i - (G U)_i) for the constraint rows of [`constraint_matrix`] (4N rows: delta <= m,
+/// -delta <= m, then the rate rows (D U)_k <= r_k and -(D U)_k <= r_k, with (D U)_0 = delta_0
+/// and g already holding +-prev_delta on row 0 of each rate block): >= 0 iff U is feasible.
+pub fn constraint_slack(u: &[f64], g: &[f64]) -> f64 {
+    constraint_rows(u).iter().zip(g).map(|(gu, gi)| gi - gu).fold(f64::INFINITY, f64::min)
+}
+
+/// G U for the 4N constraint rows (see [`constraint_slack`]).
+pub fn constraint_rows(u: &[f64]) -> Vec<f64> {
+    let n = u.len();
+    let mut rows = vec![0.0; 4 * n];
+    for (k, &uk) in u.iter().enumerate() {
+        let d = if k == 0 { uk } else { uk - u[k - 1] };
+        rows[k] = uk;
+        rows[n + k] = -uk;
+        rows[2 * n + k] = d;
+        rows[3 * n + k] = -d;
+    }
+    rows
+}
+
+/// G' z for multipliers z of the 4N constraint rows: (G' z)_j = z_j - z_{n+j} + (z_{2n+j} -
+/// z_{2n+j+1}) - (z_{3n+j} - z_{3n+j+1}), the terms with index j+1 = n absent.
+pub fn constraint_adjoint(z: &[f64]) -> Vec<f64> {
+    let n = z.len() / 4;
+    (0..n)
+        .map(|j| {
+            let next = |block: usize| if j + 1 < n { z[block * n + j + 1] } else { 0.0 };
+            z[j] - z[n + j] + (z[2 * n + j] - next(2)) - (z[3 * n + j] - next(3))
+        })
+        .collect()
 }
 
 /// U* = -H^{-1} f (Cholesky; LU if H is not numerically positive definite).
@@ -485,11 +552,8 @@ impl Controller for Mpc {
         let st = obs.state;
         let n = self.cfg.horizon;
         let s = obs.projection.s;
-        let vm = st.vx.max(MIN_MODEL_SPEED);
-        let ds = vm * self.cfg.step;
-        let kappa: Vec<f64> = (0..n).map(|k| obs.road.sample(s + ds * k as f64).curvature).collect();
-        let kappa0 = kappa.first().copied().unwrap_or(0.0);
-        let x0 = [obs.projection.e_y, st.vy + st.vx * obs.e_psi.sin(), obs.e_psi, st.r - st.vx * kappa0];
+        let ds = st.vx.max(MIN_MODEL_SPEED) * self.cfg.step;
+        let (x0, kappa) = self.error_state(obs);
         let sol = self.solve(x0, st.vx, &kappa, obs.prev_delta_cmd, obs.dt);
         let delta = sol.u.first().copied().unwrap_or(0.0).clamp(-self.cfg.max_steer, self.cfg.max_steer);
         // Preview: the predicted CG position half-way along the horizon.
@@ -847,6 +911,12 @@ mod tests {
         }
         let p = upper_csc(3, vec![1.0; 6]);
         assert!(p.check_format().is_ok() && p.is_triu());
+        // The dense helpers are the same matrix and its transpose: G u, and <G u, z> = <u, G' z>.
+        assert_eq!(constraint_rows(&u).iter().zip(&gu).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max), 0.0);
+        let z: Vec<f64> = (0..4 * n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let lhs: f64 = gu.iter().zip(&z).map(|(a, b)| a * b).sum();
+        let rhs: f64 = u.iter().zip(constraint_adjoint(&z)).map(|(a, b)| a * b).sum();
+        assert!((lhs - rhs).abs() < 1e-14, "{lhs} vs {rhs}");
     }
 
     #[test]
