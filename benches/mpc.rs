@@ -1,6 +1,8 @@
 //! One dynamic-MPC solve at the paper's horizon (N = 20): model, exact discretisation,
-//! condensing and the clarabel QP, for a typical curvy state and for a state with active
-//! steering / rate constraints, with the solver rebuilt each step or updated in place.
+//! condensing and the clarabel QP, for a state tracking an arc (no constraint active), a typical
+//! curvy state with an active rate constraint and a state with active steering / rate
+//! constraints, with the solver rebuilt each step, updated in place, or behind the closed-form
+//! shortcut (which only the tracking state can take).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use lpt::control::mpc::{Mpc, QpMode};
@@ -17,12 +19,22 @@ fn bench_mpc(c: &mut Criterion) {
     let sharp = vec![1.0 / 15.0; n];
     // (name, x0, vx, curvature preview, previous command)
     type Case<'a> = (&'a str, [f64; 4], f64, &'a [f64], f64);
-    let cases: [Case; 2] = [
+    let steady = vec![1.0 / 30.0; n];
+    let cases: [Case; 3] = [
+        // Tracking a 30 m arc closely: no constraint active, the shortcut's case.
+        ("tracking", [0.005, 0.0, 0.01, 0.0], 10.0, &steady, f64::NAN),
         ("typical", [0.3, 0.0, 0.05, 0.0], 10.0, &curvy, 0.1),
         ("saturated", [-1.5, 0.0, 0.3, 0.0], 12.0, &sharp, 0.0),
     ];
     let mut group = c.benchmark_group("mpc_solve_n20");
     for (name, x0, vx, kappa, prev) in cases {
+        // Tracking: the previous command is the steady one (the fixed point prev = u*_0).
+        let prev = if prev.is_nan() {
+            let m = Mpc::new(&sc.mpc, &sc.vehicle);
+            (0..50).fold(0.0, |p, _| m.unconstrained(x0, vx, kappa, p, dt)[0])
+        } else {
+            prev
+        };
         for (mode_name, mode) in [("update", QpMode::UpdateInPlace), ("rebuild", QpMode::Rebuild)] {
             let mut mpc = Mpc::new(&sc.mpc, &sc.vehicle);
             mpc.mode = mode;
@@ -42,6 +54,8 @@ fn bench_mpc(c: &mut Criterion) {
         cfg.closed_form_shortcut = true;
         let mut mpc = Mpc::new(&cfg, &sc.vehicle);
         let mut i = 0u32;
+        let taken = mpc.solve(x0, vx, kappa, prev, dt).status == lpt::control::SolveStatus::ClosedForm;
+        assert_eq!(taken, name == "tracking", "{name}: shortcut taken = {taken}");
         group.bench_function(format!("{name}/shortcut"), |bch| {
             bch.iter(|| {
                 i = i.wrapping_add(1);
