@@ -447,7 +447,7 @@ impl Mpc {
     }
 }
 
-/// min_i (g_i - (G U)_i) for the constraint rows of [`constraint_matrix`] (4N rows: delta <= m,
+/// min_i (g_i - (G U)_i) for the constraint rows of the QP (4N rows: delta <= m,
 /// -delta <= m, then the rate rows (D U)_k <= r_k and -(D U)_k <= r_k, with (D U)_0 = delta_0
 /// and g already holding +-prev_delta on row 0 of each rate block): >= 0 iff U is feasible.
 pub fn constraint_slack(u: &[f64], g: &[f64]) -> f64 {
