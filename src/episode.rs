@@ -99,8 +99,6 @@ pub struct TraceRow {
     pub preview_y: f64,
     /// QP solve time, us (NaN when the controller solves none). Wall clock: not deterministic.
     pub solve_us: f64,
-    /// Whether this step's QP fell back.
-    pub fallback: bool,
     /// How this step's QP was solved (`None` for controllers that solve none).
     pub solve_status: Option<SolveStatus>,
     /// Steering noise added to the controller's command this step, rad (`delta_cmd` includes it).
@@ -272,6 +270,7 @@ impl Episode {
         // Steering noise is a disturbance the controller does not know of: it sees its own
         // previous command (`prev_cmd`), while the plant and the log get the executed one.
         let noise = self.disturbance.as_mut().map_or(0.0, DisturbanceState::next_noise);
+        // Without noise the command is used as it is (adding 0.0 would turn -0.0 into +0.0).
         let delta_cmd = if noise != 0.0 { commanded + noise } else { commanded };
         let force = self.speed.force(
             v_ref,
@@ -298,7 +297,6 @@ impl Episode {
             preview_x,
             preview_y,
             solve_us: decision.solve.map(|s| s.micros).unwrap_or(f64::NAN),
-            fallback: decision.solve.is_some_and(|s| s.status == SolveStatus::Fallback),
             solve_status: decision.solve.map(|s| s.status),
             noise,
             kicked: std::mem::take(&mut self.kicked),
@@ -393,7 +391,7 @@ impl Episode {
             distance: tr.last().map(|r| r.s - self.section.start).unwrap_or(0.0),
             duration: self.t,
             steps: tr.len(),
-            fallbacks: tr.iter().filter(|r| r.fallback).count(),
+            fallbacks: tr.iter().filter(|r| r.solve_status == Some(SolveStatus::Fallback)).count(),
         }
     }
 

@@ -52,14 +52,7 @@ impl World {
     /// The scenario's closed-loop test episode (paper: S1 at 10 m/s).
     pub fn evaluation_spec(&self) -> EpisodeSpec {
         let e = &self.scenario.evaluation;
-        EpisodeSpec {
-            section: e.section.clone(),
-            speed: e.speed,
-            profile: e.profile.clone(),
-            initial_offset: 0.0,
-            initial_heading: 0.0,
-            disturbance: None,
-        }
+        EpisodeSpec { profile: e.profile.clone(), ..EpisodeSpec::constant(&e.section, e.speed) }
     }
 
     /// The scenario's validation episodes (from the road centre, undisturbed).

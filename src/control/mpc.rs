@@ -364,14 +364,15 @@ impl Mpc {
         let mut duals = Vec::new();
         let (u, status) = match shortcut {
             Some(u) if feasible => (u.iter().copied().collect(), SolveStatus::ClosedForm),
-            _ => match self.solve_qp(&qp) {
+            u_star => match self.solve_qp(&qp) {
                 Some((u, z)) => {
                     duals = z;
                     (u, SolveStatus::Solved)
                 }
                 None => {
                     self.fallbacks += 1;
-                    (self.fallback(&qp, prev_delta, control_dt), SolveStatus::Fallback)
+                    let u_star = u_star.unwrap_or_else(|| solve_unconstrained(&qp));
+                    (self.fallback(u_star, prev_delta, control_dt), SolveStatus::Fallback)
                 }
             },
         };
@@ -384,8 +385,8 @@ impl Mpc {
     /// The defined fallback: the unconstrained minimiser with its first move clipped to the
     /// rate window around `prev_delta` and then to +-max_steer (saturation wins when the two
     /// do not intersect). A non-finite first move is replaced by `prev_delta`.
-    fn fallback(&self, qp: &Qp, prev_delta: f64, control_dt: f64) -> Vec<f64> {
-        let mut u: Vec<f64> = solve_unconstrained(qp).iter().copied().collect();
+    fn fallback(&self, u_star: DVector<f64>, prev_delta: f64, control_dt: f64) -> Vec<f64> {
+        let mut u: Vec<f64> = u_star.iter().copied().collect();
         if let Some(u0) = u.first_mut() {
             let prev = if prev_delta.is_finite() { prev_delta } else { 0.0 };
             let r0 = (self.cfg.max_steer_rate * control_dt).abs();

@@ -109,6 +109,7 @@ impl AppLike for WorkbenchApp {
             })
             .collect();
         let trace = wb.episode_trace();
+        let states = wb.episode_states();
         let section_range = wb.episode().map(|e| [e.section().start, e.section().end]);
         ViewModel {
             scenario: wb.scenario().name.clone(),
@@ -140,8 +141,8 @@ impl AppLike for WorkbenchApp {
             methods: wb.results().iter().map(MethodSeries::of_result).collect(),
             memory: wb.memory(),
             episode_states: EpisodeStates {
-                points: wb.episode_states().into_iter().zip(trace).map(|(s, r)| (s, r.delta_cmd)).collect(),
-                coverage: wb.episode_coverage().map(|c| c.p95),
+                coverage: wb.episode_coverage_of(&states).map(|c| c.p95),
+                points: states.into_iter().zip(trace).map(|(s, r)| (s, r.delta_cmd)).collect(),
                 policy: wb.episode_driven_by_policy(),
                 controller: wb.episode_controller().unwrap_or_default().to_string(),
             },

@@ -194,10 +194,15 @@ impl Workbench {
     /// states of the tasks learned so far, when a learned policy drives it; `None` for a
     /// baseline, without an episode, a learned task or a step.
     pub fn episode_coverage(&self) -> Option<Coverage> {
+        self.episode_coverage_of(&self.episode_states())
+    }
+    /// [`Self::episode_coverage`] from the episode's states already computed by
+    /// [`Self::episode_states`] (a frame needs both; this spares a second pass).
+    pub fn episode_coverage_of(&self, states: &[[f64; STATE_DIM]]) -> Option<Coverage> {
         if !self.episode_driven_by_policy() {
             return None;
         }
-        self.coverage.coverage(&self.episode_states(), self.learned)
+        self.coverage.coverage(states, self.learned)
     }
     /// A learned policy (not a baseline) drives the current episode.
     pub fn episode_driven_by_policy(&self) -> bool {
