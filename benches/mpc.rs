@@ -35,8 +35,11 @@ fn bench_mpc(c: &mut Criterion) {
         } else {
             prev
         };
+        // Clarabel at every solve (the shortcut off), with the QP updated in place or rebuilt.
+        let mut clarabel_only = sc.mpc.clone();
+        clarabel_only.closed_form_shortcut = false;
         for (mode_name, mode) in [("update", QpMode::UpdateInPlace), ("rebuild", QpMode::Rebuild)] {
-            let mut mpc = Mpc::new(&sc.mpc, &sc.vehicle);
+            let mut mpc = Mpc::new(&clarabel_only, &sc.vehicle);
             mpc.mode = mode;
             // Vary vx slightly so nothing can be cached between iterations.
             let mut i = 0u32;

@@ -163,6 +163,10 @@ pub struct PurePursuitConfig {
     pub min_lookahead: f64,
 }
 
+fn default_true() -> bool {
+    true
+}
+
 /// Dynamic MPC on the linear error-state bicycle model.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -188,9 +192,9 @@ pub struct MpcConfig {
     /// Constraint |delta rate| <= max_steer_rate, rad/s.
     pub max_steer_rate: f64,
     /// Use the unconstrained minimiser when it satisfies every constraint (then it is the QP's
-    /// solution) and call clarabel only otherwise. Optional, default off (results equal the
-    /// clarabel-only solver's to about 1e-7 rad, not bit for bit).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    /// solution) and call clarabel only otherwise. Optional, default on; `false` calls clarabel
+    /// at every step (the two agree to about 1e-7 rad per solve, not bit for bit).
+    #[serde(default = "default_true")]
     pub closed_form_shortcut: bool,
 }
 

@@ -140,9 +140,11 @@ fn closed_form_shortcut_equals_clarabel_and_clarabel_satisfies_kkt() {
     let w = world();
     let mut cfg = w.scenario.mpc.clone();
     cfg.closed_form_shortcut = true;
+    let mut clarabel_only = cfg.clone();
+    clarabel_only.closed_form_shortcut = false;
     let mut check = ShortcutCheck {
         fast: lpt::control::mpc::Mpc::new(&cfg, &w.scenario.vehicle),
-        exact: lpt::control::mpc::Mpc::new(&w.scenario.mpc, &w.scenario.vehicle),
+        exact: lpt::control::mpc::Mpc::new(&clarabel_only, &w.scenario.vehicle),
         closed_form: 0,
         clarabel: 0,
         worst_gap: 0.0,

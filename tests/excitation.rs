@@ -50,10 +50,14 @@ fn assert_contains(golden: &serde_json::Value, new: &serde_json::Value, path: &s
 }
 
 /// `tests/golden/quick_strict_results.json` is `lpt experiment --scenario quick` written by the
-/// build before excitation existed (commit 159340f). With excitation off, every number is the same.
+/// build before excitation existed (commit 159340f). With excitation off and clarabel solving
+/// every MPC step (as then), every number is the same.
 #[test]
 fn excitation_off_reproduces_the_earlier_results_bit_for_bit() {
-    let w = quick_with(ExcitationConfig::default());
+    let mut s = Scenario::quick();
+    // The golden file predates the MPC's closed-form shortcut: clarabel at every step.
+    s.mpc.closed_form_shortcut = false;
+    let w = World::new(s).unwrap();
     let stream = collect(&w, true);
     let results: Vec<_> = [Method::Naive, Method::Agem, Method::AgemMe]
         .iter()

@@ -59,7 +59,7 @@
 //!
 //! The QP is strictly convex (H positive definite), so when U* satisfies G U* <= g it is the
 //! constrained minimiser too (the KKT conditions hold with zero multipliers). With the shortcut
-//! on, [`Mpc::solve`] computes U* first and calls clarabel only when U* violates a constraint
+//! on (the default), [`Mpc::solve`] computes U* first and calls clarabel only when U* violates a constraint
 //! ([`SolveStatus::ClosedForm`] otherwise).
 //!
 //! # Solver setup
@@ -579,8 +579,12 @@ mod tests {
     use crate::vehicle::GRAVITY;
     use clarabel::algebra::TriangularMatrixChecks;
 
+    /// The paper's MPC with clarabel at every solve (these tests are of the QP itself; the
+    /// shortcut is tested against it in `tests/closed_loop.rs`).
     fn paper_mpc() -> Mpc {
-        let sc = Scenario::paper();
+        let mut sc = Scenario::paper();
+        assert!(sc.mpc.closed_form_shortcut, "the shortcut is on by default");
+        sc.mpc.closed_form_shortcut = false;
         Mpc::new(&sc.mpc, &sc.vehicle)
     }
 

@@ -205,8 +205,9 @@ impl Tree {
 #[derive(Debug, Clone)]
 pub struct CoverageIndex {
     scaling: FeatureScaling,
-    /// Largest first.
-    trees: Vec<Tree>,
+    /// Largest first; shared, so a clone of the index is cheap (a tree is never changed, only
+    /// replaced by a merged one).
+    trees: Vec<std::sync::Arc<Tree>>,
     tasks: usize,
     points: usize,
 }
@@ -245,12 +246,13 @@ impl CoverageIndex {
             if last.pts.len() > pts.len() {
                 break;
             }
-            let mut t = self.trees.pop().expect("last exists").pts;
+            let last = self.trees.pop().expect("last exists");
+            let mut t = std::sync::Arc::unwrap_or_clone(last).pts;
             t.append(&mut pts);
             pts = t;
         }
         if !pts.is_empty() {
-            self.trees.push(Tree::new(pts));
+            self.trees.push(std::sync::Arc::new(Tree::new(pts)));
         }
     }
 

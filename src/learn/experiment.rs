@@ -4,6 +4,7 @@
 //! training states of tasks 0..=k. Also the `results.json` document of `lpt experiment`.
 
 use super::coverage::CoverageIndex;
+use super::dataset::Policy;
 use super::learner::{Learner, LearnerStats};
 use super::metrics::MetricsMatrix;
 use super::policy_controller::PolicyController;
@@ -114,9 +115,14 @@ fn validation_json(m: &EpisodeMetrics) -> serde_json::Value {
 
 /// The learner's policy as a controller named after its method.
 pub fn policy_controller(world: &World, learner: &Learner) -> PolicyController {
+    controller_of(world, learner.method, &learner.policy)
+}
+
+/// `policy` as a controller named after `method`, with the scenario's lookahead and limit.
+fn controller_of(world: &World, method: Method, policy: &Policy) -> PolicyController {
     PolicyController {
-        name: learner.method.name().to_string(),
-        policy: learner.policy.clone(),
+        name: method.name().to_string(),
+        policy: policy.clone(),
         lookahead: world.scenario.tasks.lookahead,
         max_steer: world.scenario.vehicle.steering.max_angle,
     }
@@ -124,16 +130,23 @@ pub fn policy_controller(world: &World, learner: &Learner) -> PolicyController {
 
 /// The b row: the policy's test MSE on every task.
 pub fn test_row(tasks: &[Task], learner: &Learner) -> Vec<f64> {
-    tasks.iter().map(|t| learner.policy.mse(&t.test)).collect()
+    policy_row(tasks, &learner.policy)
+}
+
+fn policy_row(tasks: &[Task], policy: &Policy) -> Vec<f64> {
+    tasks.iter().map(|t| policy.mse(&t.test)).collect()
 }
 
 /// The learner's policy on each of the scenario's validation drives.
 pub fn validate(world: &World, learner: &Learner) -> Vec<EpisodeMetrics> {
-    let mut ctrl = policy_controller(world, learner);
+    validate_with(world, &mut policy_controller(world, learner))
+}
+
+fn validate_with(world: &World, ctrl: &mut PolicyController) -> Vec<EpisodeMetrics> {
     world
         .validation_specs()
         .into_iter()
-        .map(|spec| world.drive(spec, &mut ctrl).expect("validation section exists").metrics())
+        .map(|spec| world.drive(spec, ctrl).expect("validation section exists").metrics())
         .collect()
 }
 
@@ -146,9 +159,19 @@ pub fn closed_loop_record(
     index: &CoverageIndex,
     episode: &Episode,
 ) -> ClosedLoopRecord {
-    let cov = index.trace_coverage(episode.road(), controller.lookahead, episode.trace(), learner.learned);
+    test_record(learner.learned, controller, index, episode)
+}
+
+/// [`closed_loop_record`] of a policy that has learned `learned` tasks.
+fn test_record(
+    learned: usize,
+    controller: &PolicyController,
+    index: &CoverageIndex,
+    episode: &Episode,
+) -> ClosedLoopRecord {
+    let cov = index.trace_coverage(episode.road(), controller.lookahead, episode.trace(), learned);
     ClosedLoopRecord {
-        task: learner.learned.saturating_sub(1),
+        task: learned.saturating_sub(1),
         metrics: episode.metrics(),
         coverage: cov.map(|c| c.p95),
         coverage_max: cov.map(|c| c.max),
@@ -164,11 +187,7 @@ pub fn push_test(
     test: ClosedLoopRecord,
     validation: Vec<EpisodeMetrics>,
 ) {
-    result.b.push_row(row);
-    result.closed_loop.push(test);
-    result.validation.push(validation);
-    result.memory_size.push(learner.memory.as_ref().map_or(0, |m| m.len()));
-    result.stats = learner.stats.clone();
+    Checkpoint::of(learner).push(result, Evaluation { row, test, validation });
 }
 
 /// Record the evaluation after the learner's latest task into `result`: the b row and the
@@ -181,11 +200,62 @@ pub fn record(
     result: &mut MethodResult,
 ) {
     index.extend_to(tasks, learner.learned);
-    let row = test_row(tasks, learner);
-    let mut ctrl = policy_controller(world, learner);
-    let episode = world.drive(world.evaluation_spec(), &mut ctrl).expect("evaluation section exists");
-    let test = closed_loop_record(learner, &ctrl, index, &episode);
-    push_test(result, learner, row, test, validate(world, learner));
+    let checkpoint = Checkpoint::of(learner);
+    let evaluation = checkpoint.evaluate(world, tasks, index);
+    checkpoint.push(result, evaluation);
+}
+
+/// The learner as the evaluation after a task sees it: its policy and counters, without the
+/// memory, optimiser or job (cheap to copy, so the evaluation can run beside further training).
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    pub method: Method,
+    pub policy: Policy,
+    /// Tasks learned.
+    pub learned: usize,
+    /// Episodic-memory entries (0 without memory).
+    pub memory_size: usize,
+    pub stats: LearnerStats,
+}
+
+/// The evaluation after one task: the b row, the closed-loop test, the validation drives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub row: Vec<f64>,
+    pub test: ClosedLoopRecord,
+    pub validation: Vec<EpisodeMetrics>,
+}
+
+impl Checkpoint {
+    pub fn of(learner: &Learner) -> Self {
+        Checkpoint {
+            method: learner.method,
+            policy: learner.policy.clone(),
+            learned: learner.learned,
+            memory_size: learner.memory.as_ref().map_or(0, |m| m.len()),
+            stats: learner.stats.clone(),
+        }
+    }
+
+    /// The b row, the closed-loop test episode (with its coverage against the first
+    /// `learned` tasks of `index`) and the validation drives. A pure function of the
+    /// checkpoint, so evaluations may run in any order or in parallel.
+    pub fn evaluate(&self, world: &World, tasks: &[Task], index: &CoverageIndex) -> Evaluation {
+        let row = policy_row(tasks, &self.policy);
+        let mut ctrl = controller_of(world, self.method, &self.policy);
+        let episode = world.drive(world.evaluation_spec(), &mut ctrl).expect("evaluation section exists");
+        let test = test_record(self.learned, &ctrl, index, &episode);
+        Evaluation { row, test, validation: validate_with(world, &mut ctrl) }
+    }
+
+    /// Append `evaluation` (of this checkpoint) to `result`.
+    pub fn push(&self, result: &mut MethodResult, evaluation: Evaluation) {
+        result.b.push_row(evaluation.row);
+        result.closed_loop.push(evaluation.test);
+        result.validation.push(evaluation.validation);
+        result.memory_size.push(self.memory_size);
+        result.stats = self.stats.clone();
+    }
 }
 
 /// Wall-clock timing of a method's run (reported apart from the deterministic results).
@@ -211,7 +281,12 @@ pub fn run_method(
 }
 
 /// [`run_method`] that also shows the learner to `on_task(k, learner)` after each task `k`
-/// (0-based), after its evaluation.
+/// (0-based) is learned.
+///
+/// Training is sequential; the evaluation after task k runs on a [`Checkpoint`] as a rayon
+/// task beside the training of the next tasks (the coverage index is grown in the training
+/// thread and shared by snapshot), and the evaluations are pushed in task order, so the result
+/// is the same as evaluating in line, whatever the threads.
 pub fn run_method_observed(
     world: &World,
     tasks: &[Task],
@@ -221,16 +296,32 @@ pub fn run_method_observed(
 ) -> (MethodResult, Learner, MethodTiming) {
     let mut learner = Learner::new(method, &world.scenario.learner, seed);
     let mut index = CoverageIndex::new(learner.policy.scaling);
-    let mut result = MethodResult::new(method);
     let mut timing = MethodTiming::default();
-    for k in 0..tasks.len() {
-        let t0 = std::time::Instant::now();
-        learner.learn_task(tasks, k);
-        let t1 = std::time::Instant::now();
-        record(world, tasks, &learner, &mut index, &mut result);
-        timing.train_seconds += (t1 - t0).as_secs_f64();
-        timing.eval_seconds += t1.elapsed().as_secs_f64();
-        on_task(k, &learner);
+    type Slot = std::sync::Mutex<Option<(Checkpoint, Evaluation, f64)>>;
+    let slots: Vec<Slot> = tasks.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    rayon::scope(|scope| {
+        for (k, slot) in slots.iter().enumerate() {
+            let t0 = std::time::Instant::now();
+            learner.learn_task(tasks, k);
+            index.extend_to(tasks, learner.learned);
+            timing.train_seconds += t0.elapsed().as_secs_f64();
+            let checkpoint = Checkpoint::of(&learner);
+            let snapshot = index.clone();
+            scope.spawn(move |_| {
+                let t = std::time::Instant::now();
+                let evaluation = checkpoint.evaluate(world, tasks, &snapshot);
+                *slot.lock().expect("not poisoned") =
+                    Some((checkpoint, evaluation, t.elapsed().as_secs_f64()));
+            });
+            on_task(k, &learner);
+        }
+    });
+    let mut result = MethodResult::new(method);
+    for slot in slots {
+        let (checkpoint, evaluation, seconds) =
+            slot.into_inner().expect("not poisoned").expect("every evaluation ran");
+        checkpoint.push(&mut result, evaluation);
+        timing.eval_seconds += seconds;
     }
     timing.samples_per_second = learner.stats.samples as f64 / timing.train_seconds.max(1e-9);
     (result, learner, timing)
@@ -257,6 +348,27 @@ pub fn results_json(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The pipelined protocol (evaluations beside training) gives exactly the result of
+    /// evaluating in line after each task.
+    #[test]
+    fn pipelined_evaluation_equals_in_line_evaluation() {
+        let world = World::new(crate::scenario::Scenario::quick()).unwrap();
+        let stream = super::super::tasks::collect(&world, true);
+        let tasks = &stream.tasks[..stream.tasks.len().min(4)];
+        for method in [Method::Naive, Method::AgemMe] {
+            let mut learner = Learner::new(method, &world.scenario.learner, 5);
+            let mut index = CoverageIndex::new(learner.policy.scaling);
+            let mut in_line = MethodResult::new(method);
+            for k in 0..tasks.len() {
+                learner.learn_task(tasks, k);
+                record(&world, tasks, &learner, &mut index, &mut in_line);
+            }
+            let (pipelined, last, _) = run_method(&world, tasks, method, 5, &|_| {});
+            assert_eq!(pipelined, in_line, "{method:?}");
+            assert_eq!(last.policy.mlp.params(), learner.policy.mlp.params());
+        }
+    }
 
     /// A record saved before coverage existed loads with `None`; a new one round-trips.
     #[test]
