@@ -1,12 +1,21 @@
 //! Learner benchmarks: one training step (batch 64: pack + loss_and_grad + Adam) of the paper's
-//! 5-64-64-1 policy, reported in samples/s, and single-state inference.
+//! 5-64-64-1 policy, reported in samples/s; one step of each paper method's learner on real
+//! paper tasks with its memory filled (A-GEM's step includes the memory batch and the
+//! projection); the evaluation after a task (b row and closed-loop test); single-state inference.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use lpt::learn::adam::Adam;
+use lpt::learn::coverage::CoverageIndex;
 use lpt::learn::dataset::{FeatureScaling, MiniBatch, Policy, Sample};
+use lpt::learn::experiment::Checkpoint;
+use lpt::learn::learner::Learner;
 use lpt::learn::mlp::{Mlp, Workspace};
+use lpt::learn::strategy::Method;
+use lpt::learn::tasks::collect_first;
+use lpt::scenario::Scenario;
+use lpt::world::World;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -63,6 +72,44 @@ fn bench_train_step(c: &mut Criterion) {
     g.finish();
 }
 
+/// A learner of each paper method that has learned the first paper tasks (memories filled),
+/// then one training step of a further task: samples/s of the current task as in `timing.json`.
+fn bench_method_steps(c: &mut Criterion) {
+    let world = World::new(Scenario::paper()).unwrap();
+    let stream = collect_first(&world, 4);
+    let tasks = &stream.tasks;
+    assert!(tasks.len() >= 3, "the first paper runs give tasks");
+    let mut cfg = world.scenario.learner.clone();
+    let mut g = c.benchmark_group("learner_step");
+    g.throughput(Throughput::Elements(cfg.batch_size as u64));
+    for method in [Method::Naive, Method::Agem, Method::AgemMe] {
+        cfg.epochs = world.scenario.learner.epochs;
+        let mut learner = Learner::new(method, &cfg, 1);
+        for k in 0..tasks.len() - 1 {
+            learner.learn_task(tasks, k);
+        }
+        // Enough epochs that the benchmark never ends the task.
+        learner.cfg.epochs = usize::MAX / (tasks[tasks.len() - 1].train.len() + 1);
+        learner.begin_task(tasks, tasks.len() - 1);
+        g.bench_function(method.name(), |b| b.iter(|| black_box(learner.advance(tasks, 1))));
+    }
+    g.finish();
+
+    // The evaluation after a task: the b row over these tasks and the closed-loop test (S1 at
+    // 10 m/s with the coverage against the tasks learned).
+    let mut learner = Learner::new(Method::Naive, &world.scenario.learner, 1);
+    learner.learn_task(tasks, 0);
+    let mut index = CoverageIndex::new(learner.policy.scaling);
+    index.extend_to(tasks, 1);
+    let checkpoint = Checkpoint::of(&learner);
+    let mut g = c.benchmark_group("evaluation");
+    g.sample_size(10);
+    g.bench_function(format!("after_task_b_row_{}_tasks_and_S1_test", tasks.len()), |b| {
+        b.iter(|| black_box(checkpoint.evaluate(&world, tasks, &index)))
+    });
+    g.finish();
+}
+
 fn bench_inference(c: &mut Criterion) {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let samples = data(&mut rng, 256);
@@ -76,5 +123,5 @@ fn bench_inference(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_train_step, bench_inference);
+criterion_group!(benches, bench_train_step, bench_method_steps, bench_inference);
 criterion_main!(benches);

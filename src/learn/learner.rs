@@ -220,6 +220,18 @@ impl Learner {
         self.policy.mlp.loss_and_grad_with(&mut sc.ws, &sc.inputs, &sc.targets, out)
     }
 
+    /// Loss of the first `n_first` samples of `scratch.samples`, their gradient into `g` and
+    /// the gradient of the rest into `g_ref` (bit for bit two [`Self::gradient_of_scratch`]).
+    fn gradient_pair_of_scratch(&mut self, n_first: usize) -> f64 {
+        let sc = &mut self.scratch;
+        self.policy.scaling.pack_all(&sc.samples, &mut sc.inputs, &mut sc.targets);
+        let n = self.policy.mlp.n_params();
+        sc.g.resize(n, 0.0);
+        sc.g_ref.resize(n, 0.0);
+        let mlp = &self.policy.mlp;
+        mlp.loss_and_grad_pair_with(&mut sc.ws, &sc.inputs, &sc.targets, n_first, &mut sc.g, &mut sc.g_ref).0
+    }
+
     fn train_step(&mut self, tasks: &[Task]) {
         self.next_batch(tasks);
         let mem_len = self.memory.as_ref().map_or(0, |m| m.len());
@@ -227,17 +239,20 @@ impl Learner {
             let pos = self.memory.as_ref().unwrap().sample_batch(self.cfg.memory_batch, &mut self.rng);
             self.push_memory_samples(&pos);
         }
-        self.stats.last_loss = self.gradient_of_scratch(false);
-        match self.method {
-            Method::Agem | Method::AgemMe if mem_len > 0 => {
-                let pos = self.memory.as_ref().unwrap().sample_batch(self.cfg.memory_batch, &mut self.rng);
-                self.scratch.samples.clear();
-                self.push_memory_samples(&pos);
-                self.gradient_of_scratch(true);
-                if agem_project(&mut self.scratch.g, &self.scratch.g_ref) {
-                    self.stats.projections += 1;
-                }
+        let agem = matches!(self.method, Method::Agem | Method::AgemMe) && mem_len > 0;
+        if agem {
+            // g and g_ref in one pass: the task batch followed by a random memory batch.
+            let n_task = self.scratch.samples.len();
+            let pos = self.memory.as_ref().unwrap().sample_batch(self.cfg.memory_batch, &mut self.rng);
+            self.push_memory_samples(&pos);
+            self.stats.last_loss = self.gradient_pair_of_scratch(n_task);
+            if agem_project(&mut self.scratch.g, &self.scratch.g_ref) {
+                self.stats.projections += 1;
             }
+        } else {
+            self.stats.last_loss = self.gradient_of_scratch(false);
+        }
+        match self.method {
             Method::Gem if mem_len > 0 => self.gem_step(),
             Method::Ewc => {
                 if let Some(e) = &self.ewc {

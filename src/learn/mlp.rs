@@ -327,55 +327,118 @@ impl Mlp {
         grad: &mut [f64],
     ) -> f64 {
         let n = self.batch_len(inputs);
+        let mut loss = [0.0];
+        self.loss_and_grads(ws, inputs, targets, &[n], &mut [grad], &mut loss);
+        loss[0]
+    }
+
+    /// The loss and gradient of eq. 6 on two batches at once: `inputs` and `targets` hold
+    /// batch A's `n_a` samples followed by batch B's; `grad_a` and `grad_b` receive each
+    /// batch's own gradient (the mean over its own samples). Returns both losses. Bit for bit
+    /// the same as two [`Mlp::loss_and_grad_with`] calls (every product but the weight
+    /// gradients is computed per sample; those are summed per batch), with one forward and one
+    /// input-gradient pass serving both batches (A-GEM's task and memory gradients).
+    pub fn loss_and_grad_pair_with(
+        &self,
+        ws: &mut Workspace,
+        inputs: &[f64],
+        targets: &[f64],
+        n_a: usize,
+        grad_a: &mut [f64],
+        grad_b: &mut [f64],
+    ) -> (f64, f64) {
+        let n = self.batch_len(inputs);
+        assert!(n_a <= n, "loss_and_grad_pair: n_a = {n_a} of {n} samples");
+        let n_b = n - n_a;
+        // The products switch to matrixmultiply above 5 samples; one pass over both batches
+        // computes exactly what the two separate passes would when both are that large.
+        if n_a <= 5 || n_b <= 5 {
+            let (d, o) = (self.input_dim(), self.output_dim());
+            let a = self.loss_and_grad_with(ws, &inputs[..n_a * d], &targets[..n_a * o], grad_a);
+            let b = self.loss_and_grad_with(ws, &inputs[n_a * d..], &targets[n_a * o..], grad_b);
+            return (a, b);
+        }
+        let mut loss = [0.0; 2];
+        self.loss_and_grads(ws, inputs, targets, &[n_a, n_b], &mut [grad_a, grad_b], &mut loss);
+        (loss[0], loss[1])
+    }
+
+    /// Loss and gradient of consecutive batches of `sizes` samples, each into its own entry of
+    /// `grads` and `losses`.
+    fn loss_and_grads(
+        &self,
+        ws: &mut Workspace,
+        inputs: &[f64],
+        targets: &[f64],
+        sizes: &[usize],
+        grads: &mut [&mut [f64]],
+        losses: &mut [f64],
+    ) {
+        let n = self.batch_len(inputs);
         let n_outs = self.output_dim();
+        assert_eq!(sizes.iter().sum::<usize>(), n, "loss_and_grad: batch sizes");
         assert_eq!(targets.len(), n * n_outs, "loss_and_grad: targets length");
-        assert_eq!(grad.len(), self.n_params(), "loss_and_grad: gradient length");
+        for grad in grads.iter() {
+            assert_eq!(grad.len(), self.n_params(), "loss_and_grad: gradient length");
+        }
         if n == 0 {
-            grad.fill(0.0);
-            return 0.0;
+            grads.iter_mut().for_each(|g| g.fill(0.0));
+            losses.fill(0.0);
+            return;
         }
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
-            return unsafe { self.loss_and_grad_avx2(ws, inputs, targets, grad, n) };
+            return unsafe { self.loss_and_grads_avx2(ws, inputs, targets, sizes, grads, losses) };
         }
-        self.loss_and_grad_impl(ws, inputs, targets, grad, n)
+        self.loss_and_grads_impl(ws, inputs, targets, sizes, grads, losses)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn loss_and_grad_avx2(
+    fn loss_and_grads_avx2(
         &self,
         ws: &mut Workspace,
         inputs: &[f64],
         targets: &[f64],
-        grad: &mut [f64],
-        n: usize,
-    ) -> f64 {
-        self.loss_and_grad_impl(ws, inputs, targets, grad, n)
+        sizes: &[usize],
+        grads: &mut [&mut [f64]],
+        losses: &mut [f64],
+    ) {
+        self.loss_and_grads_impl(ws, inputs, targets, sizes, grads, losses)
     }
 
-    /// Forward pass, then back-propagation of eq. 6 through every layer.
+    /// Forward pass, then back-propagation of eq. 6 through every layer, each batch of `sizes`
+    /// with its own mean (an empty batch gets a zero gradient and loss).
     #[inline(always)]
-    fn loss_and_grad_impl(
+    fn loss_and_grads_impl(
         &self,
         ws: &mut Workspace,
         inputs: &[f64],
         targets: &[f64],
-        grad: &mut [f64],
-        n: usize,
-    ) -> f64 {
+        sizes: &[usize],
+        grads: &mut [&mut [f64]],
+        losses: &mut [f64],
+    ) {
+        let n: usize = sizes.iter().sum();
         self.forward_ws_impl(ws, inputs, n);
         let last = self.n_layers() - 1;
+        let n_outs = self.output_dim();
 
-        // dL/dz_L = (2/N) (a_L - y)
-        let scale = 2.0 / n as f64;
+        // dL/dz_L = (2/N) (a_L - y), N the size of the sample's own batch.
         ws.delta.clear();
-        let mut sse = 0.0;
-        for (p, t) in ws.acts[last].iter().zip(targets) {
-            let e = p - t;
-            sse += e * e;
-            ws.delta.push(scale * e);
+        let mut start = 0;
+        for (&len, loss) in sizes.iter().zip(losses.iter_mut()) {
+            let range = start * n_outs..(start + len) * n_outs;
+            let scale = 2.0 / len as f64;
+            let mut sse = 0.0;
+            for (p, t) in ws.acts[last][range.clone()].iter().zip(&targets[range]) {
+                let e = p - t;
+                sse += e * e;
+                ws.delta.push(scale * e);
+            }
+            *loss = if len == 0 { 0.0 } else { sse / len as f64 };
+            start += len;
         }
 
         for l in (0..=last).rev() {
@@ -383,8 +446,14 @@ impl Mlp {
             let (w, _) = self.layer(l);
             let (gw_r, gb_r) = self.layer_ranges(l);
             let x: &[f64] = if l == 0 { inputs } else { &ws.acts[l - 1] };
-            let (gw, gb) = grad[gw_r.start..gb_r.end].split_at_mut(gw_r.len());
-            weight_grad(&ws.delta, x, n_in, n_out, n, gw, gb, &mut ws.scratch);
+            let mut start = 0;
+            for (&len, grad) in sizes.iter().zip(grads.iter_mut()) {
+                let (gw, gb) = grad[gw_r.start..gb_r.end].split_at_mut(gw_r.len());
+                let d = &ws.delta[start * n_out..(start + len) * n_out];
+                let xs = &x[start * n_in..(start + len) * n_in];
+                weight_grad(d, xs, n_in, n_out, len, gw, gb, &mut ws.scratch);
+                start += len;
+            }
             if l > 0 {
                 ws.delta_prev.resize(n_in * n, 0.0);
                 input_grad(w, &ws.delta, n_in, n_out, n, &mut ws.delta_prev, &mut ws.scratch);
@@ -395,7 +464,6 @@ impl Mlp {
                 std::mem::swap(&mut ws.delta, &mut ws.delta_prev);
             }
         }
-        sse / n as f64
     }
 }
 
@@ -790,10 +858,11 @@ mod tests {
         let (x, y) = random_batch(&mut rng, 64, 5, 1);
         let (mut ws1, mut ws2) = (Workspace::new(), Workspace::new());
         let (mut g1, mut g2) = (vec![0.0; net.n_params()], vec![0.0; net.n_params()]);
-        let l1 = net.loss_and_grad_impl(&mut ws1, &x, &y, &mut g1, 64);
+        let (mut l1, mut l2) = ([0.0], [0.0]);
+        net.loss_and_grads_impl(&mut ws1, &x, &y, &[64], &mut [&mut g1], &mut l1);
         // SAFETY: AVX2 checked above.
-        let l2 = unsafe { net.loss_and_grad_avx2(&mut ws2, &x, &y, &mut g2, 64) };
-        assert_eq!(l1.to_bits(), l2.to_bits());
+        unsafe { net.loss_and_grads_avx2(&mut ws2, &x, &y, &[64], &mut [&mut g2], &mut l2) };
+        assert_eq!(l1[0].to_bits(), l2[0].to_bits());
         assert_eq!(g1, g2);
         let o1 = net.forward_one_impl(&x[..5]);
         // SAFETY: AVX2 checked above.
@@ -805,6 +874,26 @@ mod tests {
         // SAFETY: AVX2 checked above.
         unsafe { tanh_slice_avx2(&mut t2) };
         assert_eq!(t1, t2);
+    }
+
+    /// One pass over two batches gives each batch's loss and gradient exactly as two passes.
+    #[test]
+    fn pair_gradient_equals_two_separate_gradients_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let net = Mlp::new(&[5, 64, 64, 1], &mut rng);
+        for (n_a, n_b) in [(64, 64), (64, 37), (6, 64), (64, 6), (3, 64), (64, 0), (1, 1), (200, 513)] {
+            let (x, y) = random_batch(&mut rng, n_a + n_b, 5, 1);
+            let mut ws = Workspace::new();
+            let (mut ga, mut gb) = (vec![0.0; net.n_params()], vec![0.0; net.n_params()]);
+            let (la, lb) = net.loss_and_grad_pair_with(&mut ws, &x, &y, n_a, &mut ga, &mut gb);
+            let (mut ea, mut eb) = (vec![0.0; net.n_params()], vec![0.0; net.n_params()]);
+            let ka = net.loss_and_grad(&x[..5 * n_a], &y[..n_a], &mut ea);
+            let kb = net.loss_and_grad(&x[5 * n_a..], &y[n_a..], &mut eb);
+            assert_eq!((la.to_bits(), lb.to_bits()), (ka.to_bits(), kb.to_bits()), "{n_a}+{n_b}");
+            let bits = |g: &[f64]| g.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&ga), bits(&ea), "{n_a}+{n_b}: gradient A");
+            assert_eq!(bits(&gb), bits(&eb), "{n_a}+{n_b}: gradient B");
+        }
     }
 
     #[test]
