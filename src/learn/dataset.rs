@@ -168,6 +168,19 @@ pub struct Policy {
 /// Samples per chunk when evaluating a dataset (bounds the workspace).
 const EVAL_CHUNK: usize = 512;
 
+/// Buffers of [`Policy::mse`], kept per thread (a b row evaluates every task's test set).
+#[derive(Default)]
+struct EvalBuffers {
+    ws: Workspace,
+    inputs: Vec<f64>,
+    targets: Vec<f64>,
+    out: Vec<f64>,
+}
+
+thread_local! {
+    static EVAL_BUFFERS: std::cell::RefCell<EvalBuffers> = std::cell::RefCell::new(EvalBuffers::default());
+}
+
 impl Policy {
     /// # Panics
     /// If the network is not `5 -> ... -> 1`.
@@ -198,19 +211,19 @@ impl Policy {
         if data.is_empty() {
             return 0.0;
         }
-        let mut ws = Workspace::new();
-        let (mut inputs, mut targets, mut out) = (Vec::new(), Vec::new(), Vec::new());
-        let mut sse = 0.0;
-        for chunk in data.samples.chunks(EVAL_CHUNK) {
-            self.scaling.pack_all(chunk, &mut inputs, &mut targets);
-            out.resize(chunk.len(), 0.0);
-            self.mlp.forward_batch_with(&mut ws, &inputs, &mut out);
-            for (y, s) in out.iter().zip(chunk) {
-                let e = self.scaling.unscale_action(*y) - s.action;
-                sse += e * e;
+        EVAL_BUFFERS.with_borrow_mut(|b| {
+            let mut sse = 0.0;
+            for chunk in data.samples.chunks(EVAL_CHUNK) {
+                self.scaling.pack_all(chunk, &mut b.inputs, &mut b.targets);
+                b.out.resize(chunk.len(), 0.0);
+                self.mlp.forward_batch_with(&mut b.ws, &b.inputs, &mut b.out);
+                for (y, s) in b.out.iter().zip(chunk) {
+                    let e = self.scaling.unscale_action(*y) - s.action;
+                    sse += e * e;
+                }
             }
-        }
-        sse / data.len() as f64
+            sse / data.len() as f64
+        })
     }
 }
 
