@@ -355,3 +355,125 @@ fn paper_script_holds() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(dir.join("saves/paper.json").is_file());
 }
+
+/// Drive the commands of `lines` to idle with `advance(budget)` slices.
+fn drive_lines(wb: &mut Workbench, lines: &[&str], budget: usize) {
+    for l in lines {
+        wb.apply(cmd(l)).unwrap_or_else(|e| panic!("{l}: {e}"));
+        while !wb.advance(budget) {}
+    }
+}
+
+/// `collect` on the worker pool equals serial collection bit for bit (stream, tasks, events),
+/// however the work is sliced (budget 1, a huge budget, wall-clock frames) and split over
+/// several `collect` commands; and it equals `lpt collect`'s stream.
+#[test]
+fn parallel_workbench_collection_equals_serial() {
+    let lines = ["collect 1", "collect 2", "collect all", "collect"];
+    let mut serial = bench();
+    serial.set_parallel_collect(false);
+    assert!(!serial.parallel_collect());
+    drive_lines(&mut serial, &lines, 1);
+    assert_eq!(serial.runs().len(), serial.plan().len());
+    let mut runs = Vec::new();
+    for budget in [1, 1 << 30] {
+        let mut pool = bench();
+        assert!(pool.parallel_collect(), "the pool is the default");
+        drive_lines(&mut pool, &lines, budget);
+        runs.push(pool);
+    }
+    let mut framed = bench();
+    for l in lines {
+        framed.apply(cmd(l)).unwrap();
+        while !framed.advance_for(std::time::Duration::from_millis(1)) {}
+    }
+    runs.push(framed);
+    let stream = lpt::learn::tasks::collect(&world(), true);
+    for (i, wb) in runs.iter().enumerate() {
+        assert!(wb.snapshot_json() == serial.snapshot_json(), "case {i}: the state differs");
+        assert_eq!(wb.events(), serial.events(), "case {i}");
+        assert_eq!(wb.runs(), &stream.runs[..], "case {i}");
+        assert_eq!(wb.tasks(), &stream.tasks[..], "case {i}");
+    }
+    // The whole protocol after a pool collection matches the serial one too.
+    let rest = ["learn 1", "evaluate"];
+    drive_lines(&mut serial, &rest, 1 << 30);
+    drive_lines(&mut runs[0], &rest, 1 << 30);
+    assert!(runs[0].snapshot_json() == serial.snapshot_json());
+    assert_eq!(runs[0].events(), serial.events());
+}
+
+/// The Collected events only (a stopped run also logs `stopped` and, later, `collect`).
+fn collected(wb: &Workbench) -> Vec<Event> {
+    wb.events().iter().filter(|e| matches!(e, Event::Collected { .. })).cloned().collect()
+}
+
+/// `stop` in the middle of a pool collection keeps a prefix of the plan (the runs finished in
+/// order), cancels the rest, and a later `collect` reaches the uninterrupted stream.
+#[test]
+fn stop_mid_parallel_collection_keeps_a_prefix_and_collect_continues() {
+    let mut straight = bench();
+    exec(&mut straight, &["collect all", "learn 1"]);
+    // Stop after one committed run, and stop before any (nothing committed yet, or the runs
+    // that happen to be finished already).
+    for advance_first in [true, false] {
+        let mut wb = bench();
+        wb.apply(cmd("collect all")).unwrap();
+        if advance_first {
+            assert!(!wb.advance(1), "one run committed, the others still to come");
+            assert_eq!(wb.runs().len(), 1);
+            assert!(wb.busy());
+        }
+        wb.apply(cmd("stop")).unwrap();
+        assert!(!wb.busy(), "stop ends a collect job at once");
+        let n = wb.runs().len();
+        assert!(n >= usize::from(advance_first));
+        assert_eq!(wb.runs(), &straight.runs()[..n], "a prefix of the plan");
+        assert_eq!(collected(&wb), collected(&straight)[..n]);
+        if n < wb.plan().len() {
+            assert_eq!(wb.events().last(), Some(&Event::Stopped { what: format!("collect after {n} runs") }));
+        }
+        // Nothing of the abandoned work leaks into later state.
+        exec(&mut wb, &["collect all", "learn 1"]);
+        assert!(wb.snapshot_json() == straight.snapshot_json(), "advance_first={advance_first}");
+        assert_eq!(collected(&wb), collected(&straight));
+    }
+}
+
+/// Dropping a workbench (or replacing it by a load) while the pool collects is clean: the
+/// workers are cancelled, and the pool serves the next workbench.
+#[test]
+fn dropping_the_workbench_mid_collection_is_clean() {
+    for advance_first in [true, false] {
+        let mut wb = bench();
+        wb.apply(cmd("collect all")).unwrap();
+        if advance_first {
+            wb.advance(1);
+        }
+        drop(wb);
+    }
+    let mut wb = bench();
+    exec(&mut wb, &["collect all"]);
+    assert_eq!(wb.runs().len(), wb.plan().len());
+}
+
+/// `lpt run` prints the same event log whatever the pool's thread count.
+#[test]
+fn script_events_do_not_depend_on_the_thread_count() {
+    let dir = tmpdir("threads");
+    let script = dir.join("collect.lpt");
+    std::fs::write(&script, "collect 3\ncollect\nlearn 1\n").unwrap();
+    let run = |threads: &str| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
+            .args(["run", "--json", "--scenario", QUICK, script.to_str().unwrap()])
+            .env("RAYON_NUM_THREADS", threads)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        out.stdout
+    };
+    let one = run("1");
+    assert!(text(&one).lines().count() == 5, "{}", text(&one));
+    assert_eq!(text(&one), text(&run("3")));
+}

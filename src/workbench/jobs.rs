@@ -1,16 +1,37 @@
 //! Jobs: the long-running work a command starts (collecting runs, learning tasks, evaluating
 //! the methods, driving the current episode) and how [`Workbench::advance`] steps it in bounded
 //! slices. Each job is a plain value ([`Job`]) holding exactly the progress made so far, so a
-//! job can be paused between any two budget units; `stop` marks a collect or learn job to end
-//! after its current run or task, and ends the other jobs at once.
+//! job can be paused between any two budget units.
+//!
+//! # Collecting
+//!
+//! By default a collect job drives its runs in the background on the worker pool
+//! ([`super::collect_pool`]) and each `advance` commits the finished runs strictly in plan order,
+//! a run costing its control steps in budget units: `advance(budget)` waits for the runs it
+//! commits, so what it commits does not depend on timing, while `advance_for` waits at most
+//! until its deadline. With [`Workbench::set_parallel_collect`]`(false)` (and always when the
+//! workbench itself runs on a rayon worker thread, where waiting for the pool could deadlock)
+//! the runs are driven one at a time inside the slices instead. Both give the same stream and
+//! events, bit for bit.
+//!
+//! # Stop
+//!
+//! `stop` ends a collect job at once, at the next consistent point: the runs already committed
+//! stay, and so do the runs already finished in plan order right after them (committed by
+//! `stop`, with their events); everything else (runs in progress, finished runs behind an
+//! unfinished one, runs not started) is abandoned and cancelled, never entering the stream. The
+//! stream is always a prefix of the plan, so a later `collect` continues to the same final
+//! stream as an uninterrupted one. `stop` marks a learn job to end after its current task, and
+//! ends the other jobs at once.
 
+use super::collect_pool::{CollectPool, CollectRun, Outcome};
 use super::{Count, Event, MethodEvaluation, Result, Workbench, invalid};
-use crate::control::Controller;
 use crate::episode::{Episode, EpisodeMetrics};
 use crate::learn::experiment::{closed_loop_record, policy_controller, push_test, test_row, validate};
 use crate::learn::metrics;
 use crate::learn::policy_controller::PolicyController;
-use crate::learn::tasks::{RunSpec, episode_samples, run_episode_spec};
+use crate::learn::tasks::{RunSpec, episode_samples};
+use std::time::Instant;
 
 /// A closed-loop test of one learner's policy in progress.
 pub(super) struct TestRun {
@@ -26,18 +47,20 @@ pub(super) enum LearnPhase {
     Test(usize, Option<Box<TestRun>>),
 }
 
-pub(super) struct CollectRun {
-    pub(super) spec: RunSpec,
-    pub(super) episode: Episode,
-    mpc: Box<dyn Controller>,
+/// How a collect job drives its runs.
+pub(super) enum Collecting {
+    /// In the UI slices, one run at a time (the run being driven, if any).
+    Serial(Option<Box<CollectRun>>),
+    /// In the background on the worker pool; the job commits finished runs in plan order.
+    Pool(Box<CollectPool>),
 }
 
 pub(super) enum Job {
+    /// Collect the next `total` planned runs; `done` of them are committed to the stream.
     Collect {
         done: usize,
         total: usize,
-        current: Option<Box<CollectRun>>,
-        stop: bool,
+        runs: Collecting,
     },
     Learn {
         done: usize,
@@ -81,7 +104,14 @@ impl Workbench {
             }
             Count::N(n) => n,
         };
-        self.job = Some(Job::Collect { done: 0, total, current: None, stop: false });
+        let runs = if self.parallel_collect && rayon::current_thread_index().is_none() {
+            let first = self.stream.runs.len();
+            let runs = self.plan[first..first + total].to_vec();
+            Collecting::Pool(Box::new(CollectPool::spawn(&self.world, runs)))
+        } else {
+            Collecting::Serial(None)
+        };
+        self.job = Some(Job::Collect { done: 0, total, runs });
         Ok(())
     }
 
@@ -129,13 +159,103 @@ impl Workbench {
                 self.push_tick(done);
             }
             Some(Job::Evaluate { .. }) => self.events.push(Event::Stopped { what: "evaluate".into() }),
-            Some(Job::Collect { done, total, current, .. }) => {
-                self.job = Some(Job::Collect { done, total, current, stop: true });
-            }
+            Some(Job::Collect { done, total, runs }) => self.stop_collect(done, total, runs),
             Some(Job::Learn { done, total, task, phase, .. }) => {
                 self.job = Some(Job::Learn { done, total, task, phase, stop: true });
             }
         }
+    }
+
+    /// `stop` of a collect job (see the module docs): commit the runs finished in plan order
+    /// after the committed ones, abandon the rest (dropping the pool cancels its workers).
+    fn stop_collect(&mut self, mut done: usize, total: usize, runs: Collecting) {
+        if let Collecting::Pool(mut pool) = runs {
+            while done < total {
+                let Some(outcome) = pool.try_take(done) else { break };
+                if self.commit_run(outcome).is_none() {
+                    return;
+                }
+                done += 1;
+            }
+        }
+        if done < total {
+            self.events.push(Event::Stopped { what: format!("collect after {done} runs") });
+        }
+    }
+
+    /// Hand a driven run (the next in plan order) to the stream; its cost in budget units, or
+    /// `None` when it failed the job.
+    fn commit_run(&mut self, outcome: Outcome) -> Option<usize> {
+        match outcome {
+            Ok((result, steps)) => {
+                let spec = self.plan[self.stream.runs.len()].clone();
+                self.finish_run(spec, result);
+                Some(steps)
+            }
+            Err(e) => {
+                self.fail_job(e);
+                None
+            }
+        }
+    }
+
+    /// A collect slice driving the next run in the slice itself (serial collection).
+    fn step_collect_serial(
+        &mut self,
+        done: usize,
+        total: usize,
+        current: Option<Box<CollectRun>>,
+        budget: usize,
+    ) -> (Option<Job>, usize) {
+        let serial = |done, current| Some(Job::Collect { done, total, runs: Collecting::Serial(current) });
+        let mut run = match current {
+            Some(r) => r,
+            None if done >= total => return (None, 0),
+            None => match CollectRun::start(&self.world, self.plan[self.stream.runs.len()].clone()) {
+                Ok(Ok(run)) => Box::new(run),
+                Ok(Err((spec, e))) => {
+                    self.finish_run(spec, Err(e));
+                    return (serial(done + 1, None), 1);
+                }
+                Err(e) => return self.fail_job(e),
+            },
+        };
+        let mut used = 0;
+        while used < budget && !run.episode.is_done() {
+            run.step();
+            used += 1;
+        }
+        if run.episode.is_done() {
+            let result = episode_samples(&self.world, &run.episode);
+            self.finish_run(run.spec, result);
+            (serial(done + 1, None), used.max(1))
+        } else {
+            (serial(done, Some(run)), used.max(1))
+        }
+    }
+
+    /// A collect slice on the pool: commit finished runs in plan order until `budget` units
+    /// are committed, waiting for each (until `deadline`, if any; when it passes, the slice
+    /// ends using its whole budget).
+    fn step_collect_pool(
+        &mut self,
+        mut done: usize,
+        total: usize,
+        mut pool: Box<CollectPool>,
+        budget: usize,
+        deadline: Option<Instant>,
+    ) -> (Option<Job>, usize) {
+        let mut used = 0;
+        while done < total && used < budget {
+            let Some(outcome) = pool.take(done, deadline) else {
+                return (Some(Job::Collect { done, total, runs: Collecting::Pool(pool) }), budget.max(1));
+            };
+            let Some(steps) = self.commit_run(outcome) else { return (None, 1) };
+            used += steps;
+            done += 1;
+        }
+        let job = (done < total).then_some(Job::Collect { done, total, runs: Collecting::Pool(pool) });
+        (job, used.max(1))
     }
 
     fn push_tick(&mut self, steps: usize) {
@@ -197,7 +317,13 @@ impl Workbench {
     }
 
     /// Advance a job by up to `budget` units; returns the job if unfinished and the units used.
-    pub(super) fn step_job(&mut self, job: Job, budget: usize) -> (Option<Job>, usize) {
+    /// Only a collect job on the pool waits (for its runs, until `deadline` when given).
+    pub(super) fn step_job(
+        &mut self,
+        job: Job,
+        budget: usize,
+        deadline: Option<Instant>,
+    ) -> (Option<Job>, usize) {
         match job {
             Job::Drive { remaining, mut done } => {
                 let Some(e) = self.episode.as_mut() else { return (None, 1) };
@@ -226,48 +352,11 @@ impl Workbench {
                     (Some(Job::Drive { remaining, done }), used.max(1))
                 }
             }
-            Job::Collect { mut done, total, current, stop } => {
-                let mut run = match current {
-                    Some(r) => r,
-                    None => {
-                        if done >= total || stop {
-                            if stop && done < total {
-                                self.events
-                                    .push(Event::Stopped { what: format!("collect after {done} runs") });
-                            }
-                            return (None, 0);
-                        }
-                        let spec = self.plan[self.stream.runs.len()].clone();
-                        match self.world.episode(run_episode_spec(&spec)) {
-                            Ok(episode) => {
-                                let mut mpc = match self.world.baseline("mpc") {
-                                    Ok(m) => m,
-                                    Err(e) => return self.fail_job(e),
-                                };
-                                mpc.reset();
-                                Box::new(CollectRun { spec, episode, mpc })
-                            }
-                            Err(e) => {
-                                self.finish_run(spec, Err(e));
-                                done += 1;
-                                return (Some(Job::Collect { done, total, current: None, stop }), 1);
-                            }
-                        }
-                    }
-                };
-                let mut used = 0;
-                while used < budget && !run.episode.is_done() {
-                    run.episode.step(run.mpc.as_mut());
-                    used += 1;
-                }
-                if run.episode.is_done() {
-                    let result = episode_samples(&self.world, &run.episode);
-                    self.finish_run(run.spec, result);
-                    done += 1;
-                    (Some(Job::Collect { done, total, current: None, stop }), used.max(1))
-                } else {
-                    (Some(Job::Collect { done, total, current: Some(run), stop }), used.max(1))
-                }
+            Job::Collect { done, total, runs: Collecting::Serial(current) } => {
+                self.step_collect_serial(done, total, current, budget)
+            }
+            Job::Collect { done, total, runs: Collecting::Pool(pool) } => {
+                self.step_collect_pool(done, total, pool, budget, deadline)
             }
             Job::Learn { done, total, task, phase, stop } => match phase {
                 LearnPhase::Train(i) => {

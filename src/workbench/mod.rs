@@ -13,6 +13,11 @@
 //! minibatch step, one control step of an episode, or the test error of one task. Results do
 //! not depend on how the work was sliced.
 //!
+//! `collect` drives its runs in the background on the worker pool (rayon, as `lpt collect`)
+//! and commits them to the stream strictly in plan order, so the stream and the events are
+//! those of serial collection bit for bit, whatever the timing and the thread count; `stop`
+//! keeps the runs finished in plan order and cancels the rest (details in `jobs`).
+//!
 //! While a job runs only `method`, `controller` and `stop` are accepted; anything else is
 //! refused as [`WorkbenchError::Busy`].
 //!
@@ -25,7 +30,8 @@
 //!
 //! This file holds the state ([`Workbench`]), its construction, [`Workbench::apply`] and the
 //! `advance` loop. The rest is split by concept, each an `impl Workbench` block next to its
-//! types: `jobs` (the job types and how each is stepped), `current_episode` (the hand-driven
+//! types: `jobs` (the job types and how each is stepped; `collect_pool` the background workers
+//! of a collect job), `current_episode` (the hand-driven
 //! episode and choosing its controller), `overlay` (baseline runs for display), `queries`
 //! (read-only getters for a UI), `checks` (metric values and `assert`), `snapshot` (snapshot,
 //! save and load, over the file format in [`save`]). The command language is in [`command`]
@@ -33,6 +39,7 @@
 
 pub mod assert;
 mod checks;
+mod collect_pool;
 pub mod command;
 mod current_episode;
 pub mod event;
@@ -109,6 +116,8 @@ pub struct Workbench {
     events: Vec<Event>,
     overlays_enabled: bool,
     overlays: Vec<Overlay>,
+    /// `collect` drives its runs on the worker pool (else one at a time in the slices).
+    parallel_collect: bool,
     /// The training states of the tasks learned (derived, not saved: rebuilt on load).
     coverage: CoverageIndex,
 }
@@ -142,6 +151,7 @@ impl Workbench {
             events: Vec::new(),
             overlays_enabled: false,
             overlays: Vec::new(),
+            parallel_collect: true,
             coverage: CoverageIndex::new(FeatureScaling::from_config(&world.scenario.learner)),
             world,
         })
@@ -214,14 +224,32 @@ impl Workbench {
         self.run_until_idle()
     }
 
+    /// Whether `collect` drives its runs on the worker pool (the default) or one at a time in
+    /// the `advance` slices; the stream and the events are the same either way. Takes effect at
+    /// the next `collect`.
+    pub fn set_parallel_collect(&mut self, on: bool) {
+        self.parallel_collect = on;
+    }
+
+    /// See [`set_parallel_collect`](Self::set_parallel_collect).
+    pub fn parallel_collect(&self) -> bool {
+        self.parallel_collect
+    }
+
     /// Advance running work by up to `budget` units (at least one unit of progress is made when
     /// work is running). Also drives display overlays with budget left over. Returns `true`
-    /// when no job is running.
+    /// when no job is running. A collect job on the pool waits here for the runs it commits
+    /// (a run counts its control steps), so what a call does never depends on timing.
     pub fn advance(&mut self, budget: usize) -> bool {
+        self.advance_within(budget, None)
+    }
+
+    /// `advance`, with waiting for background work bounded by `deadline`.
+    fn advance_within(&mut self, budget: usize, deadline: Option<std::time::Instant>) -> bool {
         let mut left = budget.max(1);
         while left > 0 {
             let Some(job) = self.job.take() else { break };
-            let (job, used) = self.step_job(job, left);
+            let (job, used) = self.step_job(job, left, deadline);
             self.job = job;
             left = left.saturating_sub(used);
         }
@@ -233,12 +261,14 @@ impl Workbench {
 
     /// Advance in small slices until `max` has passed or the work is done (for a UI frame: budget
     /// units differ in cost, e.g. an MPC control step against a training step). The wall clock
-    /// only decides where the work pauses, never what it computes. Returns `true` when idle.
+    /// only decides where the work pauses, never what it computes. While the pool collects,
+    /// this sleeps on its results (committing each as it arrives in plan order) rather than
+    /// spinning, leaving the cores to the workers. Returns `true` when idle.
     pub fn advance_for(&mut self, max: std::time::Duration) -> bool {
-        let t0 = std::time::Instant::now();
+        let deadline = std::time::Instant::now() + max;
         loop {
-            let idle = self.advance(16);
-            if idle || t0.elapsed() >= max {
+            let idle = self.advance_within(16, Some(deadline));
+            if idle || std::time::Instant::now() >= deadline {
                 return idle;
             }
         }

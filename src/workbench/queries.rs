@@ -3,7 +3,7 @@
 //! the current episode (with the states a policy sees and their coverage), the overlays,
 //! what is running ([`Activity`]) and the event log.
 
-use super::jobs::{Job, LearnPhase};
+use super::jobs::{Collecting, Job, LearnPhase};
 use super::{Event, MethodEvaluation, Overlay, Workbench};
 use crate::episode::{Episode, EpisodeMetrics, TraceRow};
 use crate::learn::coverage::Coverage;
@@ -70,11 +70,16 @@ impl Workbench {
     pub fn runs(&self) -> &[RunRecord] {
         &self.stream.runs
     }
-    /// Every planned run with its status.
+    /// Every planned run with its status (`Collecting`: being driven in the slices, or claimed
+    /// by a pool worker and not received yet).
     pub fn run_statuses(&self) -> Vec<(&RunSpec, RunStatus)> {
-        let collecting = match &self.job {
-            Some(Job::Collect { current: Some(c), .. }) => Some(c.spec.id),
-            _ => None,
+        let committed = self.stream.runs.len();
+        let collecting: Vec<usize> = match &self.job {
+            Some(Job::Collect { runs: Collecting::Serial(Some(c)), .. }) => vec![c.spec.id],
+            Some(Job::Collect { done, runs: Collecting::Pool(pool), .. }) => {
+                pool.in_flight(*done).map(|i| committed + i - done).collect()
+            }
+            _ => Vec::new(),
         };
         self.plan
             .iter()
@@ -86,7 +91,7 @@ impl Workbench {
                         RunStatus::Kept { task, samples: t.train.len() + t.test.len() }
                     }
                     Some(r) => RunStatus::Dropped { reason: r.reason.clone().unwrap_or_default() },
-                    None if collecting == Some(spec.id) => RunStatus::Collecting,
+                    None if collecting.contains(&spec.id) => RunStatus::Collecting,
                     None => RunStatus::Planned,
                 };
                 (spec, status)
@@ -227,17 +232,19 @@ impl Workbench {
     pub fn activity(&self) -> Option<Activity> {
         let n_tasks = self.stream.tasks.len();
         Some(match self.job.as_ref()? {
-            Job::Collect { done, total, current, .. } => {
+            Job::Collect { done, total, runs } => {
                 let run = self.stream.runs.len();
-                let what = current.as_ref().map_or(String::new(), |c| {
-                    format!(
+                let what = match runs {
+                    Collecting::Serial(None) => String::new(),
+                    Collecting::Serial(Some(c)) => format!(
                         " {}@{} {} t={:.1} s",
                         c.spec.section,
                         c.spec.speed,
                         c.spec.profile,
                         c.episode.time()
-                    )
-                });
+                    ),
+                    Collecting::Pool(pool) => format!(" on {} threads", pool.threads()),
+                };
                 Activity {
                     label: format!("collecting run {}/{}{what}", run + 1, self.plan.len()),
                     done: *done,
