@@ -118,7 +118,7 @@ impl Road {
         validate_step(sample_step)
             .and_then(|()| validate_waypoints(waypoints))
             .map_err(|(field, msg)| format!("{field}: {msg}"))?;
-        Road::build(waypoints, sample_step)
+        Road::build(waypoints, sample_step).map_err(|m| format!("road.waypoints: {m}"))
     }
 
     /// Spline the (validated) waypoints and tabulate them by arc length.
@@ -315,14 +315,26 @@ fn validate_step(step: f64) -> Result<(), (String, String)> {
     }
 }
 
-/// At least 4 waypoints, all finite, none repeating its predecessor (closer than 1 um).
-fn validate_waypoints(w: &[[f64; 2]]) -> Result<(), (String, String)> {
+/// Largest waypoint coordinate magnitude, m (a road within 1000 km of the origin).
+pub const MAX_COORDINATE: f64 = 1e6;
+/// Most rows of the arc-length table (the road length over `sample_step`).
+pub const MAX_TABLE_ROWS: f64 = 2e6;
+
+/// At least 4 waypoints, all finite and within [`MAX_COORDINATE`] of the origin, none
+/// repeating its predecessor (closer than 1 um).
+pub fn validate_waypoints(w: &[[f64; 2]]) -> Result<(), (String, String)> {
     if w.len() < 4 {
         return Err(("road.waypoints".into(), format!("needs at least 4 waypoints, got {}", w.len())));
     }
     for (i, p) in w.iter().enumerate() {
         if !(p[0].is_finite() && p[1].is_finite()) {
             return Err((format!("road.waypoints[{i}]"), "must be finite".into()));
+        }
+        if p[0].abs() > MAX_COORDINATE || p[1].abs() > MAX_COORDINATE {
+            return Err((
+                format!("road.waypoints[{i}]"),
+                format!("[{:e}, {:e}] is farther than {MAX_COORDINATE:e} m from the origin", p[0], p[1]),
+            ));
         }
         if i > 0 && dist(w[i - 1], *p) <= 1e-6 {
             return Err((format!("road.waypoints[{i}]"), "repeats the previous waypoint".into()));
@@ -485,6 +497,12 @@ impl Spline {
     fn tabulate(&self, step: f64) -> Result<Vec<RoadSample>, String> {
         let seg_len: Vec<f64> = self.segments.iter().map(|g| g.arc_length(g.h)).collect();
         let total: f64 = seg_len.iter().sum();
+        if !(total.is_finite() && total / step <= MAX_TABLE_ROWS) {
+            return Err(format!(
+                "a road of {total:.6e} m sampled every {step} m needs more than \
+                 {MAX_TABLE_ROWS:e} table rows; shorten the road or raise road.sample_step"
+            ));
+        }
         let mut rows: Vec<RoadSample> = Vec::with_capacity((total / step) as usize + 2);
         let (mut seg, mut seg_start, mut u) = (0, 0.0, 0.0);
         let mut k = 0usize;
@@ -509,7 +527,7 @@ impl Spline {
             }
             if !(row.x.is_finite() && row.y.is_finite() && row.curvature.is_finite()) {
                 return Err(format!(
-                    "road.waypoints: the spline has a cusp near s = {s:.3} m \
+                    "the spline has a cusp near s = {s:.3} m \
                      (segment {seg}); spread the waypoints out"
                 ));
             }

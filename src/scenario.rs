@@ -455,16 +455,14 @@ impl Scenario {
     pub fn validate(&self) -> Result<(), (String, String)> {
         let mut c = Checker::default();
         let r = &self.road;
-        c.check(r.waypoints.len() >= 4, "road.waypoints", "needs at least 4 waypoints");
-        for (i, w) in r.waypoints.iter().enumerate() {
-            c.check(w[0].is_finite() && w[1].is_finite(), &format!("road.waypoints[{i}]"), "must be finite");
-            if i > 0 {
-                let p = r.waypoints[i - 1];
-                let d = ((w[0] - p[0]).powi(2) + (w[1] - p[1]).powi(2)).sqrt();
-                c.check(d > 1e-6, &format!("road.waypoints[{i}]"), "repeats the previous waypoint");
-            }
-        }
         c.range(r.sample_step, 0.001, 10.0, "road.sample_step");
+        // The road itself: waypoints (finite, bounded, no repeats), a finite spline and
+        // arc-length table of bounded size, sections inside it.
+        if c.first.is_none()
+            && let Err((field, message)) = crate::road::Road::from_config(r)
+        {
+            c.fail(&field, &message);
+        }
         c.check(!r.sections.is_empty(), "road.sections", "needs at least one section");
         for (i, s) in r.sections.iter().enumerate() {
             c.check(!s.name.is_empty(), &format!("road.sections[{i}].name"), "must not be empty");
@@ -689,9 +687,15 @@ fn locate_field(text: &str, field: &str) -> (usize, usize) {
         }
         if n == have.len() { n } else { 0 }
     };
+    // Open brackets of a multi-line value: its continuation lines are not table headers.
+    let mut value_depth = 0usize;
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
         let indent = raw.len() - raw.trim_start().len();
+        if value_depth > 0 {
+            value_depth = bracket_depth(line, value_depth);
+            continue;
+        }
         if line.starts_with("[[") {
             let name = line.trim_start_matches('[').split(']').next().unwrap_or("").trim().to_string();
             let count = array_counts.entry(name.clone()).or_insert(0);
@@ -717,20 +721,107 @@ fn locate_field(text: &str, field: &str) -> (usize, usize) {
             if key.is_empty() || key.starts_with('#') {
                 continue;
             }
+            value_depth = bracket_depth(line.split_once('=').map_or("", |kv| kv.1), 0);
             let mut have = table.clone();
             have.extend(path_segments(key));
             let s = score(&have);
             if s > best.0 {
                 best = (s, (i + 1, indent + 1));
+                // `key = [ ... ]` holding the wanted element `key[j]`: point at the element.
+                let element = want.get(have.len() - 1).and_then(|w| array_index(w));
+                if s == have.len()
+                    && let Some(j) = element
+                    && let Some(at) = locate_array_element(text, i, j)
+                {
+                    best = (s + 1, at);
+                }
             }
         }
     }
     best.1
 }
 
+/// Bracket depth after `line`, starting from `depth` (strings and comments skipped).
+fn bracket_depth(line: &str, mut depth: usize) -> usize {
+    let mut in_string = false;
+    for ch in line.chars() {
+        match ch {
+            '"' => in_string = !in_string,
+            '#' if !in_string => break,
+            '[' if !in_string => depth += 1,
+            ']' if !in_string => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    depth
+}
+
+/// The index of a path segment such as `waypoints[3]`.
+fn array_index(seg: &str) -> Option<usize> {
+    seg.split_once('[')?.1.strip_suffix(']')?.parse().ok()
+}
+
+/// 1-based line and column of element `index` of the inline array that is the value of the
+/// `key = [...]` on 0-based line `line` (which may span lines, nest arrays and hold comments
+/// and strings); `None` when there are fewer elements.
+fn locate_array_element(text: &str, line: usize, index: usize) -> Option<(usize, usize)> {
+    let start: usize = text.split_inclusive('\n').take(line).map(str::len).sum();
+    let rest = &text[start..];
+    let open = rest.find('=')? + rest[rest.find('=')?..].find('[')?;
+    let (mut depth, mut element, mut in_string, mut in_comment) = (0usize, 0usize, false, false);
+    let mut waiting = false; // at depth 1, before the next element's first character
+    for (off, ch) in rest[open..].char_indices() {
+        if in_comment {
+            in_comment = ch != '\n';
+            continue;
+        }
+        if in_string {
+            in_string = ch != '"';
+            continue;
+        }
+        if waiting && !ch.is_whitespace() && ch != ',' && ch != '#' && ch != ']' {
+            if element == index {
+                return Some(line_col(text, start + open + off));
+            }
+            waiting = false;
+        }
+        match ch {
+            '#' => in_comment = true,
+            '"' => in_string = true,
+            '[' => {
+                depth += 1;
+                waiting |= depth == 1;
+            }
+            ']' if depth == 1 => return None,
+            ']' => depth -= 1,
+            ',' if depth == 1 => {
+                element += 1;
+                waiting = true;
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An element of an inline array is located at its first character, across lines,
+    /// nested arrays, comments and strings with commas.
+    #[test]
+    fn array_elements_are_located() {
+        let text =
+            "[a]\nw = [\n  [0.0, 1.0], # one, two\n  [2.0,\n 3.0], [4.0, 5.0]]\np = [\"x,y\", \"z\"]\n";
+        assert_eq!(locate_array_element(text, 1, 0), Some((3, 3)));
+        assert_eq!(locate_array_element(text, 1, 1), Some((4, 3)));
+        assert_eq!(locate_array_element(text, 1, 2), Some((5, 8)));
+        assert_eq!(locate_array_element(text, 1, 3), None);
+        assert_eq!(locate_array_element(text, 5, 1), Some((6, 13)));
+        assert_eq!(locate_field(text, "a.w[2]"), (5, 8));
+        assert_eq!(locate_field(text, "a.p[1]"), (6, 13));
+    }
 
     /// The excitation table is optional (absent = the strict protocol), range-checked, and its
     /// errors are located like any other field's.
