@@ -57,7 +57,7 @@ fn main() {
     let t = Instant::now();
     let back = Workbench::load_file(&path).unwrap();
     let load_s = t.elapsed().as_secs_f64();
-    assert!(back.snapshot_json() == wb.snapshot_json());
+    assert!(back.snapshot_bytes() == wb.snapshot_bytes());
     println!(
         "save {:.1} ms, load {:.1} ms (re-simulating 800 episode steps), {size} bytes",
         save_s * 1e3,

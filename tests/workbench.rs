@@ -3,7 +3,7 @@
 
 use lpt::learn::experiment::run_method;
 use lpt::scenario::{QUICK_TOML, Scenario};
-use lpt::workbench::{Command, Count, Event, Workbench, WorkbenchError};
+use lpt::workbench::{Command, Count, Event, Workbench, WorkbenchError, save};
 use lpt::world::World;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -158,7 +158,7 @@ fn in_process_load_and_continue_matches_experiment_bit_for_bit() {
         "episode re-simulated to its step"
     );
     exec(&mut resumed, &["learn all", "tick 100", "evaluate"]);
-    assert!(resumed.snapshot_json() == wb.snapshot_json());
+    assert!(resumed.snapshot_bytes() == wb.snapshot_bytes());
 
     // The same numbers as `lpt experiment`'s protocol.
     let w = world();
@@ -208,7 +208,7 @@ fn results_do_not_depend_on_slicing() {
     };
     let fine = drive(1);
     let coarse = drive(1 << 30);
-    assert!(fine.snapshot_json() == coarse.snapshot_json());
+    assert!(fine.snapshot_bytes() == coarse.snapshot_bytes());
     assert_eq!(fine.events(), coarse.events());
     assert_eq!(fine.episode_trace().len(), 120);
 }
@@ -227,27 +227,34 @@ fn damaged_saves_are_refused_and_nothing_changes() {
     let mut flipped = bytes.clone();
     let mid = nl + 1 + payload.len() / 2;
     flipped[mid] ^= 0x01;
-    let header_v2 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 1 ", " 2 ", 1);
-    let mut v2 = header_v2.into_bytes();
-    v2.extend_from_slice(&bytes[nl..]);
-    // A valid header over a payload that does not describe a consistent workbench.
-    let text_payload = String::from_utf8(payload.to_vec()).unwrap();
-    let lying = text_payload.replacen("\"learned\":1,\"method\"", "\"learned\":3,\"method\"", 1);
-    assert_ne!(lying, text_payload);
+    let header_v3 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 2 ", " 3 ", 1);
+    let mut v3 = header_v3.into_bytes();
+    v3.extend_from_slice(&bytes[nl..]);
+    // A save as lpt wrote it before compact saves: version 1, a JSON payload.
+    let json = br#"{"scenario":{},"learned":1}"#;
+    let mut v1 = format!("lpt-workbench-save 1 {} {:016x}\n", json.len(), save::fnv1a64(json)).into_bytes();
+    v1.extend_from_slice(json);
+    // A valid file whose snapshot does not describe a consistent workbench.
+    let mut lying = save::read(&good).unwrap();
+    lying.learned = 3;
+    // A valid header over a compressed stream cut short.
+    let cut = save::encode(&payload[..payload.len() / 2]);
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("truncated.json", bytes[..bytes.len() - 100].to_vec(), "truncated"),
         ("cut-header.json", bytes[..10].to_vec(), "not an lpt workbench save"),
         ("empty.json", Vec::new(), "empty file"),
         ("flipped.json", flipped, "checksum"),
-        ("v2.json", v2, "version 2 is not supported"),
-        ("lying.json", lpt::workbench::save::encode(lying.as_bytes()), "inconsistent"),
+        ("v3.json", v3, "version 3 is not supported"),
+        ("v1.json", v1, "a version-1 save, written by an older lpt"),
+        ("lying.json", save::to_bytes(&lying).unwrap(), "inconsistent"),
+        ("cut-stream.json", cut, "truncated compressed payload"),
         ("plain.json", payload.to_vec(), "not an lpt workbench save"),
     ];
     for (name, content, _) in &cases {
         std::fs::write(dir.join(name), content).unwrap();
     }
     let before_files = files(&dir);
-    let before_state = wb.snapshot_json();
+    let before_state = wb.snapshot_bytes();
     let before_events = wb.events().len();
     for (name, _, want) in &cases {
         let path = dir.join(name);
@@ -255,7 +262,7 @@ fn damaged_saves_are_refused_and_nothing_changes() {
         assert!(matches!(err, WorkbenchError::Load(_)), "{name}: {err}");
         let msg = err.to_string();
         assert!(msg.contains(want) && msg.contains(name), "{name}: {msg}");
-        assert!(wb.snapshot_json() == before_state, "{name}: the workbench changed");
+        assert!(wb.snapshot_bytes() == before_state, "{name}: the workbench changed");
     }
     let missing = wb.apply(Command::Load(dir.join("nope.json").display().to_string())).unwrap_err();
     assert!(missing.to_string().contains("nope.json: cannot read"), "{missing}");

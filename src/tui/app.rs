@@ -217,7 +217,7 @@ mod tests {
         for line in ["collect 1", "collect 1", "learn 1", "method agem", "evaluate", "controller naive"] {
             scripted.execute(Command::parse(line).unwrap().unwrap()).unwrap();
         }
-        assert_eq!(app.wb.snapshot_json(), scripted.snapshot_json());
+        assert_eq!(app.wb.snapshot_bytes(), scripted.snapshot_bytes());
         assert_eq!(app.wb.learned(), 1);
         assert_eq!(app.wb.controller(), "naive");
     }

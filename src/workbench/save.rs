@@ -1,17 +1,28 @@
 //! Save files: a versioned, checksummed snapshot of the whole workbench.
 //!
-//! # Format
+//! # Format (version 2)
 //!
 //! ```text
-//! lpt-workbench-save <VERSION> <LEN> <FNV1A64>\n
-//! <payload: LEN bytes of JSON>
+//! lpt-workbench-save 2 <LEN> <FNV1A64>\n
+//! <payload: LEN bytes, a zlib stream (RFC 1950) of the MessagePack document of a Snapshot>
 //! ```
 //!
 //! The first line is ASCII: the format tag, the version number ([`VERSION`]), the payload length
-//! in bytes and the FNV-1a 64-bit hash of the payload as 16 lower-case hex digits. The payload
-//! is the JSON of a [`Snapshot`] (serde_json with `float_roundtrip`: every float comes back bit
-//! for bit). A file whose tag, version, length or checksum does not match is refused before
-//! any of it is used.
+//! in bytes and the FNV-1a 64-bit hash of the payload (the bytes on disk, i.e. compressed) as 16
+//! lower-case hex digits. A file whose tag, version, length or checksum does not match is
+//! refused before any of it is decompressed or decoded; so is a zlib stream that is corrupt,
+//! truncated (no end of stream) or followed by other bytes.
+//!
+//! The payload decompresses to the MessagePack (rmp-serde, structs as maps with field names,
+//! enums as serde names them) of a [`Snapshot`]; every float is stored as its 8 IEEE-754 bytes,
+//! so each one, infinities, NaN payloads and subnormals included, comes back bit for bit. The
+//! task stream, the bulk of a save, is stored by the save-only adapter [`stream`]: the runs
+//! and the tasks' headers as they are, and all samples in one byte-shuffled block (layout in
+//! that module), which deflate compresses far better than the floats one by one. The
+//! compression level is [`LEVEL`]; the same snapshot always gives the same bytes.
+//!
+//! Version 1 (the JSON payload of lpt before compact saves) is refused with a message saying
+//! so; re-create such a save with the script that wrote it.
 //!
 //! Writes are atomic: the bytes go to a temporary file in the destination folder, which is
 //! flushed to disk (fsync) and renamed over the destination; a failed write removes the
@@ -25,14 +36,21 @@ use crate::learn::learner::Learner;
 use crate::learn::strategy::Method;
 use crate::learn::tasks::TaskStream;
 use crate::scenario::Scenario;
+use flate2::{Compression, Decompress, FlushDecompress, Status};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+pub mod stream;
+
 /// The format tag opening every save.
 pub const TAG: &str = "lpt-workbench-save";
-/// The snapshot layout version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The format version this build writes and reads.
+pub const VERSION: u32 = 2;
+/// The zlib compression level of the payload (0-9). Level 1 (deflate's fast, greedy matching):
+/// on the paper stream it writes 9.2 MB in about 0.1 s, where level 6 gains 0.6 MB (the sample
+/// block's noisy low bytes barely compress at any level) for six times the time.
+pub const LEVEL: u32 = 1;
 
 /// The current episode as saved: enough to re-simulate it deterministically.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -51,7 +69,9 @@ pub struct EpisodeSnapshot {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Snapshot {
     pub scenario: Scenario,
-    /// Runs collected so far (a prefix of the plan) and the tasks kept from them.
+    /// Runs collected so far (a prefix of the plan) and the tasks kept from them (stored with
+    /// its samples in one block, see [`stream`]).
+    #[serde(with = "stream")]
     pub stream: TaskStream,
     /// One learner per method of `scenario.learner.methods`: weights, Adam state, memory with
     /// its decision log, RNG states, counters.
@@ -97,6 +117,12 @@ pub fn decode(bytes: &[u8]) -> Result<&[u8], String> {
         return Err(format!("corrupt header `{header}`"));
     }
     let version: u32 = fields[1].parse().map_err(|_| format!("corrupt header `{header}` (version)"))?;
+    if version == 1 {
+        return Err(format!(
+            "a version-1 save, written by an older lpt; this lpt reads version {VERSION} only \
+             (re-create it with the script or commands that wrote it)"
+        ));
+    }
     if version != VERSION {
         return Err(format!(
             "save format version {version} is not supported (this lpt reads version {VERSION})"
@@ -166,18 +192,69 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     })
 }
 
-/// Serialise a snapshot to the payload.
-pub fn payload(snapshot: &impl Serialize) -> Vec<u8> {
-    serde_json::to_vec(snapshot).expect("a snapshot serialises")
+/// The snapshot's document: its MessagePack, uncompressed (deterministic: equal snapshots
+/// give equal bytes).
+pub fn document(snapshot: &Snapshot) -> Result<Vec<u8>, String> {
+    rmp_serde::to_vec_named(snapshot).map_err(|e| format!("cannot encode the snapshot: {e}"))
+}
+
+/// The payload of a save: the document, zlib-compressed at [`LEVEL`].
+pub fn payload(snapshot: &Snapshot) -> Result<Vec<u8>, String> {
+    let doc = document(snapshot)?;
+    let mut z = flate2::write::ZlibEncoder::new(Vec::with_capacity(doc.len() / 3), Compression::new(LEVEL));
+    z.write_all(&doc).and_then(|()| z.finish()).map_err(|e| format!("cannot compress the snapshot: {e}"))
+}
+
+/// The full file contents of a save of `snapshot`.
+pub fn to_bytes(snapshot: &Snapshot) -> Result<Vec<u8>, String> {
+    Ok(encode(&payload(snapshot)?))
+}
+
+/// Decompress a payload: exactly one complete zlib stream.
+pub fn inflate(payload: &[u8]) -> Result<Vec<u8>, String> {
+    let mut z = Decompress::new(true);
+    let mut out = Vec::with_capacity(payload.len().saturating_mul(3).max(1024));
+    loop {
+        if out.len() == out.capacity() {
+            out.reserve(out.len());
+        }
+        let consumed = usize::try_from(z.total_in()).unwrap_or(usize::MAX).min(payload.len());
+        let produced = out.len();
+        let status = z
+            .decompress_vec(&payload[consumed..], &mut out, FlushDecompress::None)
+            .map_err(|e| format!("corrupt compressed payload ({e})"))?;
+        let consumed_now = usize::try_from(z.total_in()).unwrap_or(usize::MAX);
+        match status {
+            Status::StreamEnd if consumed_now == payload.len() => return Ok(out),
+            Status::StreamEnd => {
+                return Err(format!(
+                    "corrupt: {} bytes after the compressed stream",
+                    payload.len().saturating_sub(consumed_now)
+                ));
+            }
+            Status::Ok | Status::BufError => {
+                // No progress with room left in the output: the input ended mid-stream.
+                if consumed_now == consumed && out.len() == produced && out.len() < out.capacity() {
+                    return Err("truncated compressed payload (the stream does not end)".into());
+                }
+            }
+        }
+    }
+}
+
+/// Decode the file contents of a save (header, checksum, decompression, document). Errors
+/// say what is wrong (not the file name).
+pub fn from_bytes(bytes: &[u8]) -> Result<Snapshot, String> {
+    let doc = inflate(decode(bytes)?)?;
+    let de = &mut rmp_serde::Deserializer::from_read_ref(&doc);
+    serde_path_to_error::deserialize(de)
+        .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))
 }
 
 /// Read and check a save file; errors name the file.
 pub fn read(path: &Path) -> Result<Snapshot, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let payload = decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
-    let de = &mut serde_json::Deserializer::from_slice(payload);
-    serde_path_to_error::deserialize(de)
-        .map_err(|e| format!("{}: invalid snapshot at `{}`: {}", path.display(), e.path(), e.inner()))
+    from_bytes(&bytes).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 #[cfg(test)]
@@ -188,19 +265,103 @@ mod tests {
     fn header_round_trip_and_refusals() {
         let p = br#"{"a":1}"#;
         let file = encode(p);
+        assert!(file.starts_with(b"lpt-workbench-save 2 7 "));
         assert_eq!(decode(&file).unwrap(), p);
         let e = decode(&file[..file.len() - 1]).unwrap_err();
         assert!(e.starts_with("truncated"), "{e}");
         let mut bad = file.clone();
         *bad.last_mut().unwrap() = b']';
         assert!(decode(&bad).unwrap_err().contains("checksum"));
-        let v2 = String::from_utf8(file.clone()).unwrap().replacen(" 1 ", " 2 ", 1);
-        assert!(decode(v2.as_bytes()).unwrap_err().contains("version 2 is not supported"));
+        let v3 = String::from_utf8(file.clone()).unwrap().replacen(" 2 ", " 3 ", 1);
+        assert!(decode(v3.as_bytes()).unwrap_err().contains("version 3 is not supported"));
         assert!(decode(b"").unwrap_err().contains("empty"));
         assert!(decode(b"{\"json\": true}\n").unwrap_err().contains("not an lpt workbench save"));
         let mut extra = file.clone();
         extra.push(b'\n');
         assert!(decode(&extra).unwrap_err().contains("after the declared"));
+    }
+
+    /// A file as lpt wrote it before compact saves: header version 1 over the JSON payload.
+    fn version_1_file(json: &[u8]) -> Vec<u8> {
+        let mut out = format!("{TAG} 1 {} {:016x}\n", json.len(), fnv1a64(json)).into_bytes();
+        out.extend_from_slice(json);
+        out
+    }
+
+    #[test]
+    fn version_1_is_refused_by_name() {
+        let e = from_bytes(&version_1_file(br#"{"scenario":{}}"#)).unwrap_err();
+        assert!(e.starts_with("a version-1 save, written by an older lpt"), "{e}");
+        assert!(e.contains("reads version 2 only"), "{e}");
+    }
+
+    #[test]
+    fn damaged_compressed_payloads_are_refused() {
+        let doc: Vec<u8> = (0..20_000u32).flat_map(|i| (i % 251).to_le_bytes()).collect();
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Compression::new(LEVEL));
+        z.write_all(&doc).unwrap();
+        let zipped = z.finish().unwrap();
+        assert_eq!(inflate(&zipped).unwrap(), doc);
+        // Every cut, behind a valid header (as if the file had been written that way).
+        for cut in 0..zipped.len() {
+            let e = inflate(&zipped[..cut]).unwrap_err();
+            assert!(e.contains("truncated") || e.contains("corrupt"), "cut {cut}: {e}");
+        }
+        let mut extra = zipped.clone();
+        extra.extend_from_slice(b"xx");
+        assert_eq!(inflate(&extra).unwrap_err(), "corrupt: 2 bytes after the compressed stream");
+        for i in (0..zipped.len()).step_by(7) {
+            let mut flipped = zipped.clone();
+            flipped[i] ^= 0x5a;
+            // A flipped byte is an error (bad code, distance or Adler-32), never a panic nor a
+            // different document (a flip in the padding bits after the last block changes nothing;
+            // the header's checksum refuses such a file before this point anyway).
+            if let Ok(d) = inflate(&flipped) {
+                assert_eq!(d, doc, "flip at {i}");
+            }
+        }
+        // A valid header over garbage: decompression fails with an error.
+        assert!(from_bytes(&encode(b"not a zlib stream")).unwrap_err().contains("corrupt compressed"));
+        // A valid zlib stream that is not a snapshot.
+        let e = from_bytes(&encode(&zipped)).unwrap_err();
+        assert!(e.starts_with("invalid snapshot"), "{e}");
+    }
+
+    /// A small workbench state with special floats in the stream, a learner and the results.
+    fn special_snapshot() -> Snapshot {
+        use crate::workbench::{Command, Workbench};
+        let mut wb = Workbench::new(crate::world::World::new(Scenario::quick()).unwrap()).unwrap();
+        for c in ["collect 1", "learn 1", "episode S2 7 pp", "tick 5"] {
+            wb.execute(Command::parse(c).unwrap().unwrap()).unwrap();
+        }
+        let mut s = wb.snapshot();
+        let specials =
+            [-0.0, f64::INFINITY, f64::NEG_INFINITY, 5e-324, f64::from_bits(0x7ff4_0000_0000_beef)];
+        let sample = &mut s.stream.tasks[0].train.samples[3];
+        sample.state = [specials[0], specials[1], specials[2], specials[3], specials[4]];
+        sample.action = -f64::from_bits(0x7ff8_1234_5678_9abc);
+        s.learners[0].stats.last_loss = f64::from_bits(0xfff0_0000_0000_0001);
+        s.results[0].closed_loop[0].metrics.max_abs_ey = f64::NEG_INFINITY; // a flattened field
+        s
+    }
+
+    #[test]
+    fn a_save_round_trips_bit_for_bit() {
+        let s = special_snapshot();
+        let file = to_bytes(&s).unwrap();
+        let back = from_bytes(&file).unwrap();
+        assert_eq!(to_bytes(&back).unwrap(), file, "save, load, save: the same bytes");
+        assert_eq!(document(&back).unwrap(), document(&s).unwrap());
+        let bits = |x: &Snapshot| {
+            let t = &x.stream.tasks[0].train.samples[3];
+            (t.state.map(f64::to_bits), t.action.to_bits(), x.learners[0].stats.last_loss.to_bits())
+        };
+        assert_eq!(bits(&back), bits(&s));
+        assert_eq!(back.results[0].closed_loop[0].metrics.max_abs_ey, f64::NEG_INFINITY);
+        assert_eq!(back.stream.runs, s.stream.runs);
+        assert_eq!(back.stream.tasks[1..], s.stream.tasks[1..]);
+        assert_eq!(back.episode, s.episode);
+        assert_eq!(back.learned, 1);
     }
 
     #[test]

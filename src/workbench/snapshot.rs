@@ -29,9 +29,10 @@ impl Workbench {
         }
     }
 
-    /// The snapshot's JSON payload (what a save holds after its header).
-    pub fn snapshot_json(&self) -> Vec<u8> {
-        save::payload(&self.snapshot())
+    /// The snapshot's document (what a save holds after its header, before compression):
+    /// equal states give equal bytes, floats compared bit for bit.
+    pub fn snapshot_bytes(&self) -> Vec<u8> {
+        save::document(&self.snapshot()).expect("a snapshot encodes (every field is plain data)")
     }
 
     /// Rebuild a workbench from a snapshot, re-simulating the current episode to its step.
@@ -97,7 +98,7 @@ impl Workbench {
 
     pub(super) fn save(&mut self, name: &str) -> Result<()> {
         let path = save::resolve(name);
-        let bytes = save::encode(&self.snapshot_json());
+        let bytes = save::to_bytes(&self.snapshot()).map_err(WorkbenchError::Save)?;
         save::write_atomic(&path, &bytes).map_err(WorkbenchError::Save)?;
         self.events.push(Event::Saved { path: path.display().to_string(), bytes: bytes.len() as u64 });
         Ok(())
