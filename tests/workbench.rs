@@ -397,7 +397,7 @@ fn parallel_workbench_collection_equals_serial() {
     runs.push(framed);
     let stream = lpt::learn::tasks::collect(&world(), true);
     for (i, wb) in runs.iter().enumerate() {
-        assert!(wb.snapshot_json() == serial.snapshot_json(), "case {i}: the state differs");
+        assert!(wb.snapshot_bytes() == serial.snapshot_bytes(), "case {i}: the state differs");
         assert_eq!(wb.events(), serial.events(), "case {i}");
         assert_eq!(wb.runs(), &stream.runs[..], "case {i}");
         assert_eq!(wb.tasks(), &stream.tasks[..], "case {i}");
@@ -406,7 +406,7 @@ fn parallel_workbench_collection_equals_serial() {
     let rest = ["learn 1", "evaluate"];
     drive_lines(&mut serial, &rest, 1 << 30);
     drive_lines(&mut runs[0], &rest, 1 << 30);
-    assert!(runs[0].snapshot_json() == serial.snapshot_json());
+    assert!(runs[0].snapshot_bytes() == serial.snapshot_bytes());
     assert_eq!(runs[0].events(), serial.events());
 }
 
@@ -442,7 +442,7 @@ fn stop_mid_parallel_collection_keeps_a_prefix_and_collect_continues() {
         }
         // Nothing of the abandoned work leaks into later state.
         exec(&mut wb, &["collect all", "learn 1"]);
-        assert!(wb.snapshot_json() == straight.snapshot_json(), "advance_first={advance_first}");
+        assert!(wb.snapshot_bytes() == straight.snapshot_bytes(), "advance_first={advance_first}");
         assert_eq!(collected(&wb), collected(&straight));
     }
 }
