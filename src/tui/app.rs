@@ -75,10 +75,18 @@ impl WorkbenchApp {
             self.last_save = name.clone();
         }
         let word = cmd.word();
-        match self.wb.apply(cmd) {
-            Ok(()) => self.message = format!("{word}: ok"),
-            Err(e) => self.message = format!("{word}: {e}"),
+        if matches!(cmd, Command::Learn(_)) && self.wb.tasks().is_empty() {
+            self.message = "learn: nothing collected yet: press n to collect the next task (or type \
+                            :collect all), then l or L"
+                .into();
+            return;
         }
+        self.message = match self.wb.apply(cmd) {
+            Ok(()) => format!("{word}: ok"),
+            // The workbench's messages often name their command already ("learn 5: ...").
+            Err(e) if e.to_string().starts_with(word) => e.to_string(),
+            Err(e) => format!("{word}: {e}"),
+        };
     }
 }
 

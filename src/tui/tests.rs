@@ -306,3 +306,24 @@ fn memory_scatter_overlays_the_episode_states() {
     assert!(t.contains("episode states (mpc)"), "{t}");
     assert!(!t.contains("coverage p95"), "{t}");
 }
+
+/// A newcomer's `L` with nothing collected is told which key to press, and a workbench error
+/// that names its command already is not prefixed twice.
+#[test]
+fn learn_before_collect_names_the_key_and_messages_are_not_doubled() {
+    use super::app::WorkbenchApp;
+    use super::keymap::Action;
+    use crate::workbench::{Command, Count, Workbench};
+    let mut app = WorkbenchApp::new(Workbench::from_scenario(crate::scenario::Scenario::quick()).unwrap());
+    for cmd in app.commands_for(Action::LearnAll) {
+        app.apply(cmd);
+    }
+    assert!(app.message.contains("press n"), "{}", app.message);
+    assert!(!app.message.contains("learn: learn"), "{}", app.message);
+    app.apply(Command::Collect(Count::N(1)));
+    while app.wb.busy() {
+        app.wb.advance(1 << 20);
+    }
+    app.apply(Command::Learn(Count::N(5)));
+    assert!(app.message.starts_with("learn 5: only"), "{}", app.message);
+}
