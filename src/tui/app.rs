@@ -76,9 +76,7 @@ impl WorkbenchApp {
         }
         let word = cmd.word();
         if matches!(cmd, Command::Learn(_)) && self.wb.tasks().is_empty() {
-            self.message = "learn: nothing collected yet: press n to collect the next task (or type \
-                            :collect all), then l or L"
-                .into();
+            self.message = "learn: nothing collected yet: press n to collect a task first".into();
             return;
         }
         self.message = match self.wb.apply(cmd) {
