@@ -22,6 +22,29 @@ fn parallel_and_serial_collection_are_identical_and_files_round_trip() {
     write_stream(&dir, &par).unwrap();
     let back = read_stream(&dir).unwrap();
     assert_eq!(back, par, "reading a collection back gives the same bits");
+    // A tasks.json that disagrees with its CSV files, or holds a non-finite speed, is refused
+    // with the JSON path of the field (issue 9).
+    let json = std::fs::read_to_string(dir.join("tasks.json")).unwrap();
+    let t0 = &par.tasks[0];
+    let n = t0.train.len() + t0.test.len();
+    for (from, to, needle) in [
+        (
+            format!("\"train\": {}", t0.train.len()),
+            "\"train\": 99999999999".to_string(),
+            "[0].train: says 99999999999",
+        ),
+        (format!("\"samples\": {n}"), "\"samples\": 1".to_string(), "[0].samples: says 1"),
+        (
+            format!("\"speed\": {:?}", par.runs[0].spec.speed),
+            "\"speed\": -1e308".to_string(),
+            "[0].speed: -1e308",
+        ),
+    ] {
+        assert!(json.contains(&from), "{from}");
+        std::fs::write(dir.join("tasks.json"), json.replacen(&from, &to, 1)).unwrap();
+        let e = format!("{:#}", read_stream(&dir).unwrap_err());
+        assert!(e.contains("tasks.json") && e.contains(needle), "{e}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

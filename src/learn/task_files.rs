@@ -127,7 +127,22 @@ pub fn read_stream(dir: &Path) -> anyhow::Result<TaskStream> {
         serde_json::from_str(&text).with_context(|| format!("{}: not a task list", path.display()))?;
     let mut runs = Vec::new();
     let mut tasks = Vec::new();
-    for e in entries {
+    for (i, e) in entries.into_iter().enumerate() {
+        let at = |field: &str| format!("{}: [{i}].{field}", path.display());
+        for (field, v) in
+            [("speed", e.speed), ("initial_offset", e.initial_offset), ("initial_heading", e.initial_heading)]
+        {
+            if !v.is_finite() || (field == "speed" && v <= 0.0) {
+                bail!(
+                    "{}: {v:?} is not a finite{} number",
+                    at(field),
+                    if field == "speed" { " positive" } else { "" }
+                );
+            }
+        }
+        if !e.kept && e.task.is_some() {
+            bail!("{}: a dropped run has no task", at("task"));
+        }
         let spec = RunSpec {
             id: e.id,
             section: e.section,
@@ -145,6 +160,15 @@ pub fn read_stream(dir: &Path) -> anyhow::Result<TaskStream> {
             }
             let train = read_csv(&dir.join(csv_name(e.id, "train")))?;
             let test = read_csv(&dir.join(csv_name(e.id, "test")))?;
+            for (field, said, has) in [
+                ("train", e.train, train.len()),
+                ("test", e.test, test.len()),
+                ("samples", e.samples, train.len() + test.len()),
+            ] {
+                if said != has {
+                    bail!("{}: says {said}, the CSV files hold {has}", at(field));
+                }
+            }
             tasks.push(Task { index, run: spec.clone(), train, test });
             Some(index)
         } else {
