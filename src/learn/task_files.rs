@@ -129,15 +129,12 @@ pub fn read_stream(dir: &Path) -> anyhow::Result<TaskStream> {
     let mut tasks = Vec::new();
     for (i, e) in entries.into_iter().enumerate() {
         let at = |field: &str| format!("{}: [{i}].{field}", path.display());
-        for (field, v) in
-            [("speed", e.speed), ("initial_offset", e.initial_offset), ("initial_heading", e.initial_heading)]
-        {
-            if !v.is_finite() || (field == "speed" && v <= 0.0) {
-                bail!(
-                    "{}: {v:?} is not a finite{} number",
-                    at(field),
-                    if field == "speed" { " positive" } else { "" }
-                );
+        if !(e.speed.is_finite() && e.speed > 0.0) {
+            bail!("{}: {:?} is not a finite positive number", at("speed"), e.speed);
+        }
+        for (field, v) in [("initial_offset", e.initial_offset), ("initial_heading", e.initial_heading)] {
+            if !v.is_finite() {
+                bail!("{}: {v:?} is not a finite number", at(field));
             }
         }
         if !e.kept && e.task.is_some() {

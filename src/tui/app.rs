@@ -79,10 +79,10 @@ impl WorkbenchApp {
             self.message = "learn: nothing collected yet: press n to collect a task first".into();
             return;
         }
-        self.message = match self.wb.apply(cmd) {
+        self.message = match self.wb.apply(cmd).map_err(|e| e.to_string()) {
             Ok(()) => format!("{word}: ok"),
             // The workbench's messages often name their command already ("learn 5: ...").
-            Err(e) if e.to_string().starts_with(word) => e.to_string(),
+            Err(e) if e.starts_with(word) => e,
             Err(e) => format!("{word}: {e}"),
         };
     }
