@@ -31,7 +31,7 @@ fn parallel_and_serial_collection_are_identical_and_files_round_trip() {
         (
             format!("\"train\": {}", t0.train.len()),
             "\"train\": 99999999999".to_string(),
-            "[0].train: says 99999999999",
+            "[0].train: says 99999999999, task_",
         ),
         (format!("\"samples\": {n}"), "\"samples\": 1".to_string(), "[0].samples: says 1"),
         (

@@ -71,13 +71,21 @@ fn read_csv(path: &Path) -> anyhow::Result<Dataset> {
     }
     let mut samples = Vec::new();
     for (i, line) in lines.enumerate() {
-        let v: Result<Vec<f64>, _> = line.split(',').map(str::parse::<f64>).collect();
-        match v {
-            Ok(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => {
-                samples.push(Sample { state: [v[0], v[1], v[2], v[3], v[4]], action: v[5] })
-            }
-            _ => bail!("{}:{}: expected 6 finite numbers", path.display(), i + 2),
+        let at = format!("{}:{}", path.display(), i + 2);
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != 6 {
+            bail!("{at}: {} cells, expected 6 (`{CSV_HEADER}`)", cells.len());
         }
+        let mut v = [0.0; 6];
+        let mut column = 1;
+        for ((slot, cell), name) in v.iter_mut().zip(&cells).zip(CSV_HEADER.split(',')) {
+            match cell.parse::<f64>() {
+                Ok(x) if x.is_finite() => *slot = x,
+                _ => bail!("{at}:{column}: field `{name}`: `{cell}` is not a finite number"),
+            }
+            column += cell.len() + 1;
+        }
+        samples.push(Sample { state: [v[0], v[1], v[2], v[3], v[4]], action: v[5] });
     }
     Ok(Dataset { samples })
 }
@@ -153,18 +161,28 @@ pub fn read_stream(dir: &Path) -> anyhow::Result<TaskStream> {
         let task = if e.kept {
             let index = tasks.len();
             if e.task != Some(index) {
-                bail!("{}: run {} says task {:?}, expected {index}", path.display(), e.id, e.task);
+                bail!(
+                    "{}: {:?} for run {}, expected {index} (kept runs are numbered in order)",
+                    at("task"),
+                    e.task,
+                    e.id
+                );
             }
-            let train = read_csv(&dir.join(csv_name(e.id, "train")))?;
-            let test = read_csv(&dir.join(csv_name(e.id, "test")))?;
-            for (field, said, has) in [
-                ("train", e.train, train.len()),
-                ("test", e.test, test.len()),
-                ("samples", e.samples, train.len() + test.len()),
+            let (train_csv, test_csv) = (csv_name(e.id, "train"), csv_name(e.id, "test"));
+            let named_by_id = || format!("{}: {}: the kept run's samples", at("id"), e.id);
+            let train = read_csv(&dir.join(&train_csv)).with_context(named_by_id)?;
+            let test = read_csv(&dir.join(&test_csv)).with_context(named_by_id)?;
+            for (field, said, has, held_by) in [
+                ("train", e.train, train.len(), train_csv.clone()),
+                ("test", e.test, test.len(), test_csv.clone()),
+                ("samples", e.samples, train.len() + test.len(), format!("{train_csv} + {test_csv}")),
             ] {
                 if said != has {
-                    bail!("{}: says {said}, the CSV files hold {has}", at(field));
+                    bail!("{}: says {said}, {held_by} holds {has} samples", at(field));
                 }
+            }
+            if train.samples.is_empty() || test.samples.is_empty() {
+                bail!("{}: a kept run needs training and test samples", at("samples"));
             }
             tasks.push(Task { index, run: spec.clone(), train, test });
             Some(index)
