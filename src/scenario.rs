@@ -4,6 +4,13 @@
 //! are rejected, every value is range-checked, and every error names the file, the
 //! `line:column` and the dotted field path (for example `vehicle.tyre.mu`). The schema is
 //! documented field by field in `scenarios/README.md`.
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -391,11 +398,13 @@ pub enum ScenarioError {
 impl Scenario {
     /// The embedded default scenario (`scenarios/paper.toml`).
     pub fn paper() -> Self {
+        #[expect(clippy::expect_used, reason = "the embedded file is tested (scenario::tests)")]
         Self::from_toml_str(PAPER_TOML, "scenarios/paper.toml").expect("embedded paper.toml is valid")
     }
 
     /// The embedded quick scenario (`scenarios/quick.toml`).
     pub fn quick() -> Self {
+        #[expect(clippy::expect_used, reason = "the embedded file is tested (scenario::tests)")]
         Self::from_toml_str(QUICK_TOML, "scenarios/quick.toml").expect("embedded quick.toml is valid")
     }
 
@@ -405,6 +414,7 @@ impl Scenario {
     /// when their hashes are equal.
     pub fn seedless_hash(&self) -> String {
         let canonical = Scenario { seed: 0, ..self.clone() };
+        #[expect(clippy::expect_used, reason = "plain data with string keys always serialises")]
         let json = serde_json::to_string(&canonical).expect("a scenario serialises");
         format!("{:016x}", crate::seed::fnv1a64(json.as_bytes()))
     }
@@ -468,7 +478,7 @@ impl Scenario {
             c.check(!s.name.is_empty(), &format!("road.sections[{i}].name"), "must not be empty");
             c.range(s.start, 0.0, 1e7, &format!("road.sections[{i}].start"));
             c.check(s.end > s.start, &format!("road.sections[{i}].end"), "must be greater than start");
-            if r.sections[..i].iter().any(|o| o.name == s.name) {
+            if r.sections.iter().take(i).any(|o| o.name == s.name) {
                 c.fail(&format!("road.sections[{i}].name"), &format!("duplicate section name `{}`", s.name));
             }
         }

@@ -91,6 +91,7 @@ struct Bars {
 
 impl Progress for Bars {
     fn started(&self, tasks: usize, methods: &[Method]) {
+        #[expect(clippy::expect_used, reason = "a constant template, used by every run")]
         let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} tasks {elapsed}")
             .expect("valid template")
             .progress_chars("=> ");
@@ -107,14 +108,14 @@ impl Progress for Bars {
     }
 
     fn task_done(&self, i: usize) {
-        if let Some(b) = self.bars.get() {
-            b[i].inc(1);
+        if let Some(b) = self.bars.get().and_then(|b| b.get(i)) {
+            b.inc(1);
         }
     }
 
     fn method_done(&self, i: usize) {
-        if let Some(b) = self.bars.get() {
-            b[i].finish();
+        if let Some(b) = self.bars.get().and_then(|b| b.get(i)) {
+            b.finish();
         }
     }
 }
@@ -171,12 +172,13 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
             let policy_trace = Mutex::new(None);
             let (r, _, t) = run_method_observed(world, tasks, *m, seed, &|k, learner| {
                 if k + 1 == trace_k {
-                    *policy_trace.lock().expect("not poisoned") = Some(trace::policy_trace(world, learner));
+                    *policy_trace.lock().unwrap_or_else(|e| e.into_inner()) =
+                        Some(trace::policy_trace(world, learner));
                 }
                 progress.task_done(i);
             });
             progress.method_done(i);
-            (r, t, policy_trace.into_inner().expect("not poisoned"))
+            (r, t, policy_trace.into_inner().unwrap_or_else(|e| e.into_inner()))
         })
         .collect();
     for (r, _, tr) in &runs {
@@ -194,6 +196,7 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
             .with_context(|| format!("{}: cannot remove the old file", results_path.display()))?;
     }
     let mut doc = results_json(&world.scenario.name, seed, &results, &baselines);
+    #[expect(clippy::expect_used, reason = "results_json builds an object")]
     let fields = doc.as_object_mut().expect("results_json is an object");
     fields.insert("scenario_hash".into(), world.scenario.seedless_hash().into());
     fields.insert("tasks".into(), tasks.len().into());

@@ -2,6 +2,13 @@
 //!
 //! Each subcommand lives in its own file; this one holds the argument definitions and the
 //! dispatch. Errors print `error: ...` on stderr and exit with code 1 (usage errors: 2).
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 mod collect;
 mod experiment;

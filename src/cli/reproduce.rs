@@ -183,6 +183,7 @@ fn compute(a: &ReproduceArgs) -> anyhow::Result<()> {
     let pool =
         rayon::ThreadPoolBuilder::new().num_threads(jobs).build().context("cannot start the thread pool")?;
     let bar = ProgressBar::with_draw_target(Some(0), draw_target(a.quiet));
+    #[expect(clippy::expect_used, reason = "a constant template, used by every run")]
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} method-tasks {elapsed} {msg}")
             .expect("valid template")
@@ -254,7 +255,9 @@ fn merge(a: &ReproduceArgs) -> anyhow::Result<()> {
         let input = read_seed_folder(&f)?;
         inputs.push((f, input));
     }
-    let (f0, first) = (&inputs[0].0, &inputs[0].1.results);
+    let Some((f0, first)) = inputs.first().map(|(f, i)| (f, &i.results)) else {
+        bail!("--merge: no seed folder found");
+    };
     let methods = first.methods_list.clone();
     let set0: BTreeSet<&String> = methods.iter().collect();
     let mut seen: BTreeMap<u64, &Path> = BTreeMap::new();
@@ -312,7 +315,9 @@ fn finish(
     let seeds: Vec<SeedInput> = sorted.iter().map(|(_, i)| i.clone()).collect();
     crate::report::seeds::fig3(&seeds, methods, &out.join("fig3_average_mse.svg"))?;
     crate::report::seeds::fig4(&seeds, methods, &out.join("fig4_max_deviation.svg"))?;
-    let fig5_seed = a.fig5_seed.unwrap_or(summary.seeds[0]);
+    let Some(fig5_seed) = a.fig5_seed.or(summary.seeds.first().copied()) else {
+        bail!("no seed to draw Fig. 5 for");
+    };
     let Some((dir, input)) = sorted.iter().map(|(d, i)| (d, i)).find(|(_, i)| i.results.seed == fig5_seed)
     else {
         bail!("--fig5-seed {fig5_seed}: not among the seeds {:?}", summary.seeds);

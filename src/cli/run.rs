@@ -28,7 +28,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     for (line, cmd) in commands {
         let result = wb.execute(cmd);
         let mut out = stdout.lock();
-        for e in &wb.events()[printed..] {
+        for e in wb.events().iter().skip(printed) {
             if a.json {
                 writeln!(out, "{}", serde_json::to_string(e)?)?;
             } else {

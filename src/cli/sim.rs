@@ -39,6 +39,7 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
         writeln!(w, "{}", r.csv_line())?;
     }
     w.flush()?;
+    #[expect(clippy::expect_used, reason = "the simulation writes the t = 0 row first")]
     let last = rows.last().expect("at least the t = 0 row");
     println!(
         "sim: {} rows to {}; final vx {:.3} m/s, r {:.4} rad/s, delta {:.4} rad",

@@ -44,6 +44,7 @@ pub fn run(a: TrackArgs) -> anyhow::Result<()> {
     let solve = ep.solve_time_stats();
     if a.json {
         let mut v = serde_json::to_value(&m)?;
+        #[expect(clippy::expect_used, reason = "EpisodeMetrics serialises as a struct")]
         let o = v.as_object_mut().expect("metrics are an object");
         o.insert("section".into(), a.section.clone().into());
         o.insert("speed".into(), a.speed.into());

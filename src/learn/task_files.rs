@@ -9,6 +9,13 @@
 //! - per kept run `DIR/task_NNN_train.csv` and `DIR/task_NNN_test.csv` (NNN = the run id) with
 //!   the header `x_ref,y_ref,vx,vy,r,delta` (SI units, shortest round-trip decimals, so reading
 //!   back gives the same bits).
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 use super::dataset::{Dataset, Sample};
 use super::tasks::{ExcitationLog, RunRecord, RunSpec, Task, TaskStream};
@@ -95,7 +102,7 @@ pub fn write_stream(dir: &Path, stream: &TaskStream) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let mut entries = Vec::new();
     for rec in &stream.runs {
-        let task = rec.task.map(|i| &stream.tasks[i]);
+        let task = rec.task.and_then(|i| stream.tasks.get(i));
         let (train, test) = task.map_or((0, 0), |t| (t.train.len(), t.test.len()));
         let s = &rec.spec;
         entries.push(TaskFileEntry {
