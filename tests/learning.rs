@@ -45,6 +45,21 @@ fn parallel_and_serial_collection_are_identical_and_files_round_trip() {
         let e = format!("{:#}", read_stream(&dir).unwrap_err());
         assert!(e.contains("tasks.json") && e.contains(needle), "{e}");
     }
+    // Found by tests/generated_tasks.rs: a changed run id names its tasks.json entry (it used
+    // to name only a missing CSV file), and a bad CSV cell names line, column and field.
+    std::fs::write(dir.join("tasks.json"), json.replacen("\"id\": 0", "\"id\": 4294967296", 1)).unwrap();
+    let e = format!("{:#}", read_stream(&dir).unwrap_err());
+    assert!(e.contains("tasks.json: [0].id: 4294967296") && e.contains("cannot read"), "{e}");
+    std::fs::write(dir.join("tasks.json"), &json).unwrap();
+    let csv_path = dir.join("task_000_train.csv");
+    let csv = std::fs::read_to_string(&csv_path).unwrap();
+    let first_row = csv.lines().nth(1).unwrap();
+    let (x_ref, rest) = first_row.split_once(',').unwrap();
+    let broken = format!("{x_ref},nan,{}", rest.split_once(',').unwrap().1);
+    std::fs::write(&csv_path, csv.replacen(first_row, &broken, 1)).unwrap();
+    let e = format!("{:#}", read_stream(&dir).unwrap_err());
+    let place = format!("task_000_train.csv:2:{}: field `y_ref`: `nan`", x_ref.len() + 2);
+    assert!(e.contains("[0].id: 0") && e.contains(&place), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
