@@ -5,8 +5,9 @@
 //! 1. project the CG on the road: s, e_y (positive left), e_psi = wrap(psi - heading(s));
 //! 2. check failure (non-finite state, |e_y| > limit, |beta| = |atan(vy/vx)| > limit, time-out)
 //!    and completion (s >= section end);
-//! 3. v_ref = profile(s - start); the controller returns delta_cmd; the speed controller returns
-//!    the longitudinal force;
+//! 3. v_ref = profile(s - start); the controller returns delta_cmd (a NaN or infinite command
+//!    ends the episode as failed, [`Failure::ControllerOutput`]: it is never passed on to the
+//!    plant); the speed controller returns the longitudinal force;
 //! 4. record the trace row, then integrate the plant with RK4 for `Tc / dt` steps, inputs held.
 
 use crate::control::{Controller, Observation, SolveStatus};
@@ -62,6 +63,9 @@ pub enum Failure {
     OffRoad { e_y: f64 },
     /// The section was not finished in time (s).
     Timeout { t: f64 },
+    /// The controller returned a NaN or infinite steering command (e.g. a policy with NaN
+    /// weights); the episode ends before the command reaches the plant.
+    ControllerOutput,
 }
 
 impl std::fmt::Display for Failure {
@@ -71,6 +75,7 @@ impl std::fmt::Display for Failure {
             Failure::Sideslip { beta } => write!(f, "sideslip {:.1} deg", beta.to_degrees()),
             Failure::OffRoad { e_y } => write!(f, "off-road e_y {e_y:.2} m"),
             Failure::Timeout { t } => write!(f, "time-out at {t:.1} s"),
+            Failure::ControllerOutput => write!(f, "non-finite steering command"),
         }
     }
 }
@@ -266,7 +271,11 @@ impl Episode {
             dt: self.control_period,
         };
         let decision = controller.steer(&obs);
-        let commanded = if decision.delta_cmd.is_finite() { decision.delta_cmd } else { 0.0 };
+        let commanded = decision.delta_cmd;
+        if !commanded.is_finite() {
+            self.outcome = Some(Err(Failure::ControllerOutput));
+            return true;
+        }
         // Steering noise is a disturbance the controller does not know of: it sees its own
         // previous command (`prev_cmd`), while the plant and the log get the executed one.
         let noise = self.disturbance.as_mut().map_or(0.0, DisturbanceState::next_noise);
@@ -453,4 +462,85 @@ pub fn write_trace_csv(w: &mut impl std::io::Write, trace: &[TraceRow]) -> std::
         )?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::SteerDecision;
+    use crate::excitation::Disturbance;
+    use crate::world::World;
+
+    /// Drives straight, then returns `bad` from control step `at` on.
+    struct BadAfter {
+        at: usize,
+        bad: f64,
+        calls: usize,
+    }
+
+    impl Controller for BadAfter {
+        fn name(&self) -> &str {
+            "bad-after"
+        }
+        fn reset(&mut self) {
+            self.calls = 0;
+        }
+        fn steer(&mut self, _obs: &Observation) -> SteerDecision {
+            self.calls += 1;
+            let delta_cmd = if self.calls > self.at { self.bad } else { 0.0 };
+            SteerDecision { delta_cmd, preview: None, solve: None }
+        }
+    }
+
+    fn all_finite(m: &EpisodeMetrics) -> bool {
+        [m.mean_abs_ey, m.max_abs_ey, m.rms_ey, m.max_abs_epsi, m.mean_abs_steer_rate, m.distance, m.duration]
+            .iter()
+            .all(|v| v.is_finite())
+    }
+
+    /// A NaN or infinite steering command fails the episode with its reason at that step; the
+    /// command never reaches the plant or the trace, so the metrics stay finite.
+    #[test]
+    fn a_non_finite_command_fails_the_episode() {
+        let world = World::new(Scenario::quick()).unwrap();
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut ctrl = BadAfter { at: 7, bad, calls: 0 };
+            let ep = world.drive(world.evaluation_spec(), &mut ctrl).unwrap();
+            assert_eq!(ep.outcome(), Some(Err(Failure::ControllerOutput)), "{bad}");
+            let m = ep.metrics();
+            assert_eq!(m.failure.as_deref(), Some("non-finite steering command"));
+            assert!(!m.completed);
+            assert_eq!(m.steps, 7, "the rows before the bad command");
+            assert!(ep.trace().iter().all(|r| r.delta_cmd == 0.0));
+            assert!(all_finite(&m), "{m:?}");
+        }
+    }
+
+    /// A plant state that becomes NaN (here: a kick of NaN metres) ends the episode at the next
+    /// step as `non-finite state`; no NaN state enters the trace or the metrics.
+    #[test]
+    fn a_non_finite_state_fails_the_episode() {
+        let world = World::new(Scenario::quick()).unwrap();
+        let disturbance = Disturbance {
+            kick_interval: 1.0,
+            kick_lateral: f64::NAN,
+            kick_heading: 0.0,
+            noise_std: 0.0,
+            noise_bandwidth: 1.0,
+            seed: 3,
+        };
+        let spec = EpisodeSpec { disturbance: Some(disturbance), ..world.evaluation_spec() };
+        let mut mpc = world.baseline("mpc").unwrap();
+        let ep = world.drive(spec, mpc.as_mut()).unwrap();
+        assert_eq!(ep.outcome(), Some(Err(Failure::NonFinite)));
+        let m = ep.metrics();
+        assert_eq!(m.failure.as_deref(), Some("non-finite state"));
+        assert_eq!(ep.kicks().len(), 1);
+        assert!(m.steps > 10, "the kick comes after 0.5 to 1.5 s: {} steps", m.steps);
+        let finite = |st: VehicleState| {
+            [st.x, st.y, st.psi, st.vx, st.vy, st.r, st.delta].iter().all(|v| v.is_finite())
+        };
+        assert!(ep.trace().iter().all(|r| finite(r.state()) && r.e_y.is_finite()));
+        assert!(all_finite(&m), "{m:?}");
+    }
 }

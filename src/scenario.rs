@@ -320,6 +320,24 @@ pub struct LearnerConfig {
     pub action_scale: f64,
     /// Methods run by `lpt experiment` when `--methods` is not given.
     pub methods: Vec<String>,
+    /// A training step diverges when its loss exceeds this factor times the task's reference
+    /// loss (or is not finite): the step is not applied and learning of the task ends
+    /// ([`crate::learn::learner`], "Divergence"). Optional, default
+    /// [`DEFAULT_DIVERGENCE_FACTOR`], in [1, 1e300]; not serialised at its default, so the
+    /// scenario hash of a scenario without it is what it was before the setting existed.
+    #[serde(default = "default_divergence_factor", skip_serializing_if = "is_default_divergence_factor")]
+    pub divergence_factor: f64,
+}
+
+/// The default `learner.divergence_factor`: six orders of magnitude above the reference loss.
+pub const DEFAULT_DIVERGENCE_FACTOR: f64 = 1e6;
+
+fn default_divergence_factor() -> f64 {
+    DEFAULT_DIVERGENCE_FACTOR
+}
+
+fn is_default_divergence_factor(v: &f64) -> bool {
+    v.to_bits() == DEFAULT_DIVERGENCE_FACTOR.to_bits()
 }
 
 /// A reference-speed profile along a section, parsed from its name.
@@ -598,6 +616,7 @@ impl Scenario {
         }
         c.range(l.action_scale, 1e-6, 10.0, "learner.action_scale");
         c.check(!l.methods.is_empty(), "learner.methods", "needs at least one method");
+        c.range(l.divergence_factor, 1.0, 1e300, "learner.divergence_factor");
         c.done()
     }
 
@@ -871,6 +890,25 @@ mod tests {
         other.learner.epochs += 1;
         assert_ne!(other.seedless_hash(), h);
         assert_ne!(Scenario::paper().seedless_hash(), h);
+    }
+
+    /// `learner.divergence_factor` is optional: absent, it is the default and the scenario
+    /// serialises (and hashes) as without the setting; set, it is kept and hashed; out of
+    /// range, it is refused by name.
+    #[test]
+    fn divergence_factor_defaults_without_changing_the_hash() {
+        let q = Scenario::quick();
+        assert_eq!(q.learner.divergence_factor, DEFAULT_DIVERGENCE_FACTOR);
+        assert!(!serde_json::to_string(&q).unwrap().contains("divergence_factor"));
+        let text = QUICK_TOML.replacen("[learner]\n", "[learner]\ndivergence_factor = 1e3\n", 1);
+        let set = Scenario::from_toml_str(&text, "q.toml").unwrap();
+        assert_eq!(set.learner.divergence_factor, 1e3);
+        assert_ne!(set.seedless_hash(), q.seedless_hash());
+        let back: Scenario = serde_json::from_str(&serde_json::to_string(&set).unwrap()).unwrap();
+        assert_eq!(back, set);
+        let bad = QUICK_TOML.replacen("[learner]\n", "[learner]\ndivergence_factor = 0.5\n", 1);
+        let err = Scenario::from_toml_str(&bad, "q.toml").unwrap_err().to_string();
+        assert!(err.contains("learner.divergence_factor"), "{err}");
     }
 
     #[test]

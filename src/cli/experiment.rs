@@ -333,5 +333,10 @@ fn summary(
             if m.completed { "yes" } else { "no" }
         );
     }
+    for r in results {
+        for d in &r.stats.diverged {
+            let _ = writeln!(s, "{}: learning diverged on {d}; kept the last good weights", r.method.name());
+        }
+    }
     s
 }

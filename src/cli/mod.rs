@@ -11,7 +11,7 @@ mod reproduce;
 mod run;
 mod scenario_check;
 mod sim;
-mod track;
+pub mod track;
 mod tui;
 
 use crate::scenario::{PAPER_STRICT_TOML, PAPER_TOML, QUICK_TOML, Scenario};

@@ -1,6 +1,6 @@
 //! `lpt track`: one closed-loop episode with a baseline controller.
 
-use crate::episode::{EpisodeSpec, write_trace_csv};
+use crate::episode::{Episode, EpisodeSpec, write_trace_csv};
 use anyhow::Context;
 use std::io::Write;
 
@@ -43,21 +43,7 @@ pub fn run(a: TrackArgs) -> anyhow::Result<()> {
     }
     let solve = ep.solve_time_stats();
     if a.json {
-        let mut v = serde_json::to_value(&m)?;
-        let o = v.as_object_mut().expect("metrics are an object");
-        o.insert("section".into(), a.section.clone().into());
-        o.insert("speed".into(), a.speed.into());
-        o.insert("controller".into(), a.controller.clone().into());
-        o.insert("profile".into(), a.profile.clone().into());
-        if let Some((median, p99)) = solve {
-            o.insert("solve_us".into(), serde_json::json!({ "median": median, "p99": p99 }));
-            let (closed_form, clarabel, fallback) = ep.solve_counts();
-            o.insert(
-                "solves".into(),
-                serde_json::json!({ "closed_form": closed_form, "clarabel": clarabel, "fallback": fallback }),
-            );
-        }
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        println!("{}", serde_json::to_string_pretty(&track_json(&a, &ep))?);
     } else {
         let status = match &m.failure {
             None => "completed".to_string(),
@@ -79,4 +65,26 @@ pub fn run(a: TrackArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The `--json` document of a driven episode: its [`EpisodeMetrics`](crate::episode::EpisodeMetrics),
+/// the run's section, speed, controller and profile, and, when the controller solved QPs, their
+/// times (`solve_us`) and counts by how each was solved (`solves`: `closed_form`, `clarabel`,
+/// `fallback`, the last equal to the metrics' `fallbacks`).
+pub fn track_json(a: &TrackArgs, ep: &Episode) -> serde_json::Value {
+    let mut v = serde_json::to_value(ep.metrics()).expect("metrics serialise");
+    let o = v.as_object_mut().expect("metrics are an object");
+    o.insert("section".into(), a.section.clone().into());
+    o.insert("speed".into(), a.speed.into());
+    o.insert("controller".into(), a.controller.clone().into());
+    o.insert("profile".into(), a.profile.clone().into());
+    if let Some((median, p99)) = ep.solve_time_stats() {
+        o.insert("solve_us".into(), serde_json::json!({ "median": median, "p99": p99 }));
+        let (closed_form, clarabel, fallback) = ep.solve_counts();
+        o.insert(
+            "solves".into(),
+            serde_json::json!({ "closed_form": closed_form, "clarabel": clarabel, "fallback": fallback }),
+        );
+    }
+    v
 }

@@ -91,6 +91,20 @@ impl MethodResult {
             "steps": self.stats.steps,
             "projections": self.stats.projections,
         });
+        if !self.stats.diverged.is_empty() {
+            doc["diverged"] = serde_json::json!(
+                self.stats
+                    .diverged
+                    .iter()
+                    .map(|d| serde_json::json!({
+                        "task": d.task,
+                        "step": d.step,
+                        "loss": d.loss,
+                        "cause": d.cause.to_string(),
+                    }))
+                    .collect::<Vec<_>>()
+            );
+        }
         if self.validation.iter().any(|v| !v.is_empty()) {
             doc["validation"] = serde_json::json!(
                 self.validation

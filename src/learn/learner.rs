@@ -16,6 +16,21 @@
 //! After the last step the memory is updated with the task's training data (random subset of
 //! `memory_per_task`, or memory evaluation with eta for `agem-me`), and EWC stores its
 //! diagonal Fisher and anchor.
+//!
+//! # Divergence
+//!
+//! Before step 4 the step is checked: it *diverges* when its minibatch loss is not finite or
+//! exceeds `learner.divergence_factor` (default 10^6) times the task's reference loss, or when
+//! the gradient about to be applied (after projection or penalty) has a non-finite entry. The
+//! reference loss is max(1, loss of the task's first step); before the first step it is 1 (in
+//! scaled units 1 is the loss of predicting 0 for actions of one `action_scale`). A diverging
+//! step is not applied, so the weights and the Adam state stay those of the last good step
+//! (finite weights and a finite gradient give a finite Adam update). Learning of that task
+//! ends there: it counts as learned (every method stays at the same task), but its data does
+//! not enter the memory (nor `joint`'s pool of later tasks) and EWC takes no Fisher from it
+//! (a task that made the loss diverge may hold bad data). The step is recorded in [`LearnerStats::diverged`]; the learner goes
+//! on with the next task. Whether a run should stop on it is the caller's choice (the
+//! workbench reports it as an event and a script can `assert diverged == 0`).
 
 use super::adam::Adam;
 use super::dataset::{Policy, Sample};
@@ -38,6 +53,11 @@ impl SampleSource for [Sample] {
     }
 }
 
+/// Whether every entry is finite (a branch-free fold, so it vectorises).
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(true, |ok, x| ok & x.is_finite())
+}
+
 /// Ridge added to GEM's dual QP for numerical safety.
 const GEM_RIDGE: f64 = 1e-6;
 /// Training samples used to estimate EWC's diagonal Fisher per task.
@@ -52,8 +72,52 @@ pub struct LearnerStats {
     pub projections: u64,
     /// Training samples processed (current-task samples; memory batches not counted).
     pub samples: u64,
-    /// Training loss (scaled units) of the last step.
+    /// Training loss (scaled units) of the last step applied.
     pub last_loss: f64,
+    /// The steps that diverged (see the module docs), one per task whose learning they ended,
+    /// in order. Empty (and not serialised) when learning never diverged.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub diverged: Vec<Divergence>,
+}
+
+/// A training step that diverged and ended the learning of its task (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Divergence {
+    /// The task being learned (0-based).
+    pub task: usize,
+    /// The step within the task (0-based); the steps before it were applied.
+    pub step: usize,
+    /// The step's minibatch loss, scaled units (may be NaN or infinite).
+    pub loss: f64,
+    pub cause: DivergenceCause,
+}
+
+/// Why a step diverged.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DivergenceCause {
+    /// The minibatch loss is NaN or infinite.
+    NonFiniteLoss,
+    /// The loss exceeds `bound` = divergence_factor x the task's reference loss.
+    LossAboveBound { bound: f64 },
+    /// The gradient to apply has a NaN or infinite entry.
+    NonFiniteGradient,
+}
+
+impl std::fmt::Display for DivergenceCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DivergenceCause::NonFiniteLoss => write!(f, "non-finite loss"),
+            DivergenceCause::LossAboveBound { bound } => write!(f, "loss above {bound:e}"),
+            DivergenceCause::NonFiniteGradient => write!(f, "non-finite gradient"),
+        }
+    }
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "task {} step {}: {} (loss {:e})", self.task + 1, self.step, self.cause, self.loss)
+    }
 }
 
 /// EWC state: summed diagonal Fisher and the parameters after the last task.
@@ -72,6 +136,9 @@ struct TrainJob {
     cursor: usize,
     steps_done: usize,
     steps_total: usize,
+    /// Loss of the task's first step (the reference of the divergence check).
+    #[serde(default)]
+    first_loss: Option<f64>,
 }
 
 /// Reusable buffers (not saved).
@@ -148,21 +215,26 @@ impl Learner {
         self.job.as_ref().map(|j| (j.steps_done, j.steps_total))
     }
 
-    /// Start learning `tasks[index]` (tasks before it are available to `joint`).
+    /// Start learning `tasks[index]` (tasks before it, except those whose learning diverged,
+    /// are available to `joint`).
     pub fn begin_task(&mut self, tasks: &[Task], index: usize) {
         let first = if self.method == Method::Joint { 0 } else { index };
+        let diverged = |t: &Task| t.index != index && self.stats.diverged.iter().any(|d| d.task == t.index);
         let mut pool: Vec<(u32, u32)> = tasks[first..=index]
             .iter()
+            .filter(|t| !diverged(t))
             .flat_map(|t| (0..t.train.len()).map(move |i| (t.index as u32, i as u32)))
             .collect();
         pool.shuffle(&mut self.rng);
         let n = tasks[index].train.len();
         let steps_total = self.cfg.epochs * n.div_ceil(self.cfg.batch_size);
-        self.job = Some(TrainJob { task: index, pool, cursor: 0, steps_done: 0, steps_total });
+        self.job =
+            Some(TrainJob { task: index, pool, cursor: 0, steps_done: 0, steps_total, first_loss: None });
     }
 
     /// Take up to `budget` steps of the current job; finishes the task (memory, EWC) after its
-    /// last step. Returns `true` when no job is left.
+    /// last step, or ends it at a diverging step (see the module docs). Returns `true` when no
+    /// job is left.
     pub fn advance(&mut self, tasks: &[Task], budget: usize) -> bool {
         for _ in 0..budget {
             let Some(job) = &self.job else { return true };
@@ -170,7 +242,11 @@ impl Learner {
                 self.finish_task(tasks);
                 return true;
             }
-            self.train_step(tasks);
+            if let Some(d) = self.train_step(tasks) {
+                self.stats.diverged.push(d);
+                self.abandon_task();
+                return true;
+            }
         }
         if self.job.as_ref().is_some_and(|j| j.steps_done >= j.steps_total) {
             self.finish_task(tasks);
@@ -232,7 +308,8 @@ impl Learner {
         mlp.loss_and_grad_pair_with(&mut sc.ws, &sc.inputs, &sc.targets, n_first, &mut sc.g, &mut sc.g_ref).0
     }
 
-    fn train_step(&mut self, tasks: &[Task]) {
+    /// One step; `Some` (and nothing applied) when it diverges.
+    fn train_step(&mut self, tasks: &[Task]) -> Option<Divergence> {
         self.next_batch(tasks);
         let mem_len = self.memory.as_ref().map_or(0, |m| m.len());
         if self.method == Method::Replay && mem_len > 0 {
@@ -240,18 +317,19 @@ impl Learner {
             self.push_memory_samples(&pos);
         }
         let agem = matches!(self.method, Method::Agem | Method::AgemMe) && mem_len > 0;
-        if agem {
+        let loss = if agem {
             // g and g_ref in one pass: the task batch followed by a random memory batch.
             let n_task = self.scratch.samples.len();
             let pos = self.memory.as_ref().unwrap().sample_batch(self.cfg.memory_batch, &mut self.rng);
             self.push_memory_samples(&pos);
-            self.stats.last_loss = self.gradient_pair_of_scratch(n_task);
+            let loss = self.gradient_pair_of_scratch(n_task);
             if agem_project(&mut self.scratch.g, &self.scratch.g_ref) {
                 self.stats.projections += 1;
             }
+            loss
         } else {
-            self.stats.last_loss = self.gradient_of_scratch(false);
-        }
+            self.gradient_of_scratch(false)
+        };
         match self.method {
             Method::Gem if mem_len > 0 => self.gem_step(),
             Method::Ewc => {
@@ -266,8 +344,32 @@ impl Learner {
             }
             _ => {}
         }
+        if let Some(d) = self.divergence(loss) {
+            return Some(d);
+        }
+        self.stats.last_loss = loss;
         self.adam.step(self.policy.mlp.params_mut(), &self.scratch.g);
         self.stats.steps += 1;
+        None
+    }
+
+    /// The divergence check of the step just computed (loss `loss`, gradient `scratch.g`); on
+    /// the task's first step it also fixes the reference loss. See the module docs.
+    fn divergence(&mut self, loss: f64) -> Option<Divergence> {
+        let job = self.job.as_mut().expect("a job is running");
+        let step = job.steps_done - 1;
+        let bound = self.cfg.divergence_factor * job.first_loss.unwrap_or(1.0).max(1.0);
+        let cause = if !loss.is_finite() {
+            DivergenceCause::NonFiniteLoss
+        } else if loss > bound {
+            DivergenceCause::LossAboveBound { bound }
+        } else if !all_finite(&self.scratch.g) {
+            DivergenceCause::NonFiniteGradient
+        } else {
+            job.first_loss.get_or_insert(loss);
+            return None;
+        };
+        Some(Divergence { task: job.task, step, loss, cause })
     }
 
     /// GEM: one gradient per memory task on `max(memory_batch / n_tasks, 8)` of its entries.
@@ -287,6 +389,13 @@ impl Learner {
                 self.stats.projections += 1;
             }
             self.scratch.g = z;
+        }
+    }
+
+    /// End of a task whose learning diverged: it counts as learned, nothing else changes.
+    fn abandon_task(&mut self) {
+        if self.job.take().is_some() {
+            self.learned += 1;
         }
     }
 
@@ -333,5 +442,132 @@ impl Learner {
             }
             None => self.ewc = Some(EwcAnchor { fisher, anchor }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::dataset::Dataset;
+    use crate::learn::tasks::RunSpec;
+    use crate::scenario::Scenario;
+
+    /// `n` small synthetic tasks (steering proportional to the lateral preview, a different
+    /// gain per task), 256 training and 64 test samples each.
+    fn tasks(n: usize) -> Vec<Task> {
+        let data = |k: usize, i: usize, len: usize| -> Dataset {
+            let samples = (0..len)
+                .map(|j| {
+                    let y = ((i + j) as f64 * 0.37).sin() * 0.4;
+                    let state = [2.0, y, 5.0 + k as f64, 0.1 * y, 0.2 * y];
+                    Sample { state, action: (0.2 + 0.1 * k as f64) * y }
+                })
+                .collect();
+            Dataset::new(samples)
+        };
+        (0..n)
+            .map(|k| Task {
+                index: k,
+                run: RunSpec {
+                    id: k,
+                    section: "S2".into(),
+                    speed: 5.0,
+                    profile: "constant".into(),
+                    repetition: 0,
+                    initial_offset: 0.0,
+                    initial_heading: 0.0,
+                    disturbance: None,
+                },
+                train: data(k, 0, 256),
+                test: data(k, 1000, 64),
+            })
+            .collect()
+    }
+
+    fn config() -> LearnerConfig {
+        LearnerConfig { epochs: 3, batch_size: 32, memory_per_task: 50, ..Scenario::quick().learner }
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// A NaN in task 1's training data ends that task at the first step whose batch holds it,
+    /// with the weights and the Adam state of the step before (equal, bit for bit, to a clean
+    /// learner stopped there), keeps task 1 out of the memory, and the learner goes on with
+    /// task 2. For every method.
+    #[test]
+    fn a_nan_sample_ends_the_task_with_the_last_good_weights() {
+        let clean = tasks(3);
+        let mut poisoned = clean.clone();
+        poisoned[1].train.samples[100].action = f64::NAN;
+        for method in Method::ALL {
+            let mut l = Learner::new(method, &config(), 11);
+            l.learn_task(&poisoned, 0);
+            let mut reference = l.clone();
+            l.learn_task(&poisoned, 1);
+            assert_eq!(l.learned, 2, "{method:?}");
+            assert_eq!(l.stats.diverged.len(), 1, "{method:?}");
+            let d = l.stats.diverged[0].clone();
+            assert_eq!((d.task, d.cause), (1, DivergenceCause::NonFiniteLoss), "{method:?}");
+            assert!(d.loss.is_nan());
+            let total = config().epochs * 256usize.div_ceil(32);
+            assert!(d.step < total, "{method:?}: before the end ({})", d.step);
+            reference.begin_task(&clean, 1);
+            assert!(!reference.advance(&clean, d.step));
+            assert_eq!(bits(l.policy.mlp.params()), bits(reference.policy.mlp.params()), "{method:?}");
+            assert_eq!(l.adam, reference.adam, "{method:?}");
+            if let Some(mem) = &l.memory {
+                assert_eq!(mem.tasks(), vec![0], "{method:?}: task 1 stays out of the memory");
+            }
+            // Task 2 is learned to its end (`joint` without task 1 in its pool).
+            let steps = l.stats.steps;
+            l.learn_task(&poisoned, 2);
+            assert_eq!((l.learned, l.stats.diverged.len()), (3, 1), "{method:?}");
+            assert_eq!(l.stats.steps, steps + total as u64, "{method:?}");
+            assert!(l.policy.mlp.params().iter().all(|p| p.is_finite()), "{method:?}");
+        }
+    }
+
+    /// A finite but huge loss is caught by the bound `divergence_factor x max(1, first loss)`;
+    /// a larger factor lets the same step through.
+    #[test]
+    fn an_exploding_loss_is_caught_by_the_bound() {
+        let mut data = tasks(1);
+        data[0].train.samples[100].action = 1e100;
+        let mut l = Learner::new(Method::Naive, &config(), 11);
+        l.learn_task(&data, 0);
+        let d = l.stats.diverged[0].clone();
+        let DivergenceCause::LossAboveBound { bound } = d.cause else { panic!("{d:?}") };
+        assert!(bound >= DEFAULT_FACTOR && d.loss > bound && d.loss.is_finite(), "{d:?}");
+        assert!(d.to_string().contains("loss above 1e6"), "{d}");
+        let cfg = LearnerConfig { divergence_factor: 1e300, ..config() };
+        let mut l = Learner::new(Method::Naive, &cfg, 11);
+        l.learn_task(&data, 0);
+        assert!(l.stats.diverged.iter().all(|e| e.step != d.step), "{:?}", l.stats.diverged);
+    }
+
+    const DEFAULT_FACTOR: f64 = crate::scenario::DEFAULT_DIVERGENCE_FACTOR;
+
+    /// The check itself: a NaN gradient entry with a finite loss diverges; the first good step
+    /// fixes the reference (max(1, its loss)).
+    #[test]
+    fn the_check_covers_the_gradient_and_fixes_the_reference() {
+        let data = tasks(1);
+        let mut l = Learner::new(Method::Naive, &config(), 11);
+        l.begin_task(&data, 0);
+        l.job.as_mut().unwrap().steps_done = 1;
+        l.scratch.g = vec![0.0; l.policy.mlp.n_params()];
+        assert_eq!(l.divergence(5.0), None);
+        assert_eq!(l.job.as_ref().unwrap().first_loss, Some(5.0));
+        let over = l.divergence(5.0 * DEFAULT_FACTOR * 1.01).unwrap();
+        assert_eq!(over.cause, DivergenceCause::LossAboveBound { bound: 5.0 * DEFAULT_FACTOR });
+        assert_eq!(l.divergence(5.0 * DEFAULT_FACTOR), None, "the bound itself is allowed");
+        l.scratch.g[17] = f64::NAN;
+        let d = l.divergence(0.5).unwrap();
+        assert_eq!((d.step, d.cause), (0, DivergenceCause::NonFiniteGradient));
+        l.scratch.g[17] = f64::NEG_INFINITY;
+        assert_eq!(l.divergence(0.5).unwrap().cause, DivergenceCause::NonFiniteGradient);
+        assert!(all_finite(&[0.0, -1e308, f64::MIN_POSITIVE]) && !all_finite(&[1.0, f64::INFINITY]));
     }
 }

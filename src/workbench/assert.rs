@@ -16,6 +16,7 @@
 //!          | 'learned'     tasks learned
 //!          | 'memory_size' entries in the method's episodic memory (0 without one)
 //!          | 'steps'       control steps of the current episode
+//!          | 'diverged'    tasks whose learning diverged for the method (0 unless a fault)
 //! ```
 //!
 //! Without `METHOD.` the selected method is meant. `completed` and the lateral-error metrics
@@ -23,7 +24,8 @@
 //! method's last closed-loop test (after `learn` or `evaluate`). Examples: `assert completed`,
 //! `assert not completed`, `assert B < 0.01`, `assert agem-me.max_abs_ey < 0.5`,
 //! `assert agem-me.forgetting < naive.forgetting` (two metrics: robust to retuning, where a
-//! number would have to be updated). An undefined metric (B before any task is learned, bwt after one
+//! number would have to be updated), `assert naive.diverged == 0` (learning goes on past a
+//! diverged task; a script that must not stops here). An undefined metric (B before any task is learned, bwt after one
 //! task, a closed-loop metric before any test) fails the assertion with a message saying so.
 
 use std::fmt;
@@ -74,10 +76,11 @@ pub enum Metric {
     Learned,
     MemorySize,
     Steps,
+    Diverged,
 }
 
 impl Metric {
-    pub const ALL: [Metric; 11] = [
+    pub const ALL: [Metric; 12] = [
         Metric::B,
         Metric::Bwt,
         Metric::Forgetting,
@@ -89,6 +92,7 @@ impl Metric {
         Metric::Learned,
         Metric::MemorySize,
         Metric::Steps,
+        Metric::Diverged,
     ];
 
     pub fn name(self) -> &'static str {
@@ -104,6 +108,7 @@ impl Metric {
             Metric::Learned => "learned",
             Metric::MemorySize => "memory_size",
             Metric::Steps => "steps",
+            Metric::Diverged => "diverged",
         }
     }
 

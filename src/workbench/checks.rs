@@ -30,6 +30,7 @@ impl Workbench {
             Metric::Learned => k as f64,
             Metric::MemorySize => self.learners[i].memory.as_ref().map_or(0, |m| m.len()) as f64,
             Metric::Steps => self.episode_steps() as f64,
+            Metric::Diverged => self.learners[i].stats.diverged.len() as f64,
             Metric::MaxAbsEy | Metric::MeanAbsEy | Metric::RmsEy => {
                 let m = self.tracking_metrics(method)?;
                 match metric {

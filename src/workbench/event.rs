@@ -106,6 +106,20 @@ pub enum Event {
         label: String,
         methods: Vec<MethodEvaluation>,
     },
+    /// A method's learning of a task diverged (see [`crate::learn::learner`], "Divergence"):
+    /// the diverging step was not applied, the method keeps its last good weights and goes on
+    /// with the next task (the task counts as learned and is evaluated as usual).
+    LearningDiverged {
+        method: String,
+        /// The task (0-based).
+        task: usize,
+        /// The step within the task that diverged (0-based).
+        step: usize,
+        /// Its minibatch loss, scaled units (NaN and infinities are `null` in JSON).
+        loss: f64,
+        /// `non-finite loss`, `loss above BOUND` or `non-finite gradient`.
+        cause: String,
+    },
     /// `evaluate`.
     Evaluate {
         learned: usize,
@@ -180,6 +194,12 @@ impl fmt::Display for Event {
                 }
                 Ok(())
             }
+            Event::LearningDiverged { method, task, step, loss, cause } => write!(
+                f,
+                "learn task {} {method}: diverged at step {step} ({cause}, loss {loss:e}); \
+                 kept the last good weights, going on",
+                task + 1
+            ),
             Event::Evaluate { learned, tasks, methods } => {
                 write!(f, "evaluate learned={learned}/{tasks}:")?;
                 for (i, m) in methods.iter().enumerate() {

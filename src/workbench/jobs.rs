@@ -364,9 +364,18 @@ impl Workbench {
                     if !l.busy() && l.learned == task {
                         l.begin_task(&self.stream.tasks, task);
                     }
-                    let before = l.stats.steps;
+                    let (before, diverged) = (l.stats.steps, l.stats.diverged.len());
                     let finished = l.advance(&self.stream.tasks, budget);
                     let used = ((l.stats.steps - before) as usize).max(1);
+                    if let Some(d) = l.stats.diverged.get(diverged) {
+                        self.events.push(Event::LearningDiverged {
+                            method: l.method.name().to_string(),
+                            task: d.task,
+                            step: d.step,
+                            loss: d.loss,
+                            cause: d.cause.to_string(),
+                        });
+                    }
                     let next = if finished {
                         if i + 1 < self.learners.len() {
                             LearnPhase::Train(i + 1)

@@ -26,6 +26,18 @@
 //! (test MSE on every collected task) and the closed-loop test episode of the scenario with its
 //! coverage.
 //!
+//! # Faults
+//!
+//! A method whose training loss diverges on a task (NaN, infinite, or beyond
+//! `learner.divergence_factor` times its reference; [`crate::learn::learner`], "Divergence")
+//! keeps its last good weights and stops learning that task; the workbench reports
+//! [`Event::LearningDiverged`] and goes on (the task counts as learned and is evaluated). A
+//! script that must stop on it says so with `assert diverged == 0` (per method:
+//! `assert METHOD.diverged == 0`), which fails with the count. A closed-loop test whose policy
+//! outputs NaN, or whose plant state becomes non-finite, is a failed test with its reason
+//! (`non-finite steering command`, `non-finite state`), never an error of the job. NaN metrics
+//! (e.g. the test MSE of a task with NaN samples) are saved and loaded bit for bit.
+//!
 //! # Layout
 //!
 //! This file holds the state ([`Workbench`]), its construction, [`Workbench::apply`] and the
