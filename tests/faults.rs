@@ -102,6 +102,38 @@ fn the_experiment_goes_on_past_a_diverging_task() {
     assert!(doc["methods"]["naive"].get("diverged").is_none(), "no key without a divergence");
 }
 
+/// An exploding (finite, huge) loss through `lpt experiment`: a collection on disk whose
+/// task 1 holds a steering label of 1e100 rad; the run completes, says so on stderr and in
+/// results.json.
+#[test]
+fn lpt_experiment_reports_an_exploding_loss_and_completes() {
+    let mut poisoned = stream().clone();
+    poisoned.tasks[1].train.samples[5].action = 1e100;
+    let dir = tmp("exploding-tasks");
+    lpt::learn::task_files::write_stream(&dir, &poisoned).unwrap();
+    let out = tmp("exploding-out");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
+        .args(["experiment", "--scenario", "quick", "--methods", "naive,agem", "--quiet", "--tasks"])
+        .arg(&dir)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    for m in ["naive", "agem"] {
+        let line = format!("{m}: learning diverged on task 2 step ");
+        assert!(err.contains(&line) && err.contains("loss above 1e6"), "{err}");
+    }
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let d = &doc["methods"]["agem"]["diverged"];
+    assert_eq!((d[0]["task"].as_u64(), d.as_array().map(Vec::len)), (Some(1), Some(1)), "{d}");
+    assert!(d[0]["loss"].as_f64().unwrap() > 1e6, "{d}");
+    let b = &doc["methods"]["agem"]["B"];
+    assert_eq!(b.as_array().map(Vec::len), Some(poisoned.tasks.len()), "{b}");
+}
+
 /// A workbench (and a script) goes on past a diverged task by default, reporting the event;
 /// `assert diverged == 0` is how a script stops on it, in the workbench and in `lpt run`.
 #[test]
