@@ -55,7 +55,7 @@ impl SampleSource for [Sample] {
     }
 }
 
-/// Whether every entry is finite: x - x is 0 for a finite x and NaN otherwise, summed in
+/// Whether every entry is finite: x * 0 is (+-)0 for a finite x and NaN otherwise, summed in
 /// eight independent lanes so the loop vectorises (with AVX2 where the CPU has it).
 fn all_finite(v: &[f64]) -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -76,10 +76,10 @@ fn all_finite_avx2(v: &[f64]) -> bool {
 fn all_finite_impl(v: &[f64]) -> bool {
     let mut lanes = [0.0f64; 8];
     let chunks = v.chunks_exact(8);
-    let rest: f64 = chunks.remainder().iter().map(|x| x - x).sum();
+    let rest: f64 = chunks.remainder().iter().map(|x| x * 0.0).sum();
     for c in chunks {
         for (l, x) in lanes.iter_mut().zip(c) {
-            *l += x - x;
+            *l += x * 0.0;
         }
     }
     lanes.iter().sum::<f64>() + rest == 0.0
