@@ -16,6 +16,10 @@ pub const PAPER_STRICT_TOML: &str = include_str!("../scenarios/paper-strict.toml
 /// The small scenario used by fast tests (`scenarios/quick.toml`).
 pub const QUICK_TOML: &str = include_str!("../scenarios/quick.toml");
 
+/// Reference speeds a scenario or a script may ask for, m/s (inclusive bounds): slow enough
+/// for a walking-pace run, fast enough to fail every turn, and never an episode without end.
+pub const SPEED_RANGE: [f64; 2] = [0.5, 60.0];
+
 /// A whole experiment: road, vehicle, controllers, episodes, task stream, learner, seed.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -534,11 +538,11 @@ impl Scenario {
         c.range(m.max_steer_rate, 1e-3, 20.0, "mpc.max_steer_rate");
         let e = &self.evaluation;
         self.check_section(&mut c, &e.section, "evaluation.section");
-        c.range(e.speed, 0.5, 60.0, "evaluation.speed");
+        c.range(e.speed, SPEED_RANGE[0], SPEED_RANGE[1], "evaluation.speed");
         c.profile(&e.profile, "evaluation.profile");
         for (i, v) in e.validation.iter().enumerate() {
             self.check_section(&mut c, &v.section, &format!("evaluation.validation[{i}].section"));
-            c.range(v.speed, 0.5, 60.0, &format!("evaluation.validation[{i}].speed"));
+            c.range(v.speed, SPEED_RANGE[0], SPEED_RANGE[1], &format!("evaluation.validation[{i}].speed"));
             c.profile(&v.profile, &format!("evaluation.validation[{i}].profile"));
         }
         let t = &self.tasks;
@@ -562,7 +566,7 @@ impl Scenario {
             self.check_section(&mut c, &en.section, &format!("tasks.entries[{i}].section"));
             c.check(!en.speeds.is_empty(), &format!("tasks.entries[{i}].speeds"), "needs at least one speed");
             for (j, sp) in en.speeds.iter().enumerate() {
-                c.range(*sp, 0.5, 60.0, &format!("tasks.entries[{i}].speeds[{j}]"));
+                c.range(*sp, SPEED_RANGE[0], SPEED_RANGE[1], &format!("tasks.entries[{i}].speeds[{j}]"));
             }
             c.check(
                 !en.profiles.is_empty(),

@@ -298,7 +298,9 @@ fn busy_workbench_refuses_state_changes_and_stops_cleanly() {
     assert!(err("learn 5", &mut wb).contains("only 1 collected task"));
     assert!(err("collect 9", &mut wb).contains("only 2 of 4"));
     assert!(err("method gem", &mut wb).contains("not among this scenario's learner.methods"));
-    assert!(err("controller lqr", &mut wb).contains("unknown controller `lqr`"));
+    // A name outside the vocabulary is refused when read; one the scenario lacks when run.
+    assert!(Command::parse("controller lqr").unwrap_err().contains("unknown controller `lqr`"));
+    assert!(err("controller gem", &mut wb).contains("not among this scenario's learner.methods"));
     assert!(err("episode S9 5", &mut wb).contains("unknown section `S9`"));
     assert!(err("tick 5", &mut wb).contains("no episode"));
     assert!(err("assert bwt < 1", &mut wb).contains("undefined before two tasks"));
@@ -312,7 +314,7 @@ fn script_errors_exit_non_zero_with_the_line_number() {
     let out = lpt_run(&dir, "# comment\ncollect 1\nfly to the moon\n", &[]);
     assert_eq!(out.status.code(), Some(1));
     let err = text(&out.stderr);
-    assert!(err.contains(".lpt:3: unknown command `fly`"), "{err}");
+    assert!(err.contains(".lpt:3:1: unknown command `fly`"), "{err}");
     assert!(out.stdout.is_empty(), "a parse error stops the script before any work");
 
     let out = lpt_run(&dir, "collect 1\n\nassert tasks > 5\nlearn\n", &[]);

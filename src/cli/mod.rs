@@ -1,7 +1,8 @@
 //! Command-line interface: `lpt track`, `lpt sim`, `lpt scenario check`, ...
 //!
 //! Each subcommand lives in its own file; this one holds the argument definitions and the
-//! dispatch. Errors print `error: ...` on stderr and exit with code 1 (usage errors: 2).
+//! dispatch. Errors print `error: ...` on stderr and exit with code 1 (usage errors: 2; a run
+//! ended by Ctrl-C: 130).
 
 mod collect;
 mod experiment;
@@ -74,6 +75,10 @@ pub fn main() -> i32 {
     };
     match run(cli) {
         Ok(()) => 0,
+        Err(e) if e.downcast_ref::<run::Interrupted>().is_some() => {
+            eprintln!("{e:#}");
+            run::INTERRUPTED_EXIT
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             1

@@ -1,10 +1,21 @@
 //! `lpt run`: execute a workbench script headless (see [`crate::workbench::command`] for the
 //! grammar and [`crate::workbench::assert`] for `assert`). One line per event on stdout (JSON
-//! lines with `--json`); the first error stops the run with `SCRIPT:LINE: message` (exit 1).
+//! lines with `--json`); the first error stops the run with `SCRIPT:LINE: message` (exit 1;
+//! `SCRIPT:LINE:COLUMN: message` for a line that does not parse, before anything runs).
+//!
+//! Ctrl-C (SIGINT) ends the run at the next consistent point, as `stop` would (see
+//! [`crate::workbench::script`]): the `stopped ...` event says what was kept, stderr says
+//! `interrupted (Ctrl-C): SCRIPT:LINE: ...`, no later command runs (so no later `save`), and
+//! the exit code is [`INTERRUPTED_EXIT`]. A second Ctrl-C exits at once with the same code.
 
-use crate::workbench::{Workbench, parse_script};
+use crate::workbench::{Script, ScriptFailure, Workbench};
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Exit code of a run ended by Ctrl-C (128 + SIGINT, as shells report it).
+pub const INTERRUPTED_EXIT: i32 = 130;
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
@@ -17,29 +28,41 @@ pub struct RunArgs {
     pub script: PathBuf,
 }
 
+/// A run ended by Ctrl-C (the message says where); `lpt` exits with [`INTERRUPTED_EXIT`].
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted (Ctrl-C): {0}")]
+pub struct Interrupted(ScriptFailure);
+
+/// Raise the returned flag on SIGINT; a second SIGINT exits the process at once.
+fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    use signal_hook::consts::SIGINT;
+    let flag = Arc::new(AtomicBool::new(false));
+    // Registered first, so it sees the flag as the previous SIGINT left it.
+    signal_hook::flag::register_conditional_shutdown(SIGINT, INTERRUPTED_EXIT, Arc::clone(&flag))?;
+    signal_hook::flag::register(SIGINT, Arc::clone(&flag))?;
+    Ok(flag)
+}
+
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let name = a.script.display().to_string();
     let text = std::fs::read_to_string(&a.script).map_err(|e| anyhow::anyhow!("{name}: cannot read: {e}"))?;
-    let commands = parse_script(&text).map_err(|e| anyhow::anyhow!("{name}:{}: {}", e.line, e.message))?;
+    let script = Script::parse(&name, &text)?;
     let world = a.scenario.world()?;
     let mut wb = Workbench::new(world).map_err(anyhow::Error::msg)?;
+    let interrupt = interrupt_flag()?;
     let stdout = std::io::stdout();
-    let mut printed = 0;
-    for (line, cmd) in commands {
-        let result = wb.execute(cmd);
+    let result = script.run(&mut wb, Some(&interrupt), |events| {
         let mut out = stdout.lock();
-        for e in &wb.events()[printed..] {
-            if a.json {
-                writeln!(out, "{}", serde_json::to_string(e)?)?;
-            } else {
-                writeln!(out, "{e}")?;
-            }
+        for e in events {
+            let line =
+                if a.json { serde_json::to_string(e).map_err(|e| e.to_string())? } else { e.to_string() };
+            writeln!(out, "{line}").map_err(|e| e.to_string())?;
         }
-        out.flush()?;
-        printed = wb.events().len();
-        if let Err(e) = result {
-            anyhow::bail!("{name}:{line}: {e}");
-        }
+        out.flush().map_err(|e| e.to_string())
+    });
+    match result {
+        Ok(()) => Ok(()),
+        Err(f @ ScriptFailure::Interrupted { .. }) => Err(Interrupted(f).into()),
+        Err(f) => Err(f.into()),
     }
-    Ok(())
 }

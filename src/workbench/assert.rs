@@ -25,7 +25,11 @@
 //! `assert agem-me.forgetting < naive.forgetting` (two metrics: robust to retuning, where a
 //! number would have to be updated). An undefined metric (B before any task is learned, bwt after one
 //! task, a closed-loop metric before any test) fails the assertion with a message saying so.
+//!
+//! Checked when parsed: the operator, the metric names, `METHOD` among the method names
+//! ([`Method::ALL`]) and `NUMBER` finite. Checked when run: whether the scenario has the method.
 
+use crate::learn::strategy::Method;
 use std::fmt;
 
 /// A comparison operator.
@@ -139,16 +143,20 @@ pub fn operand_name(method: Option<&str>, metric: Metric) -> String {
     }
 }
 
-/// Split `METHOD.NAME` (a method name contains no dot).
-fn qualified(text: &str) -> (Option<String>, &str) {
+/// Split `METHOD.NAME` (a method name contains no dot); the method must be a method's name.
+fn qualified(text: &str) -> Result<(Option<String>, &str), String> {
     match text.rsplit_once('.') {
-        Some((m, rest)) => (Some(m.to_string()), rest),
-        None => (None, text),
+        Some((m, rest)) => {
+            Method::parse(m).map_err(|e| format!("assert: {e}"))?;
+            Ok((Some(m.to_string()), rest))
+        }
+        None => Ok((None, text)),
     }
 }
 
 impl Assertion {
-    /// Parse the text after `assert`.
+    /// Parse the text after `assert`. Method names must be methods' names (whether the
+    /// scenario has the method is checked when the assertion runs) and numbers finite.
     pub fn parse(expr: &str) -> Result<Assertion, String> {
         let expr = expr.trim();
         if expr.is_empty() {
@@ -157,17 +165,20 @@ impl Assertion {
             );
         }
         let Some(at) = expr.find(['<', '>', '=']) else {
-            let (negate, rest) = match expr.strip_prefix("not ") {
-                Some(r) => (true, r.trim()),
-                None => (false, expr),
+            let (negate, rest) = match expr.split_once(char::is_whitespace) {
+                Some(("not", r)) => (true, r.trim()),
+                _ => (false, expr),
             };
-            let (method, word) = qualified(rest);
-            if word == "completed" && !rest.contains(char::is_whitespace) {
+            let cannot_read =
+                || format!("assert: cannot read `{expr}` (expected `[not] completed` or `METRIC OP NUMBER`)");
+            if rest.contains(char::is_whitespace) {
+                return Err(cannot_read());
+            }
+            let (method, word) = qualified(rest)?;
+            if word == "completed" {
                 return Ok(Assertion::Completed { negate, method });
             }
-            return Err(format!(
-                "assert: cannot read `{expr}` (expected `[not] completed` or `METRIC OP NUMBER`)"
-            ));
+            return Err(cannot_read());
         };
         let (lhs, rest) = expr.split_at(at);
         let (op, rhs) = if let Some(r) = rest.strip_prefix("<=") {
@@ -188,20 +199,25 @@ impl Assertion {
         if lhs.is_empty() {
             return Err(format!("assert: missing metric before `{}`", op.symbol()));
         }
-        let (method, name) = qualified(lhs);
+        let (method, name) = qualified(lhs)?;
         let metric = Metric::parse(name)?;
         if rhs.is_empty() {
             return Err(format!("assert: missing number after `{}`", op.symbol()));
         }
         if let Ok(value) = rhs.parse::<f64>() {
+            if !value.is_finite() {
+                return Err(format!("assert: `{rhs}` is not a finite number"));
+            }
             return Ok(Assertion::Compare { method, metric, op, value });
         }
-        let (other_method, other_name) = qualified(rhs);
+        let not_an_operand = || format!("assert: `{rhs}` is not a number or a [METHOD.]METRIC");
+        if rhs.contains(char::is_whitespace) {
+            return Err(not_an_operand());
+        }
+        let (other_method, other_name) = qualified(rhs)?;
         match Metric::parse(other_name) {
-            Ok(other) if !rhs.contains(char::is_whitespace) => {
-                Ok(Assertion::Relate { method, metric, op, other_method, other })
-            }
-            _ => Err(format!("assert: `{rhs}` is not a number or a [METHOD.]METRIC")),
+            Ok(other) => Ok(Assertion::Relate { method, metric, op, other_method, other }),
+            _ => Err(not_an_operand()),
         }
     }
 }
@@ -271,6 +287,10 @@ mod tests {
         for m in Metric::ALL {
             assert_eq!(Metric::parse(m.name()).unwrap(), m);
         }
+        assert_eq!(
+            Assertion::parse("not\tcompleted").unwrap(),
+            Assertion::Completed { negate: true, method: None }
+        );
     }
 
     #[test]
@@ -284,6 +304,13 @@ mod tests {
             ("B < small", "`small` is not a number or a [METHOD.]METRIC"),
             ("B < agem.speed", "not a number or a [METHOD.]METRIC"),
             ("speed > 3", "unknown metric `speed`"),
+            ("B < nan", "`nan` is not a finite number"),
+            ("B > -inf", "not a finite number"),
+            ("sgd.B < 1", "unknown method `sgd`"),
+            ("B < sgd.B", "unknown method `sgd`"),
+            ("not sgd.completed", "unknown method `sgd`"),
+            (".completed", "unknown method ``"),
+            ("not  completed now", "cannot read"),
         ] {
             let e = Assertion::parse(text).unwrap_err();
             assert!(e.contains(want), "{text}: {e}");

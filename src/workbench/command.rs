@@ -22,8 +22,24 @@
 //!
 //! Words are separated by blanks; keywords are lower case. Numbers are Rust `f64` / `usize`
 //! literals.
+//!
+//! # Checked where the script enters
+//!
+//! [`parse_script`] refuses a script before anything runs when a line has an unknown command,
+//! the wrong number of words, a count or a step number that is not a whole number >= 1, a
+//! speed outside the scenario range [`SPEED_RANGE`] (0.5 to 60 m/s; not a number, NaN and
+//! infinities are refused), a method or controller name outside the vocabulary (`pp`, `mpc`,
+//! [`Method::ALL`]), a save path naming a folder or holding a control character, or an
+//! `assert` that does not parse (see [`super::assert`]). The error is
+//! [`ScriptError`] (`LINE:COLUMN: message`). What depends on the scenario and the state (a
+//! section name, a method missing from `learner.methods`, more runs than are left, a missing
+//! save file) is refused when the command runs, by a [`super::WorkbenchError`] that
+//! [`Command::error_message`] prefixes with the command's word.
 
 use super::assert::Assertion;
+use crate::learn::strategy::Method;
+use crate::scenario::SPEED_RANGE;
+use crate::world::BASELINES;
 use std::fmt;
 
 /// How many items a `collect` or `learn` covers.
@@ -113,23 +129,40 @@ impl Command {
         }
     }
 
-    /// Parse one script line. `Ok(None)` for a blank line or a comment.
+    /// Parse one script line. `Ok(None)` for a blank line or a comment. Every argument is
+    /// checked here (see the module docs); what depends on the scenario (a section, whether a
+    /// method is among `learner.methods`) is checked when the command runs.
     pub fn parse(line: &str) -> Result<Option<Command>, String> {
+        Self::parse_located(line).map_err(|(_, message)| message)
+    }
+
+    /// [`parse`](Self::parse), with the 1-based column (in characters) of the word at fault.
+    pub fn parse_located(line: &str) -> Result<Option<Command>, (usize, String)> {
         let code = match line.find('#') {
             Some(i) => &line[..i],
             None => line,
         };
-        let words: Vec<&str> = code.split_whitespace().collect();
-        let Some((&word, args)) = words.split_first() else { return Ok(None) };
-        let arity = |min: usize, max: usize, usage: &str| -> Result<(), String> {
-            if args.len() < min || args.len() > max { Err(format!("usage: {usage}")) } else { Ok(()) }
+        let words = words_at(code);
+        let Some(&(_, word)) = words.first() else { return Ok(None) };
+        let args: Vec<&str> = words[1..].iter().map(|&(_, w)| w).collect();
+        let column = |byte: usize| code[..byte].chars().count() + 1;
+        // The column of argument `i` (0-based), or just after the line for a missing one.
+        let arg_column = |i: usize| match words.get(i + 1) {
+            Some(&(at, _)) => column(at),
+            None => column(code.trim_end().len()),
         };
+        let arity = |min: usize, max: usize, usage: &str| -> Result<(), (usize, String)> {
+            let at = arg_column(args.len().min(max));
+            if args.len() < min || args.len() > max { Err((at, format!("usage: {usage}"))) } else { Ok(()) }
+        };
+        // An argument check: the error, prefixed by the command word, at argument `i`.
+        let at_arg = |i: usize| move |e: String| (arg_column(i), format!("{word}: {e}"));
         let cmd = match word {
             "collect" | "learn" => {
                 arity(0, 1, &format!("{word} [N|all]"))?;
                 let count = match args.first() {
                     None => Count::All,
-                    Some(a) => parse_count(a).map_err(|e| format!("{word}: {e}"))?,
+                    Some(a) => parse_count(a).map_err(at_arg(0))?,
                 };
                 if word == "collect" { Command::Collect(count) } else { Command::Learn(count) }
             }
@@ -147,18 +180,19 @@ impl Command {
             }
             "method" => {
                 arity(1, 1, "method NAME")?;
+                Method::parse(args[0]).map_err(at_arg(0))?;
                 Command::Method(args[0].to_string())
             }
             "controller" => {
                 arity(1, 1, "controller NAME (pp, mpc or a method)")?;
+                check_controller_name(args[0]).map_err(at_arg(0))?;
                 Command::Controller(args[0].to_string())
             }
             "episode" => {
                 arity(2, 3, "episode SECTION SPEED [CONTROLLER]")?;
-                let speed: f64 =
-                    args[1].parse().map_err(|_| format!("episode: speed `{}` is not a number", args[1]))?;
-                if !(speed.is_finite() && speed > 0.0) {
-                    return Err(format!("episode: speed must be > 0 m/s, got {}", args[1]));
+                let speed = parse_speed(args[1]).map_err(at_arg(1))?;
+                if let Some(c) = args.get(2) {
+                    check_controller_name(c).map_err(at_arg(2))?;
                 }
                 Command::Episode {
                     section: args[0].to_string(),
@@ -168,16 +202,11 @@ impl Command {
             }
             "tick" => {
                 arity(1, 1, "tick N")?;
-                let n: usize = args[0]
-                    .parse()
-                    .map_err(|_| format!("tick: `{}` is not a whole number of steps", args[0]))?;
-                if n == 0 {
-                    return Err("tick: N must be >= 1".into());
-                }
-                Command::Tick(n)
+                Command::Tick(parse_steps(args[0]).map_err(at_arg(0))?)
             }
             "save" | "load" => {
                 arity(1, 1, &format!("{word} PATH"))?;
+                check_path(args[0]).map_err(at_arg(0))?;
                 if word == "save" {
                     Command::Save(args[0].to_string())
                 } else {
@@ -186,26 +215,101 @@ impl Command {
             }
             "assert" => {
                 let expr = code.trim_start()["assert".len()..].trim();
-                Command::Assert(Assertion::parse(expr)?)
+                let at = words.get(1).map_or(1, |&(at, _)| column(at));
+                Command::Assert(Assertion::parse(expr).map_err(|e| (at, e))?)
             }
             other => {
                 let words: Vec<&str> = Self::WORDS[..Self::WORDS.len() - 1].to_vec();
-                return Err(format!("unknown command `{other}` (expected one of {})", words.join(", ")));
+                return Err((1, format!("unknown command `{other}` (expected one of {})", words.join(", "))));
             }
         };
         Ok(Some(cmd))
     }
+
+    /// A message about this command failing with `e`: prefixed by the command word unless the
+    /// message starts with it already (the workbench's often do: `learn 5: only ...`).
+    pub fn error_message(&self, e: &dyn fmt::Display) -> String {
+        let e = e.to_string();
+        if e.starts_with(self.word()) { e } else { format!("{}: {e}", self.word()) }
+    }
+}
+
+/// The blank-separated words of `code` with their byte offsets.
+fn words_at(code: &str) -> Vec<(usize, &str)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (i, c) in code.char_indices() {
+        match (c.is_whitespace(), start) {
+            (true, Some(s)) => {
+                out.push((s, &code[s..i]));
+                start = None;
+            }
+            (false, None) => start = Some(i),
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push((s, &code[s..]));
+    }
+    out
 }
 
 fn parse_count(a: &str) -> Result<Count, String> {
     if a == "all" {
         return Ok(Count::All);
     }
-    match a.parse::<usize>() {
+    match parse_whole(a) {
         Ok(0) => Err("N must be >= 1 (or `all`)".into()),
         Ok(n) => Ok(Count::N(n)),
-        Err(_) => Err(format!("`{a}` is not a count (a whole number >= 1, or `all`)")),
+        Err(e) => Err(format!("`{a}` is not a count (a whole number >= 1, or `all`){e}")),
     }
+}
+
+fn parse_steps(a: &str) -> Result<usize, String> {
+    match parse_whole(a) {
+        Ok(0) => Err("N must be >= 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("`{a}` is not a whole number of steps{e}")),
+    }
+}
+
+/// A whole number; the error is empty, or says the number is too large.
+fn parse_whole(a: &str) -> Result<usize, String> {
+    a.parse::<usize>().map_err(|e| match e.kind() {
+        std::num::IntErrorKind::PosOverflow => format!(": too large (at most {})", usize::MAX),
+        _ => String::new(),
+    })
+}
+
+/// A reference speed within [`SPEED_RANGE`], as a scenario's.
+fn parse_speed(a: &str) -> Result<f64, String> {
+    let speed: f64 = a.parse().map_err(|_| format!("speed `{a}` is not a number"))?;
+    let [lo, hi] = SPEED_RANGE;
+    if !(speed.is_finite() && (lo..=hi).contains(&speed)) {
+        return Err(format!("speed must be within [{lo}, {hi}] m/s, got {a}"));
+    }
+    Ok(speed)
+}
+
+/// `pp`, `mpc` or a method name (whether the scenario has the method is known when it runs).
+fn check_controller_name(name: &str) -> Result<(), String> {
+    if BASELINES.contains(&name) || Method::parse(name).is_ok() {
+        return Ok(());
+    }
+    let names: Vec<&str> = BASELINES.iter().copied().chain(Method::ALL.iter().map(|m| m.name())).collect();
+    Err(format!("unknown controller `{name}` (expected one of {})", names.join(", ")))
+}
+
+/// A save's name or path: a file (not a folder), printable.
+fn check_path(p: &str) -> Result<(), String> {
+    if p.chars().any(char::is_control) {
+        return Err(format!("{p:?} contains a control character"));
+    }
+    let last = p.rsplit(['/', std::path::MAIN_SEPARATOR]).next().unwrap_or(p);
+    if last.is_empty() || last == "." || last == ".." {
+        return Err(format!("`{p}` names a folder, not a file"));
+    }
+    Ok(())
 }
 
 impl fmt::Display for Command {
@@ -234,22 +338,33 @@ impl fmt::Display for Command {
     }
 }
 
-/// A script line that failed to parse.
+/// A script line that failed to parse: `LINE:COLUMN: message` (both 1-based; the column, in
+/// characters, is that of the word at fault).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScriptError {
-    /// 1-based line number.
     pub line: usize,
+    pub column: usize,
     pub message: String,
 }
 
-/// Parse a whole script: `(line number, command)` for every command line.
+impl fmt::Display for ScriptError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}: {}", self.line, self.column, self.message)
+    }
+}
+
+impl std::error::Error for ScriptError {}
+
+/// Parse a whole script: `(line number, command)` for every command line, or the first line
+/// that does not parse. A byte-order mark at the start is ignored.
 pub fn parse_script(text: &str) -> Result<Vec<(usize, Command)>, ScriptError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        match Command::parse(line) {
+        match Command::parse_located(line) {
             Ok(Some(c)) => out.push((i + 1, c)),
             Ok(None) => {}
-            Err(message) => return Err(ScriptError { line: i + 1, message }),
+            Err((column, message)) => return Err(ScriptError { line: i + 1, column, message }),
         }
     }
     Ok(out)
@@ -307,7 +422,20 @@ mod tests {
             ("method", "usage: method NAME"),
             ("episode S1", "usage: episode SECTION SPEED"),
             ("episode S1 fast", "speed `fast` is not a number"),
-            ("episode S1 -3", "speed must be > 0"),
+            ("episode S1 -3", "speed must be within [0.5, 60] m/s, got -3"),
+            ("episode S1 nan", "speed must be within"),
+            ("episode S1 inf", "speed must be within"),
+            ("episode S1 0.1", "speed must be within"),
+            ("episode S1 61", "speed must be within"),
+            ("episode S1 10 lqr", "episode: unknown controller `lqr` (expected one of pp, mpc, naive"),
+            ("method sgd", "method: unknown method `sgd`"),
+            ("controller lqr", "controller: unknown controller `lqr`"),
+            ("tick 18446744073709551616", "too large"),
+            ("collect 18446744073709551616", "too large"),
+            ("learn -1", "`-1` is not a count"),
+            ("save saves/", "names a folder"),
+            ("load ..", "names a folder"),
+            ("save a\u{7}b", "control character"),
             ("tick", "usage: tick N"),
             ("tick 1.5", "not a whole number"),
             ("tick 0", "N must be >= 1"),
@@ -323,10 +451,31 @@ mod tests {
     }
 
     #[test]
+    fn errors_point_at_the_word() {
+        for (line, column) in [
+            ("fly 3", 1),
+            ("  learn 1 2", 11),
+            ("episode S1", 11),
+            ("episode S1 fast", 12),
+            ("episode  S1 10 lqr", 16),
+            ("tick x", 6),
+            ("é tick", 1),
+            ("method\tsgd", 8),
+            ("évaluate", 1),
+            ("assert  B <", 9),
+        ] {
+            let (at, message) = Command::parse_located(line).unwrap_err();
+            assert_eq!(at, column, "{line}: {message}");
+        }
+    }
+
+    #[test]
     fn scripts_report_the_line_number() {
         let s = "# header\ncollect\n\nlearn 2\nbogus\n";
         let e = parse_script(s).unwrap_err();
-        assert_eq!(e.line, 5);
+        assert_eq!((e.line, e.column), (5, 1));
+        assert!(e.to_string().starts_with("5:1: unknown command `bogus`"), "{e}");
+        assert_eq!(parse_script("\u{feff}collect 1\r\nlearn\r\n").unwrap().len(), 2);
         let ok = parse_script("collect\n# x\nlearn\n").unwrap();
         assert_eq!(ok.iter().map(|(l, _)| *l).collect::<Vec<_>>(), vec![1, 3]);
     }

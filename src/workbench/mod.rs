@@ -35,7 +35,8 @@
 //! episode and choosing its controller), `overlay` (baseline runs for display), `queries`
 //! (read-only getters for a UI), `checks` (metric values and `assert`), `snapshot` (snapshot,
 //! save and load, over the file format in [`save`]). The command language is in [`command`]
-//! and [`assert`](mod@assert), the event log in [`event`], CSV export in [`export`].
+//! and [`assert`](mod@assert), the event log in [`event`], CSV export in [`export`], running a
+//! script headless in [`script`].
 
 pub mod assert;
 mod checks;
@@ -48,6 +49,7 @@ mod jobs;
 mod overlay;
 mod queries;
 pub mod save;
+pub mod script;
 mod snapshot;
 
 pub use assert::{Assertion, Metric, Op};
@@ -56,6 +58,7 @@ pub use event::{Event, MethodEvaluation};
 pub use overlay::Overlay;
 pub use queries::{Activity, RunStatus, TaskStatus};
 pub use save::{EpisodeSnapshot, Snapshot};
+pub use script::{Script, ScriptFailure};
 
 use crate::episode::{EpisodeMetrics, EpisodeSpec};
 use crate::learn::coverage::CoverageIndex;
