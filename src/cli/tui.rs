@@ -27,6 +27,6 @@ pub fn run(a: TuiArgs) -> anyhow::Result<()> {
     }
     let mut app = WorkbenchApp::new(wb);
     install_panic_hook();
-    let mut guard = TerminalGuard::enter()?;
-    run_app(guard.terminal(), &mut app)
+    // Restored on quit, on error (before the error is printed) and on panic.
+    TerminalGuard::enter()?.run(|terminal| run_app(terminal, &mut app))
 }

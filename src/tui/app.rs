@@ -2,6 +2,7 @@
 //! every frame and turns keymap [`Action`]s into workbench [`Command`]s. The same commands a
 //! headless script would give, so a session by hand and a script reach the same state.
 
+use super::command_log::{CommandLog, Progress};
 use super::keymap::Action;
 use super::terminal::AppLike;
 use super::view_model::{EpisodeStates, Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel};
@@ -18,13 +19,56 @@ pub struct WorkbenchApp {
     pub wb: Workbench,
     pub playing: bool,
     pub message: String,
+    /// What the Save key writes ([`TUI_SAVE`] unless [`with_save_name`](Self::with_save_name)).
+    save_name: String,
     last_save: String,
+    log: CommandLog,
 }
 
 impl WorkbenchApp {
     pub fn new(mut wb: Workbench) -> Self {
         wb.set_overlays(true);
-        WorkbenchApp { wb, playing: false, message: "press ? for help".into(), last_save: TUI_SAVE.into() }
+        WorkbenchApp {
+            wb,
+            playing: false,
+            message: "press ? for help".into(),
+            save_name: TUI_SAVE.into(),
+            last_save: TUI_SAVE.into(),
+            log: CommandLog::default(),
+        }
+    }
+
+    /// Save with the Save key to `name` (a save name or path, as `save NAME`), and load from it
+    /// with the Load key until another save or load is given.
+    pub fn with_save_name(mut self, name: &str) -> Self {
+        self.save_name = name.to_string();
+        self.last_save = name.to_string();
+        self
+    }
+
+    /// The commands given to the workbench so far, as a script that reproduces its state
+    /// (see [`CommandLog`]); work still running is logged as started.
+    pub fn command_log(&mut self) -> &CommandLog {
+        self.log.settle(&self.wb);
+        &self.log
+    }
+
+    /// What to do each frame while playing: tick the episode when idle, stop at its end.
+    fn play(&mut self) {
+        if self.playing && !self.wb.busy() {
+            match self.wb.episode() {
+                Some(e) if !e.is_done() => self.apply(Command::Tick(PLAY_STEPS_PER_FRAME)),
+                _ => self.playing = false,
+            }
+        }
+    }
+
+    /// One frame's work with a fixed budget instead of a wall-clock one (deterministic: for
+    /// tests and replays): what [`AppLike::on_tick`] does, with `advance(units)`.
+    pub fn tick_units(&mut self, units: usize) {
+        self.play();
+        self.wb.advance(units);
+        self.log.settle(&self.wb);
     }
 
     /// The commands an action stands for (none for view actions and Quit). Step and run start
@@ -56,7 +100,7 @@ impl WorkbenchApp {
                 let i = names.iter().position(|n| n == wb.controller()).unwrap_or(0);
                 Command::Controller(names[(i + 1) % names.len()].clone())
             }
-            Action::Save => Command::Save(TUI_SAVE.into()),
+            Action::Save => Command::Save(self.save_name.clone()),
             Action::Load => Command::Load(self.last_save.clone()),
             _ => return None,
         })
@@ -68,22 +112,23 @@ impl WorkbenchApp {
         Command::Episode { section: e.section.clone(), speed: e.speed, controller: None }
     }
 
-    /// Apply a command, reporting the outcome in the status message; a save or load also
-    /// becomes the file the Load key opens.
+    /// Apply a command, reporting the outcome in the status message and keeping it in the
+    /// command log when accepted; a save or load also becomes the file the Load key opens.
     pub fn apply(&mut self, cmd: Command) {
         if let Command::Load(name) | Command::Save(name) = &cmd {
             self.last_save = name.clone();
         }
-        let word = cmd.word();
         if matches!(cmd, Command::Learn(_)) && self.wb.tasks().is_empty() {
             self.message = "learn: nothing collected yet: press n to collect a task first".into();
             return;
         }
-        self.message = match self.wb.apply(cmd).map_err(|e| e.to_string()) {
-            Ok(()) => format!("{word}: ok"),
-            // The workbench's messages often name their command already ("learn 5: ...").
-            Err(e) if e.starts_with(word) => e,
-            Err(e) => format!("{word}: {e}"),
+        let (before, was_busy) = (Progress::of(&self.wb), self.wb.busy());
+        self.message = match self.wb.apply(cmd.clone()) {
+            Ok(()) => {
+                self.log.record(&cmd, &self.wb, before, was_busy);
+                format!("{}: ok", cmd.word())
+            }
+            Err(e) => cmd.error_message(&e),
         };
     }
 }
@@ -187,13 +232,9 @@ impl AppLike for WorkbenchApp {
     }
 
     fn on_tick(&mut self, budget: Duration) {
-        if self.playing && !self.wb.busy() {
-            match self.wb.episode() {
-                Some(e) if !e.is_done() => self.apply(Command::Tick(PLAY_STEPS_PER_FRAME)),
-                _ => self.playing = false,
-            }
-        }
+        self.play();
         self.wb.advance_for(budget);
+        self.log.settle(&self.wb);
     }
 }
 

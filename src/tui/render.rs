@@ -129,6 +129,8 @@ pub fn buffer_text(buf: &ratatui::buffer::Buffer) -> String {
 /// Render the whole UI into `area` of `frame`. Never panics, whatever the size.
 pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) {
     let theme = Theme { mono: ui.no_color };
+    let status_bar = StatusBar::new(vm, area.width, theme);
+    let status_height = Constraint::Length(status_bar.height());
     match LayoutKind::of(area) {
         LayoutKind::TooSmall => {
             render_too_small(frame, area);
@@ -136,14 +138,13 @@ pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) {
         }
         LayoutKind::Compact => {
             let [tabs, main, status] =
-                Layout::vertical([Constraint::Length(1), Constraint::Min(0), Constraint::Length(2)])
-                    .areas(area);
+                Layout::vertical([Constraint::Length(1), Constraint::Min(0), status_height]).areas(area);
             render_tabs(frame, tabs, ui, theme);
             render_pane(frame, main, ui.pane, vm, ui, theme, false);
-            render_status(frame, status, vm, ui, theme);
+            status_bar.render(frame, status, ui, theme);
         }
         LayoutKind::Full => {
-            let [main, status] = Layout::vertical([Constraint::Min(0), Constraint::Length(2)]).areas(area);
+            let [main, status] = Layout::vertical([Constraint::Min(0), status_height]).areas(area);
             let [top, bottom] =
                 Layout::vertical([Constraint::Percentage(54), Constraint::Percentage(46)]).areas(main);
             let [road, plots] =
@@ -161,7 +162,7 @@ pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) {
             ] {
                 render_pane(frame, r, pane, vm, ui, theme, ui.pane == pane);
             }
-            render_status(frame, status, vm, ui, theme);
+            status_bar.render(frame, status, ui, theme);
         }
     }
     if ui.show_help {
@@ -215,69 +216,197 @@ fn progress_bar(p: f64, width: usize) -> String {
     format!("[{}{}] {:>3.0}%", "#".repeat(full), "-".repeat(width - full), p * 100.0)
 }
 
-fn render_status(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, theme: Theme) {
-    let [line1, line2] = Layout::vertical([Constraint::Length(1), Constraint::Length(1)]).areas(area);
+/// Most rows a status message too long for the status line takes on rows of its own (wrapped
+/// at blanks, the last shortened with `…` after a whole word).
+pub const MESSAGE_ROWS: usize = 3;
+
+/// The status bar: a line of fields (scenario, method, controller, tasks, time, play state,
+/// running job) and the message, then the key hints (or the command line being typed). Fields
+/// that do not fit are left out whole (see [`fit_fields`]). The message follows the fields when it
+/// fits; otherwise it gets rows of its own above the hints, wrapped at blanks, at most
+/// [`MESSAGE_ROWS`] (the last shortened with `…` after a whole word). A word is cut only when
+/// it is wider than the frame.
+struct StatusBar {
+    fields: Line<'static>,
+    message_rows: Vec<String>,
+}
+
+impl StatusBar {
+    fn new(vm: &ViewModel, width: u16, theme: Theme) -> StatusBar {
+        let sep = Span::styled(" | ", theme.fg(Color::DarkGray));
+        let mut fields = fit_fields(status_fields(vm, width, theme), width as usize, &sep);
+        if vm.message.is_empty() {
+            return StatusBar { fields, message_rows: Vec::new() };
+        }
+        let message = vm.message.split_whitespace().collect::<Vec<_>>().join(" ");
+        let inline = fields.width() + sep.width() + Span::raw(message.as_str()).width();
+        if inline <= width as usize {
+            fields.spans.extend([sep, Span::raw(message)]);
+            return StatusBar { fields, message_rows: Vec::new() };
+        }
+        let rows = wrap_words(&message, (width as usize).saturating_sub(1), MESSAGE_ROWS);
+        StatusBar { fields, message_rows: rows.into_iter().map(|r| format!(" {r}")).collect() }
+    }
+
+    /// Rows the bar takes.
+    fn height(&self) -> u16 {
+        2 + self.message_rows.len() as u16
+    }
+
+    fn render(self, frame: &mut Frame, area: Rect, ui: &UiState, theme: Theme) {
+        let bar_style = if theme.mono { Style::new().add_modifier(Modifier::REVERSED) } else { Style::new() };
+        let n = self.message_rows.len() as u16;
+        let [line1, rows, line2] =
+            Layout::vertical([Constraint::Length(1), Constraint::Length(n), Constraint::Length(1)])
+                .areas(area);
+        frame.render_widget(Paragraph::new(self.fields).style(bar_style), line1);
+        let rows_text: Vec<Line> = self.message_rows.into_iter().map(Line::from).collect();
+        frame.render_widget(Paragraph::new(rows_text), rows);
+        if let Some(line) = &ui.command_line {
+            let prompt = Line::from(vec![
+                Span::styled(" :", theme.em(Color::Yellow).add_modifier(Modifier::BOLD)),
+                Span::raw(format!("{line}_")),
+                Span::styled("   (enter runs, esc cancels)", theme.fg(Color::Gray)),
+            ]);
+            frame.render_widget(Paragraph::new(prompt), line2);
+            return;
+        }
+        let mut spans = vec![Span::raw(" ")];
+        for (k, h) in hint_items(area.width.saturating_sub(2) as usize) {
+            spans.push(Span::styled(k, theme.em(Color::Yellow).add_modifier(Modifier::BOLD)));
+            spans.push(Span::styled(format!(" {h} "), theme.fg(Color::Gray)));
+        }
+        frame.render_widget(Paragraph::new(Line::from(spans)), line2);
+    }
+}
+
+/// How much a status field is worth keeping when the line is too narrow for all of them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Keep {
+    Always,
+    /// The running job: shortened (after a whole word) before it is left out.
+    Job,
+    /// Left out first, the last first.
+    Optional,
+}
+
+/// The fields of the status line (everything but the message).
+fn status_fields(vm: &ViewModel, width: u16, theme: Theme) -> Vec<(Span<'static>, Keep)> {
     let dash = |s: &str| if s.is_empty() { "-".to_string() } else { s.to_string() };
-    let sep = Span::styled(" | ", theme.fg(Color::DarkGray));
     // Narrow frames: short labels, and a running job before the time so it stays visible.
-    let short = area.width < FULL_WIDTH;
+    let short = width < FULL_WIDTH;
     let job = vm.job.as_ref().map(|job| {
         let mut s = job.label.clone();
         if let Some(p) = job.progress {
             s.push(' ');
             s.push_str(&progress_bar(p, 10));
         }
-        Span::styled(s, theme.em(Color::Yellow))
+        (Span::styled(s, theme.em(Color::Yellow)), Keep::Job)
     });
-    let mut spans =
-        vec![Span::styled(format!(" {}", dash(&vm.scenario)), theme.em(Color::Cyan)), sep.clone()];
+    let mut fields =
+        vec![(Span::styled(format!(" {}", dash(&vm.scenario)), theme.em(Color::Cyan)), Keep::Always)];
     if short {
-        spans.push(Span::raw(format!("{} | {}", dash(&vm.method), dash(&vm.controller))));
-        spans.push(sep.clone());
-        spans.push(Span::raw(format!("task {}/{}", vm.tasks_learned, vm.tasks_total)));
-        if let Some(j) = job.clone() {
-            spans.push(sep.clone());
-            spans.push(j);
-        }
+        fields.push((Span::raw(format!("{} | {}", dash(&vm.method), dash(&vm.controller))), Keep::Always));
+        fields.push((Span::raw(format!("task {}/{}", vm.tasks_learned, vm.tasks_total)), Keep::Always));
+        fields.extend(job.clone());
     } else {
-        spans.push(Span::raw(format!("method {}", dash(&vm.method))));
-        spans.push(sep.clone());
-        spans.push(Span::raw(format!("ctrl {}", dash(&vm.controller))));
-        spans.push(sep.clone());
-        spans.push(Span::raw(format!("task {} of {}", vm.tasks_learned, vm.tasks_total)));
+        fields.push((Span::raw(format!("method {}", dash(&vm.method))), Keep::Always));
+        fields.push((Span::raw(format!("ctrl {}", dash(&vm.controller))), Keep::Always));
+        fields.push((Span::raw(format!("task {} of {}", vm.tasks_learned, vm.tasks_total)), Keep::Always));
     }
-    spans.push(sep.clone());
-    spans.push(Span::raw(format!("t {:.2} s", vm.sim_time)));
-    spans.push(sep.clone());
-    spans.push(Span::styled(
-        if vm.playing { "playing" } else { "paused" },
-        if vm.playing { theme.em(Color::Green) } else { Style::new() },
-    ));
-    if let (false, Some(j)) = (short, job) {
-        spans.push(sep.clone());
-        spans.push(j);
+    fields.push((Span::raw(format!("t {:.2} s", vm.sim_time)), Keep::Optional));
+    let play = if vm.playing { theme.em(Color::Green) } else { Style::new() };
+    fields.push((Span::styled(if vm.playing { "playing" } else { "paused" }, play), Keep::Optional));
+    if !short {
+        fields.extend(job);
     }
-    if !vm.message.is_empty() {
-        spans.push(sep);
-        spans.push(Span::raw(vm.message.clone()));
+    fields
+}
+
+/// The fields joined by `sep`, fitted to `width` columns: the optional ones left out from the
+/// last, then the job's label shortened after a whole word (or left out when too little room
+/// is left), then fields left out from the end. No field is cut inside a word.
+fn fit_fields(mut fields: Vec<(Span<'static>, Keep)>, width: usize, sep: &Span<'static>) -> Line<'static> {
+    let total = |f: &[(Span, Keep)]| {
+        f.iter().map(|(s, _)| s.width()).sum::<usize>() + sep.width() * f.len().saturating_sub(1)
+    };
+    while total(&fields) > width {
+        let Some(i) = fields.iter().rposition(|(_, k)| *k == Keep::Optional) else { break };
+        fields.remove(i);
     }
-    let bar_style = if theme.mono { Style::new().add_modifier(Modifier::REVERSED) } else { Style::new() };
-    frame.render_widget(Paragraph::new(Line::from(spans)).style(bar_style), line1);
-    if let Some(line) = &ui.command_line {
-        let prompt = Line::from(vec![
-            Span::styled(" :", theme.em(Color::Yellow).add_modifier(Modifier::BOLD)),
-            Span::raw(format!("{line}_")),
-            Span::styled("   (enter runs, esc cancels)", theme.fg(Color::Gray)),
-        ]);
-        frame.render_widget(Paragraph::new(prompt), line2);
-        return;
+    if let Some(i) = fields.iter().position(|(_, k)| *k == Keep::Job)
+        && total(&fields) > width
+    {
+        let room = width.saturating_sub(total(&fields) - fields[i].0.width());
+        match wrap_words(&fields[i].0.content, room, 1).pop() {
+            Some(short) if room >= 8 => fields[i].0.content = short.into(),
+            _ => {
+                fields.remove(i);
+            }
+        }
     }
-    let mut spans = vec![Span::raw(" ")];
-    for (k, h) in hint_items(area.width.saturating_sub(2) as usize) {
-        spans.push(Span::styled(k, theme.em(Color::Yellow).add_modifier(Modifier::BOLD)));
-        spans.push(Span::styled(format!(" {h} "), theme.fg(Color::Gray)));
+    while total(&fields) > width && fields.len() > 1 {
+        fields.pop();
     }
-    frame.render_widget(Paragraph::new(Line::from(spans)), line2);
+    let mut spans = Vec::with_capacity(2 * fields.len());
+    for (i, (span, _)) in fields.into_iter().enumerate() {
+        if i > 0 {
+            spans.push(sep.clone());
+        }
+        spans.push(span);
+    }
+    Line::from(spans)
+}
+
+/// Display width of a text, in terminal columns.
+fn cols(s: &str) -> usize {
+    Span::raw(s).width()
+}
+
+/// `text` in rows of at most `width` columns, broken at blanks, at most `max_rows` rows.
+/// When it does not fit, the last row ends with `…` right after a whole word. Only a word
+/// wider than a whole row is cut (into row-wide pieces).
+pub fn wrap_words(text: &str, width: usize, max_rows: usize) -> Vec<String> {
+    let width = width.max(1);
+    let mut rows: Vec<String> = Vec::new();
+    let mut row = String::new();
+    for word in text.split_whitespace() {
+        let mut word = word;
+        if !row.is_empty() && cols(&row) + 1 + cols(word) <= width {
+            row.push(' ');
+            row.push_str(word);
+            continue;
+        }
+        if !row.is_empty() {
+            rows.push(std::mem::take(&mut row));
+        }
+        while cols(word) > width {
+            let cut = word.char_indices().map(|(i, _)| i).take_while(|&i| cols(&word[..i]) <= width).last();
+            let cut = cut.filter(|&i| i > 0).unwrap_or_else(|| word.chars().next().map_or(0, char::len_utf8));
+            rows.push(word[..cut].to_string());
+            word = &word[cut..];
+        }
+        row.push_str(word);
+    }
+    if !row.is_empty() {
+        rows.push(row);
+    }
+    if rows.len() > max_rows {
+        rows.truncate(max_rows.max(1));
+        let last = rows.last_mut().expect("at least one row");
+        // Drop whole words until the ellipsis fits after the last one kept.
+        while cols(last) + 1 > width {
+            match last.rfind(' ') {
+                Some(i) => last.truncate(i),
+                None => {
+                    last.clear();
+                    break;
+                }
+            }
+        }
+        last.push('…');
+    }
+    rows
 }
 
 /// The help overlay: every [`KEYMAP`] binding, in as many columns as the frame needs.
@@ -324,6 +453,64 @@ mod tests {
         assert_eq!(LayoutKind::of(r(80, 24)), LayoutKind::Compact);
         assert_eq!(LayoutKind::of(r(119, 60)), LayoutKind::Compact);
         assert_eq!(LayoutKind::of(r(120, 36)), LayoutKind::Full);
+    }
+
+    #[test]
+    fn words_wrap_at_blanks_and_shorten_after_a_whole_word() {
+        let text = "learn 5: only 1 collected task(s) not learned yet (collect more first)";
+        let rows = wrap_words(text, 20, 10);
+        assert_eq!(rows, ["learn 5: only 1", "collected task(s)", "not learned yet", "(collect more first)"]);
+        assert_eq!(wrap_words(text, 20, 2), ["learn 5: only 1", "collected task(s)…"]);
+        assert_eq!(wrap_words(text, 17, 2), ["learn 5: only 1", "collected…"]);
+        assert_eq!(wrap_words("short", 20, 1), ["short"]);
+        assert_eq!(wrap_words("", 20, 3), Vec::<String>::new());
+        // Only a word wider than the row is cut.
+        assert_eq!(
+            wrap_words("a saves/very/long/path.json b", 10, 5),
+            ["a", "saves/very", "/long/path", ".json b"]
+        );
+        assert_eq!(wrap_words("abcdef", 1, 9), ["a", "b", "c", "d", "e", "f"]);
+        assert_eq!(wrap_words("abcdef", 1, 2), ["a", "…"]);
+        for width in 1..30 {
+            for max in 1..5 {
+                for row in wrap_words(text, width, max) {
+                    assert!(cols(&row) <= width, "{width} {max}: {row}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn status_fields_give_way_whole_and_the_job_is_shortened_last() {
+        let vm = ViewModel {
+            scenario: "quick".into(),
+            method: "agem-me".into(),
+            controller: "mpc".into(),
+            job: Some(crate::tui::Job { label: "learning task 12/40 agem-me".into(), progress: Some(0.5) }),
+            ..ViewModel::default()
+        };
+        let theme = Theme { mono: true };
+        let sep = Span::raw(" | ");
+        let line = |w: usize| fit_fields(status_fields(&vm, w as u16, theme), w, &sep).to_string();
+        assert_eq!(
+            line(119),
+            " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [#####-----]  50% | t 0.00 s | paused"
+        );
+        assert_eq!(
+            line(81),
+            " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [#####-----]  50%"
+        );
+        // Shortened at blanks: a doubled blank goes first.
+        assert_eq!(
+            line(80),
+            " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [#####-----] 50%"
+        );
+        assert_eq!(line(60), " quick | agem-me | mpc | task 0/0 | learning task 12/40…");
+        assert_eq!(line(40), " quick | agem-me | mpc | task 0/0");
+        assert_eq!(line(12), " quick");
+        for w in 0..130 {
+            assert!(Span::raw(line(w)).width() <= w.max(6), "{w}: {}", line(w));
+        }
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //! [`TerminalGuard::enter`] switches to raw mode and the alternate screen and installs a panic
 //! hook that restores the terminal before the panic message is printed; dropping the guard
 //! restores it too. So quitting, returning an error and panicking all leave a usable shell.
-//! [`restore`] is idempotent (it only undoes what [`setup`] did).
+//! [`restore`] is idempotent (it only undoes what [`setup`] did). In raw mode Ctrl-C is not a
+//! signal but a key, which the keymap binds to quit (so it restores the terminal as `q` does).
 //!
 //! [`run_app`] is the main loop, generic over the ratatui backend and the event source, so
 //! tests drive it with `TestBackend` and [`ScriptedEvents`]. Each turn: draw one frame, wait
@@ -71,8 +72,11 @@ pub fn install_panic_hook() {
 }
 
 /// The terminal in TUI mode; restored when dropped (quit, error return, unwinding panic).
-pub struct TerminalGuard {
-    terminal: Terminal<CrosstermBackend<Stdout>>,
+/// Generic over the backend so the restore on every way out is tested with a `TestBackend`
+/// ([`TerminalGuard::with_restore`]).
+pub struct TerminalGuard<B: Backend = CrosstermBackend<Stdout>> {
+    terminal: Terminal<B>,
+    restore: fn() -> io::Result<()>,
 }
 
 impl TerminalGuard {
@@ -81,22 +85,37 @@ impl TerminalGuard {
         install_panic_hook();
         setup()?;
         match Terminal::new(CrosstermBackend::new(io::stdout())) {
-            Ok(terminal) => Ok(TerminalGuard { terminal }),
+            Ok(terminal) => Ok(TerminalGuard { terminal, restore }),
             Err(e) => {
                 let _ = restore();
                 Err(e)
             }
         }
     }
+}
 
-    pub fn terminal(&mut self) -> &mut Terminal<CrosstermBackend<Stdout>> {
+impl<B: Backend> TerminalGuard<B> {
+    /// A guard over `terminal` that calls `restore` once when dropped ([`enter`](Self::enter)
+    /// uses [`restore`]).
+    pub fn with_restore(terminal: Terminal<B>, restore: fn() -> io::Result<()>) -> Self {
+        TerminalGuard { terminal, restore }
+    }
+
+    pub fn terminal(&mut self) -> &mut Terminal<B> {
         &mut self.terminal
+    }
+
+    /// Run `body` (the event loop: [`run_app`], [`run_app_with`]) on the guarded terminal,
+    /// consuming the guard: the terminal is restored before this returns, whether the user quit
+    /// or `body` failed (its error is returned after the restore), and while a panic unwinds.
+    pub fn run<T>(mut self, body: impl FnOnce(&mut Terminal<B>) -> anyhow::Result<T>) -> anyhow::Result<T> {
+        body(&mut self.terminal)
     }
 }
 
-impl Drop for TerminalGuard {
+impl<B: Backend> Drop for TerminalGuard<B> {
     fn drop(&mut self) {
-        let _ = restore();
+        let _ = (self.restore)();
     }
 }
 
@@ -310,6 +329,59 @@ mod tests {
         assert_eq!(events.polls, 9);
         let text = format!("{}", terminal.backend());
         assert!(text.contains("Help: keys"), "{text}");
+    }
+
+    /// Events that fail, as a terminal that went away.
+    struct BrokenEvents;
+
+    impl EventSource for BrokenEvents {
+        fn next_event(&mut self, _timeout: Duration) -> io::Result<Option<Event>> {
+            Err(io::Error::other("the terminal went away"))
+        }
+    }
+
+    /// An app that panics on its first action.
+    struct PanickingApp;
+
+    impl AppLike for PanickingApp {
+        fn view_model(&self) -> ViewModel<'_> {
+            ViewModel::default()
+        }
+        fn on_action(&mut self, _action: Action) -> bool {
+            panic!("the app failed");
+        }
+        fn on_tick(&mut self, _budget: Duration) {}
+    }
+
+    static RESTORES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+    fn counting_restore() -> io::Result<()> {
+        RESTORES.fetch_add(1, Ordering::SeqCst);
+        Ok(())
+    }
+
+    /// The guard restores the terminal exactly once on each way out of the loop: an error
+    /// (returned after the restore), a panic unwinding through it, a quit. (That `restore`
+    /// really leaves raw mode and the alternate screen needs a terminal: see `restore`.)
+    #[test]
+    fn the_guard_restores_on_error_panic_and_quit() {
+        let guard = || {
+            TerminalGuard::with_restore(Terminal::new(TestBackend::new(80, 24)).unwrap(), counting_restore)
+        };
+        let cfg = LoopConfig::default();
+        let mut ui = UiState::default();
+        let err = guard().run(|t| run_app_with(t, &mut FakeApp::default(), &mut ui, &mut BrokenEvents, cfg));
+        assert!(err.unwrap_err().to_string().contains("went away"));
+        assert_eq!(RESTORES.load(Ordering::SeqCst), 1, "restored on the error return");
+        let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let mut events = ScriptedEvents::new([key('n')]);
+            guard().run(|t| run_app_with(t, &mut PanickingApp, &mut UiState::default(), &mut events, cfg))
+        }));
+        assert!(panicked.is_err());
+        assert_eq!(RESTORES.load(Ordering::SeqCst), 2, "restored while the panic unwound");
+        let mut events = ScriptedEvents::new([key('q')]);
+        guard().run(|t| run_app_with(t, &mut FakeApp::default(), &mut ui, &mut events, cfg)).unwrap();
+        assert_eq!(RESTORES.load(Ordering::SeqCst), 3, "restored on quit");
     }
 
     #[test]

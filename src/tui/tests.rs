@@ -327,3 +327,237 @@ fn learn_before_collect_names_the_key_and_messages_are_not_doubled() {
     app.apply(Command::Learn(Count::N(5)));
     assert!(app.message.starts_with("learn 5: only"), "{}", app.message);
 }
+
+/// A long status message is never cut inside a word: after the fields when it fits, else on
+/// rows of its own, wrapped at blanks and shortened after a whole word with `…`.
+#[test]
+fn long_status_messages_wrap_at_words_at_200_and_80_columns() {
+    let long = "load refused: saves/tui.json: the snapshot holds 3 learners for 2 methods in its \
+                scenario (naive, agem); load a save of the same scenario or start the TUI with \
+                --scenario of the save, then press O again to load it";
+    let words: Vec<&str> = long.split(' ').collect();
+    for (w, h) in [(200, 50), (160, 48), (80, 24)] {
+        let vm = ViewModel { message: long.into(), ..ViewModel::default() };
+        let t = text(&draw(w, h, &vm, &UiState::default()));
+        let rows: Vec<&str> = t.lines().collect();
+        let hints = rows.iter().rposition(|r| r.contains("q quit")).expect("hint row");
+        let fields = rows.iter().rposition(|r| r.contains("paused")).expect("status row");
+        let message: Vec<&str> = rows[fields + 1..hints].iter().map(|r| r.trim()).collect();
+        assert!(!message.is_empty() && message.len() <= super::render::MESSAGE_ROWS, "{w}x{h}:\n{t}");
+        assert!(!rows[fields].contains("load"), "the message has rows of its own at {w}:\n{t}");
+        // Every row is whole words of the message, in order; only the last may end with `…`.
+        let mut at = 0;
+        for (i, row) in message.iter().enumerate() {
+            let row = row.strip_suffix('…').filter(|_| i + 1 == message.len()).unwrap_or(row);
+            for word in row.split(' ') {
+                assert_eq!(word, words[at], "{w}x{h}: cut word in `{row}`:\n{t}");
+                at += 1;
+            }
+        }
+        if at < words.len() {
+            assert!(message.last().unwrap().ends_with('…'), "{w}x{h}: shortened without `…`:\n{t}");
+        }
+        // A short message stays on the status row.
+        let vm = ViewModel { message: "collect: ok".into(), ..ViewModel::default() };
+        let t = text(&draw(w, h, &vm, &UiState::default()));
+        assert!(t.lines().any(|r| r.contains("paused") && r.contains("collect: ok")), "{t}");
+    }
+    // At 200 columns a message of 120 columns is on the status row, whole.
+    let mid = "episode: unknown controller `lqr` (expected one of pp, mpc, naive, agem, agem-me, gem, \
+               replay, ewc, joint) ok";
+    let vm = ViewModel { message: mid.into(), ..ViewModel::default() };
+    let t = text(&draw(200, 50, &vm, &UiState::default()));
+    assert!(t.lines().any(|r| r.contains("paused") && r.trim_end().ends_with(mid)), "{t}");
+}
+
+/// What a random key session may type after `:`: script commands, valid and not.
+/// While work runs, often `stop`.
+fn typed_command(rng: &mut impl rand::RngExt, dir: &str, busy: bool) -> String {
+    if busy && rng.random_range(0..3) == 0 {
+        return "stop".into();
+    }
+    let valid = [
+        "collect 1".to_string(),
+        "collect all".into(),
+        "learn 1".into(),
+        "learn all".into(),
+        "evaluate".into(),
+        "method naive".into(),
+        "method agem".into(),
+        "method agem-me".into(),
+        "method gem".into(),
+        "controller pp".into(),
+        "controller mpc".into(),
+        "controller agem-me".into(),
+        "controller lqr".into(),
+        "episode S1 10".into(),
+        "episode S2 12 pp".into(),
+        "episode S3 7.5 agem".into(),
+        "episode S9 10".into(),
+        format!("tick {}", rng.random_range(1..200)),
+        "run".into(),
+        "stop".into(),
+        format!("save {dir}/a"),
+        format!("load {dir}/a"),
+        format!("load {dir}/missing"),
+        "assert tasks >= 0".into(),
+        "assert B < 1".into(),
+        "assert completed".into(),
+        "# a comment".into(),
+        String::new(),
+    ];
+    let mut text: Vec<char> = valid[rng.random_range(0..valid.len())].chars().collect();
+    // Damage some: a character dropped, replaced or added.
+    const JUNK: &[char] = &['x', '1', '0', ' ', '#', '.', '<', '=', '/', '-', 'é', 'S', 'e'];
+    for _ in 0..rng.random_range(0..3) {
+        let i = rng.random_range(0..=text.len());
+        let c = JUNK[rng.random_range(0..JUNK.len())];
+        match rng.random_range(0..3) {
+            0 if i < text.len() => {
+                text.remove(i);
+            }
+            1 if i < text.len() => text[i] = c,
+            _ => text.insert(i, c),
+        }
+    }
+    let line: String = text.into_iter().collect();
+    // Saves and loads stay in the test's folder.
+    match crate::workbench::Command::parse(&line) {
+        Ok(Some(crate::workbench::Command::Save(p) | crate::workbench::Command::Load(p)))
+            if !p.starts_with(&format!("{dir}/")) =>
+        {
+            "bogus".into()
+        }
+        _ => line,
+    }
+}
+
+/// Seeded random key sessions (every key of the keymap, unbound keys, `:` commands typed with
+/// valid and invalid text then Enter or Esc, resizes down to 1x1) against `TestBackend`: never a
+/// panic, and the commands the TUI gave, replayed headless as a script, reach the same state
+/// bit for bit. Work advances a fixed budget per frame (not wall-clock time), so a session is
+/// the same every run; keys that start long work are rationed.
+#[test]
+fn random_key_sessions_never_panic_and_replay_as_a_script() {
+    use super::app::WorkbenchApp;
+    use super::keymap::Action;
+    use super::terminal::{AppLike, LoopConfig, ScriptedEvents, run_app_with};
+    use crate::workbench::{Script, Workbench};
+    use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
+    use rand::{RngExt, SeedableRng};
+    use std::time::Duration;
+
+    /// The app with deterministic frames.
+    struct Fixed<'a> {
+        app: &'a mut WorkbenchApp,
+        units: usize,
+    }
+    impl AppLike for Fixed<'_> {
+        fn view_model(&self) -> ViewModel<'_> {
+            self.app.view_model()
+        }
+        fn on_action(&mut self, action: Action) -> bool {
+            self.app.on_action(action)
+        }
+        fn on_tick(&mut self, _budget: Duration) {
+            self.app.tick_units(self.units);
+        }
+        fn on_command_line(&mut self, line: &str) {
+            self.app.on_command_line(line)
+        }
+    }
+
+    const KEYS: usize = 3000;
+    const SIZES: [(u16, u16); 10] =
+        [(1, 1), (20, 5), (0, 0), (79, 24), (80, 23), (80, 24), (100, 30), (120, 36), (160, 45), (200, 50)];
+    let dir = std::env::temp_dir().join(format!("lpt-tui-keys-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let dir_name = dir.display().to_string();
+    let quick = || Workbench::from_scenario(crate::scenario::Scenario::quick()).unwrap();
+    let mut app = WorkbenchApp::new(quick()).with_save_name(&format!("{dir_name}/tui.json"));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let mut terminal = Terminal::new(TestBackend::new(100, 30)).unwrap();
+    let mut ui = UiState::default();
+    // Keys that start long work (an MPC run, an evaluation, a save), and how many are left.
+    let mut rationed: std::collections::HashMap<char, usize> =
+        [(' ', 6), ('r', 8), ('e', 8), ('L', 3), ('S', 6), ('O', 6), (':', 400)].into_iter().collect();
+    let (mut keys, mut frames) = (0, 0);
+    let press = |code: KeyCode, mods: KeyModifiers| Some(Event::Key(KeyEvent::new(code, mods)));
+    while keys < KEYS {
+        let mut events = Vec::new();
+        for _ in 0..rng.random_range(1..10) {
+            let roll = rng.random_range(0..100);
+            if roll < 15 {
+                // A typed command: `:`, some text, maybe a correction, then Enter (or Esc).
+                let Some(left) = rationed.get_mut(&':').filter(|left| **left > 0) else { continue };
+                *left -= 1;
+                events.push(press(KeyCode::Char(':'), KeyModifiers::NONE));
+                for c in typed_command(&mut rng, &dir_name, app.wb.busy()).chars() {
+                    events.push(press(KeyCode::Char(c), KeyModifiers::NONE));
+                }
+                if rng.random_range(0..8) == 0 {
+                    events.push(press(KeyCode::Backspace, KeyModifiers::NONE));
+                }
+                let end = if rng.random_range(0..10) == 0 { KeyCode::Esc } else { KeyCode::Enter };
+                events.push(press(end, KeyModifiers::NONE));
+            } else if roll < 70 {
+                let b = KEYMAP[rng.random_range(0..KEYMAP.len())];
+                if let KeyCode::Char(c) = b.key.code
+                    && let Some(left) = rationed.get_mut(&c)
+                {
+                    if *left == 0 {
+                        continue;
+                    }
+                    *left -= 1;
+                }
+                // `:` alone opens the command line: the keys after it are typed into it.
+                events.push(press(b.key.code, b.key.mods));
+            } else if roll < 80 {
+                // Unbound keys, chords and releases.
+                let code =
+                    [KeyCode::F(5), KeyCode::Home, KeyCode::Char('w'), KeyCode::Char('#'), KeyCode::Enter]
+                        [rng.random_range(0..5)];
+                let mods =
+                    [KeyModifiers::NONE, KeyModifiers::CONTROL, KeyModifiers::ALT][rng.random_range(0..3)];
+                let mut ev = KeyEvent::new(code, mods);
+                if rng.random_range(0..4) == 0 {
+                    ev.kind = KeyEventKind::Release;
+                }
+                events.push(Some(Event::Key(ev)));
+            } else if roll < 88 {
+                let (w, h) = SIZES[rng.random_range(0..SIZES.len())];
+                terminal.backend_mut().resize(w, h);
+                events.push(Some(Event::Resize(w, h)));
+            } else {
+                events.push(None); // a frame without input: work advances
+            }
+        }
+        keys += events.iter().filter(|e| matches!(e, Some(Event::Key(_)))).count();
+        // The command line is never left open at the end of a run of events (the loop answers `q`
+        // once they are used up, which would be typed).
+        events.push(press(KeyCode::Esc, KeyModifiers::NONE));
+        let mut source = ScriptedEvents::new(events);
+        let units =
+            if rng.random_range(0..2) == 0 { rng.random_range(1..300) } else { rng.random_range(1..3000) };
+        let mut fixed = Fixed { app: &mut app, units };
+        run_app_with(&mut terminal, &mut fixed, &mut ui, &mut source, LoopConfig::default()).unwrap();
+        frames += source.polls;
+        assert!(ui.command_line.is_none());
+    }
+    while app.wb.busy() {
+        app.tick_units(1 << 16);
+    }
+    let log = app.command_log().script();
+    let n = log.lines().count();
+    assert!(n > 50, "a session gives the workbench many commands: {n}\n{log}");
+    assert!(app.wb.learned() > 0 && !app.wb.runs().is_empty(), "the session did work:\n{log}");
+    let script = Script::parse("session.lpt", &log).unwrap();
+    let mut replay = quick();
+    script.run(&mut replay, None, |_| Ok(())).unwrap_or_else(|e| panic!("{e}\n{log}"));
+    assert!(replay.snapshot_bytes() == app.wb.snapshot_bytes(), "the replay differs:\n{log}");
+    let _ = std::fs::remove_dir_all(&dir);
+    let stopped =
+        app.wb.events().iter().filter(|e| matches!(e, crate::workbench::Event::Stopped { .. })).count();
+    eprintln!("{keys} keys, {frames} polls, {n} commands, {stopped} stopped jobs");
+}

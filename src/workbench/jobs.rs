@@ -22,7 +22,8 @@
 //! unfinished one, runs not started) is abandoned and cancelled, never entering the stream. The
 //! stream is always a prefix of the plan, so a later `collect` continues to the same final
 //! stream as an uninterrupted one. `stop` marks a learn job to end after its current task, and
-//! ends the other jobs at once.
+//! ends the other jobs at once (a stopped evaluation changes nothing: its numbers are kept only
+//! once every method is evaluated).
 
 use super::collect_pool::{CollectPool, CollectRun, Outcome};
 use super::{Count, Event, MethodEvaluation, Result, Workbench, invalid};
@@ -69,10 +70,12 @@ pub(super) enum Job {
         phase: LearnPhase,
         stop: bool,
     },
+    /// Evaluate learner `next` onwards; the numbers are kept only when every learner is done,
+    /// so a stopped evaluation changes nothing.
     Evaluate {
         next: usize,
         current: Option<Box<TestRun>>,
-        evals: Vec<MethodEvaluation>,
+        evals: Vec<(MethodEvaluation, EpisodeMetrics)>,
     },
     /// Drive the current episode `remaining` more steps (`None`: to its end).
     Drive {
@@ -449,12 +452,16 @@ impl Workbench {
             Job::Evaluate { next, current, mut evals } => match current {
                 None => {
                     if next >= self.learners.len() {
+                        let (methods, tests): (Vec<_>, Vec<_>) = evals.into_iter().unzip();
+                        for (slot, test) in self.last_test.iter_mut().zip(tests) {
+                            *slot = Some(test);
+                        }
                         self.events.push(Event::Evaluate {
                             learned: self.learned,
                             tasks: self.stream.tasks.len(),
-                            methods: evals.clone(),
+                            methods: methods.clone(),
                         });
-                        self.evaluation = Some(evals);
+                        self.evaluation = Some(methods);
                         return (None, 0);
                     }
                     match self.begin_test(next) {
@@ -468,8 +475,7 @@ impl Workbench {
                         return (Some(Job::Evaluate { next, current: Some(t), evals }), used);
                     }
                     let metrics = t.episode.metrics();
-                    evals.push(self.method_evaluation(next, Some(&t.row), &metrics));
-                    self.last_test[next] = Some(metrics);
+                    evals.push((self.method_evaluation(next, Some(&t.row), &metrics), metrics));
                     (Some(Job::Evaluate { next: next + 1, current: None, evals }), used)
                 }
             },
