@@ -329,6 +329,17 @@ impl Episode {
         self.metrics()
     }
 
+    /// The most control steps ([`Episode::step`] calls that do something, the one that ends
+    /// it included) this episode can take from now: every episode has ended once its time
+    /// passes its timeout.
+    pub fn max_steps(&self) -> usize {
+        if self.is_done() {
+            return 0;
+        }
+        // Saturating: a scenario's timeout and control period are finite and positive.
+        ((self.timeout - self.t).max(0.0) / self.control_period).ceil() as usize + 3
+    }
+
     pub fn is_done(&self) -> bool {
         self.outcome.is_some()
     }
@@ -453,4 +464,27 @@ pub fn write_trace_csv(w: &mut impl std::io::Write, trace: &[TraceRow]) -> std::
         )?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::world::World;
+
+    #[test]
+    fn an_episode_ends_within_its_max_steps() {
+        let world = World::new(crate::scenario::Scenario::quick()).unwrap();
+        for offset in [0.0, 5.0] {
+            let mut ep = world
+                .episode(super::EpisodeSpec { initial_offset: offset, ..world.evaluation_spec() })
+                .unwrap();
+            let most = ep.max_steps();
+            let mut pp = world.baseline("pp").unwrap();
+            let mut calls = 0;
+            while calls <= most && !ep.step(pp.as_mut()) {
+                calls += 1;
+            }
+            assert!(ep.is_done() && calls < most, "offset {offset}: {calls} of {most}");
+            assert_eq!(ep.max_steps(), 0);
+        }
+    }
 }

@@ -1,9 +1,28 @@
 //! Inputs that once panicked or hung (issue 9), kept as regression cases: every file in
 //! `tests/regressions/` must give a clean error that names the place. A scenario file's first
-//! line says which field the error must name: `# expect: FIELD`.
+//! line says which field the error must name: `# expect: FIELD`; a save's (`save_*.lptsave`,
+//! binary) is listed in [`SAVES`].
 
 use lpt::scenario::Scenario;
+use lpt::workbench::Workbench;
 use std::path::PathBuf;
+
+mod common;
+use common::saves::named_place;
+
+/// Each regression save and the place in the saved document its refusal must name. Found by
+/// `tests/generated_saves.rs`: the `next_id` one as it is, the others with the content checks
+/// of `Workbench::from_snapshot` switched off (each panicked a command or a query after its
+/// load: an index out of range, an overflow).
+const SAVES: &[(&str, &str)] = &[
+    ("save_learned_beyond_tasks.lptsave", "learned"),
+    ("save_learner_duplicated.lptsave", "learners"),
+    ("save_memory_next_id_max.lptsave", "learners[0].memory.next_id"),
+    ("save_mlp_sizes_overflow.lptsave", "learners[0].policy.mlp"),
+    ("save_results_empty.lptsave", "results"),
+    ("save_results_short.lptsave", "results"),
+    ("save_run_task_out_of_range.lptsave", "stream.runs[1].task"),
+];
 
 fn cases(ext: &str) -> Vec<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/regressions");
@@ -30,5 +49,22 @@ fn regression_scenarios_are_located_errors() {
         // file:line:column
         let loc: Vec<&str> = err[file.len() + 1..].splitn(3, ':').collect();
         assert!(loc[0].parse::<usize>().is_ok_and(|l| l > 0) && loc[1].parse::<usize>().is_ok(), "{err}");
+    }
+}
+
+#[test]
+fn regression_saves_are_refused_by_place() {
+    let files = cases("lptsave");
+    let names: Vec<String> =
+        files.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
+    let listed: Vec<&str> = SAVES.iter().map(|(f, _)| *f).collect();
+    assert_eq!(names, listed, "every regression save is listed in SAVES, in name order");
+    for (path, (_, want)) in files.iter().zip(SAVES) {
+        let err = match Workbench::load_file(path) {
+            Ok(_) => panic!("{}: a regression save is refused", path.display()),
+            Err(e) => e,
+        };
+        assert!(err.starts_with(&format!("{}: ", path.display())), "{err}");
+        assert_eq!(named_place(&err), Some(*want), "{err}");
     }
 }

@@ -2,7 +2,7 @@
 //! next to it as `OUT.log.csv`; columns in [`crate::workbench::export`]).
 
 use crate::learn::strategy::Method;
-use crate::workbench::{export, save};
+use crate::workbench::{Workbench, export, save};
 use anyhow::Context;
 use std::io::Write;
 use std::path::PathBuf;
@@ -21,13 +21,14 @@ pub struct MemoryArgs {
 
 pub fn run(a: MemoryArgs) -> anyhow::Result<()> {
     let path = save::resolve(&a.save);
-    let snap = save::read(&path).map_err(anyhow::Error::msg)?;
+    // Loaded as `load` does, so an inconsistent save is refused here too.
+    let wb = Workbench::load_file(&path).map_err(anyhow::Error::msg)?;
     let method = match &a.method {
         Some(m) => Method::parse(m).map_err(anyhow::Error::msg)?,
-        None => snap.method,
+        None => wb.selected_method(),
     };
-    let learner = snap.learners.iter().find(|l| l.method == method).ok_or_else(|| {
-        let names: Vec<&str> = snap.learners.iter().map(|l| l.method.name()).collect();
+    let learner = wb.learners().iter().find(|l| l.method == method).ok_or_else(|| {
+        let names: Vec<&str> = wb.learners().iter().map(|l| l.method.name()).collect();
         anyhow::anyhow!(
             "{}: no method `{}` in this save (it has {})",
             path.display(),

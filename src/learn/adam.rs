@@ -8,6 +8,7 @@
 //! The whole state (moments, step count and the running powers `b1^t`, `b2^t`) is serialisable,
 //! so a restored optimiser continues bit for bit (given a bit-exact float format).
 
+use super::check::{Checked, ensure};
 use serde::{Deserialize, Serialize};
 
 /// Adam hyper-parameters.
@@ -66,6 +67,26 @@ impl Adam {
 
     pub fn n_params(&self) -> usize {
         self.m.len()
+    }
+
+    /// `Ok` when this is the state of an optimiser with `config` over `n_params` parameters
+    /// that has taken `steps` steps (both moment vectors of that length, the step counter),
+    /// else the refusal naming the field under `path`. The moments' values are not looked at.
+    pub fn check_against(&self, n_params: usize, config: &AdamConfig, steps: u64, path: &str) -> Checked {
+        for (name, v) in [("m", &self.m), ("v", &self.v)] {
+            ensure(v.len() == n_params, || {
+                (
+                    format!("{path}.{name}"),
+                    format!("{} values for a network of {n_params} parameters", v.len()),
+                )
+            })?;
+        }
+        ensure(&self.config == config, || {
+            (format!("{path}.config"), format!("{:?}, the scenario's learner gives {config:?}", self.config))
+        })?;
+        ensure(self.t == steps, || {
+            (format!("{path}.t"), format!("{} steps, the learner took {steps}", self.t))
+        })
     }
 
     /// First and second moment estimates (biased, as stored).
@@ -216,5 +237,22 @@ mod tests {
         a.reset();
         assert_eq!(a.steps(), 0);
         assert!(a.moments().0.iter().all(|&m| m == 0.0));
+    }
+
+    #[test]
+    fn check_against_names_the_field() {
+        let mut a = Adam::with_lr(3, 0.1);
+        let mut p = vec![1.0, 2.0, 3.0];
+        a.step(&mut p, &[f64::NAN, 1.0, 1.0]);
+        let cfg = AdamConfig::with_lr(0.1);
+        // NaN moments are values: a diverged optimiser is still well formed.
+        assert_eq!(a.check_against(3, &cfg, 1, "a"), Ok(()));
+        assert_eq!(a.check_against(4, &cfg, 1, "a").unwrap_err().0, "a.m");
+        let mut b = a.clone();
+        b.v.pop();
+        assert_eq!(b.check_against(3, &cfg, 1, "a").unwrap_err().0, "a.v");
+        assert_eq!(a.check_against(3, &AdamConfig::with_lr(0.2), 1, "a").unwrap_err().0, "a.config");
+        let e = a.check_against(3, &cfg, 2, "a").unwrap_err();
+        assert_eq!(e, ("a.t".to_string(), "1 steps, the learner took 2".to_string()));
     }
 }

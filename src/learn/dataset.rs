@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::check::{Checked, ensure};
 use super::mlp::{Mlp, Workspace};
 use crate::scenario::LearnerConfig;
 
@@ -192,10 +193,28 @@ impl Policy {
 
     /// A freshly initialised `5 -> hidden... -> 1` policy from the learner configuration.
     pub fn from_config(cfg: &LearnerConfig, rng: &mut impl rand::Rng) -> Self {
+        Self::new(Mlp::new(&Self::sizes_of(cfg), rng), FeatureScaling::from_config(cfg))
+    }
+
+    /// The layer sizes of the configuration's network: `5, hidden..., 1`.
+    pub fn sizes_of(cfg: &LearnerConfig) -> Vec<usize> {
         let mut sizes = vec![STATE_DIM];
         sizes.extend_from_slice(&cfg.hidden);
         sizes.push(1);
-        Self::new(Mlp::new(&sizes, rng), FeatureScaling::from_config(cfg))
+        sizes
+    }
+
+    /// `Ok` when this is a policy of the configuration `cfg` (its network's sizes and its
+    /// fixed scaling), else the refusal naming the field under `path`. The weights are not
+    /// looked at: a diverged policy (NaN weights) is still a policy.
+    pub fn check_against(&self, cfg: &LearnerConfig, path: &str) -> Checked {
+        self.mlp.check_sizes(&Self::sizes_of(cfg), &format!("{path}.mlp"))?;
+        ensure(self.scaling == FeatureScaling::from_config(cfg), || {
+            (
+                format!("{path}.scaling"),
+                "differs from the scenario's learner.feature_scales and learner.action_scale".into(),
+            )
+        })
     }
 
     /// Commanded steering (rad) for a physical state.
@@ -390,5 +409,20 @@ mod tests {
         let (p2, mse2) = train_known_function(11);
         assert_eq!(p1, p2, "same seed, bitwise same parameters");
         assert_eq!(mse1.to_bits(), mse2.to_bits());
+    }
+
+    #[test]
+    fn check_against_the_configuration() {
+        let cfg = crate::scenario::Scenario::quick().learner;
+        let mut p = Policy::from_config(&cfg, &mut ChaCha8Rng::seed_from_u64(3));
+        assert_eq!(p.check_against(&cfg, "p"), Ok(()));
+        p.mlp.params_mut()[0] = f64::NAN;
+        assert_eq!(p.check_against(&cfg, "p"), Ok(()), "NaN weights are a (diverged) policy");
+        let mut other = cfg.clone();
+        other.hidden = vec![64];
+        assert_eq!(p.check_against(&other, "p").unwrap_err().0, "p.mlp.sizes");
+        other = cfg.clone();
+        other.action_scale *= 2.0;
+        assert_eq!(p.check_against(&other, "p").unwrap_err().0, "p.scaling");
     }
 }

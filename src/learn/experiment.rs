@@ -3,6 +3,7 @@
 //! test episode with the policy, measuring its coverage ([`super::coverage`]) against the
 //! training states of tasks 0..=k. Also the `results.json` document of `lpt experiment`.
 
+use super::check::{Checked, ensure};
 use super::coverage::CoverageIndex;
 use super::dataset::Policy;
 use super::learner::{Learner, LearnerStats};
@@ -57,6 +58,62 @@ impl MethodResult {
             validation: Vec::new(),
             stats: LearnerStats::default(),
         }
+    }
+
+    /// `Ok` when these are the results of `method` after learning one task per entry of
+    /// `memory_sizes` (the learner's memory size after each) from a stream of `n_tasks`, with
+    /// `validation_drives` validation drives per test: the b matrix checked by
+    /// [`MetricsMatrix::check`], one closed-loop test (of its task) and one set of validation
+    /// drives per learned task, the same memory sizes. Else the refusal naming the field under
+    /// `path`. Metric values are not looked at.
+    pub fn check_against(
+        &self,
+        method: Method,
+        n_tasks: usize,
+        memory_sizes: &[usize],
+        validation_drives: usize,
+        path: &str,
+    ) -> Checked {
+        let learned = memory_sizes.len();
+        ensure(self.method == method, || {
+            (
+                format!("{path}.method"),
+                format!("`{}`, its learner is `{}`", self.method.name(), method.name()),
+            )
+        })?;
+        self.b.check(learned, n_tasks, &format!("{path}.b"))?;
+        ensure(self.closed_loop.len() == learned, || {
+            (
+                format!("{path}.closed_loop"),
+                format!("{} tests for {learned} learned tasks", self.closed_loop.len()),
+            )
+        })?;
+        for (k, c) in self.closed_loop.iter().enumerate() {
+            ensure(c.task == k, || {
+                (format!("{path}.closed_loop[{k}].task"), format!("task {}, the test after task {k}", c.task))
+            })?;
+        }
+        ensure(self.memory_size == memory_sizes, || {
+            (
+                format!("{path}.memory_size"),
+                format!("{:?}, the learner's memory gives {memory_sizes:?}", self.memory_size),
+            )
+        })?;
+        ensure(self.validation.len() == learned, || {
+            (
+                format!("{path}.validation"),
+                format!("{} entries for {learned} learned tasks", self.validation.len()),
+            )
+        })?;
+        for (k, v) in self.validation.iter().enumerate() {
+            ensure(v.len() == validation_drives, || {
+                (
+                    format!("{path}.validation[{k}]"),
+                    format!("{} drives, the scenario has {validation_drives}", v.len()),
+                )
+            })?;
+        }
+        Ok(())
     }
 
     /// The `methods.NAME` object of `results.json`.
@@ -383,5 +440,48 @@ mod tests {
         let json = serde_json::to_string(&new).unwrap();
         assert!(json.contains(r#""coverage":0.42"#), "{json}");
         assert_eq!(serde_json::from_str::<ClosedLoopRecord>(&json).unwrap(), new);
+    }
+
+    #[test]
+    fn check_against_names_the_field() {
+        let metrics = EpisodeMetrics {
+            completed: true,
+            failure: None,
+            mean_abs_ey: f64::NAN,
+            max_abs_ey: 0.0,
+            rms_ey: 0.0,
+            max_abs_epsi: 0.0,
+            mean_abs_steer_rate: 0.0,
+            distance: 0.0,
+            duration: 0.0,
+            steps: 0,
+            fallbacks: 0,
+        };
+        let record =
+            |task| ClosedLoopRecord { task, metrics: metrics.clone(), coverage: None, coverage_max: None };
+        let mut r = MethodResult::new(Method::Agem);
+        for k in 0..2 {
+            r.b.push_row(vec![0.5; 3]);
+            r.closed_loop.push(record(k));
+            r.memory_size.push(4 * (k + 1));
+            r.validation.push(vec![metrics.clone()]);
+        }
+        let check = |r: &MethodResult| r.check_against(Method::Agem, 3, &[4, 8], 1, "r");
+        assert_eq!(check(&r), Ok(()));
+        assert_eq!(r.check_against(Method::Naive, 3, &[4, 8], 1, "r").unwrap_err().0, "r.method");
+        assert_eq!(r.check_against(Method::Agem, 3, &[4], 1, "r").unwrap_err().0, "r.b.rows");
+        assert_eq!(r.check_against(Method::Agem, 3, &[4, 8], 0, "r").unwrap_err().0, "r.validation[0]");
+        let mut bad = r.clone();
+        bad.closed_loop[1].task = 0;
+        assert_eq!(check(&bad).unwrap_err().0, "r.closed_loop[1].task");
+        let mut bad = r.clone();
+        bad.closed_loop.pop();
+        assert_eq!(check(&bad).unwrap_err().0, "r.closed_loop");
+        let mut bad = r.clone();
+        bad.memory_size[1] = 9;
+        assert_eq!(check(&bad).unwrap_err().0, "r.memory_size");
+        let mut bad = r;
+        bad.validation.push(Vec::new());
+        assert_eq!(check(&bad).unwrap_err().0, "r.validation");
     }
 }

@@ -18,6 +18,7 @@
 //! diagonal Fisher and anchor.
 
 use super::adam::Adam;
+use super::check::{Checked, ensure};
 use super::dataset::{Policy, Sample};
 use super::memory::{EpisodicMemory, Eval, MemoryConfig, SampleSource, Selection, State};
 use super::mlp::Workspace;
@@ -136,6 +137,67 @@ impl Learner {
             stats: LearnerStats::default(),
             scratch: Scratch::default(),
         }
+    }
+
+    /// `Ok` when this restored learner is one that `fresh` (the learner the scenario makes for
+    /// the same method) could have become by learning `learned_tasks` and resting between
+    /// tasks: the same method and configuration, no task in progress, as many tasks learned,
+    /// a policy of the configuration's shape, the optimiser over its parameters with one step
+    /// per training step, a memory of the same configuration consistent with those tasks
+    /// ([`EpisodicMemory::validate`]) exactly when the method keeps one, and EWC state (over
+    /// the parameters) exactly when the method is EWC and has learned a task. Else the refusal
+    /// naming the field under `path`. Weights, moments and scores are not looked at.
+    pub fn check_restored(&self, fresh: &Learner, learned_tasks: &[Task], path: &str) -> Checked {
+        let at = |field: &str| format!("{path}.{field}");
+        ensure(self.method == fresh.method, || {
+            (
+                at("method"),
+                format!("`{}`, the scenario's method here is `{}`", self.method.name(), fresh.method.name()),
+            )
+        })?;
+        ensure(self.cfg == fresh.cfg, || (at("cfg"), "differs from the scenario's learner section".into()))?;
+        ensure(self.job.is_none(), || {
+            (at("job"), "a task in progress (saves are taken between tasks)".into())
+        })?;
+        let learned = learned_tasks.len();
+        ensure(self.learned == learned, || {
+            (at("learned"), format!("{} tasks learned, the workbench has learned {learned}", self.learned))
+        })?;
+        self.policy.check_against(&self.cfg, &at("policy"))?;
+        let n = self.policy.mlp.n_params();
+        self.adam.check_against(n, &fresh.adam.config, self.stats.steps, &at("adam"))?;
+        match (&self.memory, &fresh.memory) {
+            (Some(m), Some(f)) => {
+                ensure(m.config() == f.config(), || {
+                    (
+                        at("memory.config"),
+                        format!("{:?}, the scenario's learner gives {:?}", m.config(), f.config()),
+                    )
+                })?;
+                let lens: Vec<usize> = learned_tasks.iter().map(|t| t.train.len()).collect();
+                m.validate(&lens, &at("memory"))?;
+            }
+            (None, None) => {}
+            (m, _) => {
+                let what = if m.is_some() { "a memory, for a method without one" } else { "no memory" };
+                return Err((at("memory"), format!("{what} (method `{}`)", self.method.name())));
+            }
+        }
+        let want_ewc = self.method == Method::Ewc && learned > 0;
+        ensure(self.ewc.is_some() == want_ewc, || {
+            (at("ewc"), format!("EWC state {}expected here", if want_ewc { "" } else { "not " }))
+        })?;
+        if let Some(e) = &self.ewc {
+            for (name, v) in [("fisher", &e.fisher), ("anchor", &e.anchor)] {
+                ensure(v.len() == n, || {
+                    (
+                        at(&format!("ewc.{name}")),
+                        format!("{} values for a network of {n} parameters", v.len()),
+                    )
+                })?;
+            }
+        }
+        Ok(())
     }
 
     /// Is a task being learned?
@@ -332,6 +394,93 @@ impl Learner {
                 e.anchor = anchor;
             }
             None => self.ewc = Some(EwcAnchor { fisher, anchor }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::dataset::Dataset;
+    use crate::learn::tasks::RunSpec;
+
+    fn tasks(n: usize) -> Vec<Task> {
+        (0..n)
+            .map(|index| {
+                let samples = |k: usize| -> Dataset {
+                    (0..k)
+                        .map(|i| Sample { state: [(i + index) as f64 * 0.1; 5], action: 0.01 * i as f64 })
+                        .collect()
+                };
+                let run = RunSpec {
+                    id: index,
+                    section: "S2".into(),
+                    speed: 6.0,
+                    profile: "constant".into(),
+                    repetition: 0,
+                    initial_offset: 0.0,
+                    initial_heading: 0.0,
+                    disturbance: None,
+                };
+                Task { index, run, train: samples(40), test: samples(10) }
+            })
+            .collect()
+    }
+
+    fn config() -> LearnerConfig {
+        LearnerConfig {
+            hidden: vec![4],
+            epochs: 1,
+            batch_size: 16,
+            ..crate::scenario::Scenario::quick().learner
+        }
+    }
+
+    #[test]
+    fn check_restored_names_the_field() {
+        let cfg = config();
+        let tasks = tasks(2);
+        for method in [Method::AgemMe, Method::Ewc] {
+            let fresh = Learner::new(method, &cfg, 1);
+            let mut l = fresh.clone();
+            assert_eq!(l.check_restored(&fresh, &[], "l"), Ok(()));
+            l.learn_task(&tasks, 0);
+            l.learn_task(&tasks, 1);
+            assert_eq!(l.check_restored(&fresh, &tasks, "l"), Ok(()));
+            let refusal = |l: &Learner| l.check_restored(&fresh, &tasks, "l").unwrap_err().0;
+            assert_eq!(l.check_restored(&fresh, &tasks[..1], "l").unwrap_err().0, "l.learned");
+            let other = Learner::new(Method::Agem, &cfg, 1);
+            assert_eq!(l.check_restored(&other, &tasks, "l").unwrap_err().0, "l.method");
+            let mut bad = l.clone();
+            bad.cfg.epochs += 1;
+            assert_eq!(refusal(&bad), "l.cfg");
+            let mut bad = l.clone();
+            bad.begin_task(&tasks, 1);
+            assert_eq!(refusal(&bad), "l.job");
+            let mut bad = l.clone();
+            bad.stats.steps += 1;
+            assert_eq!(refusal(&bad), "l.adam.t");
+            let mut bad = l.clone();
+            bad.policy = Policy::from_config(&LearnerConfig { hidden: vec![5], ..cfg.clone() }, &mut bad.rng);
+            assert_eq!(refusal(&bad), "l.policy.mlp.sizes");
+            let mut bad = l.clone();
+            bad.policy.mlp.params_mut().fill(f64::NAN);
+            assert_eq!(bad.check_restored(&fresh, &tasks, "l"), Ok(()), "a diverged policy is a policy");
+            match method {
+                Method::AgemMe => {
+                    bad.memory = None;
+                    assert_eq!(refusal(&bad), "l.memory");
+                    let mut bad = l.clone();
+                    bad.memory.as_mut().unwrap().offer_task(1, tasks[1].train.samples.as_slice());
+                    assert_eq!(refusal(&bad), "l.memory.updates");
+                }
+                _ => {
+                    bad.ewc.as_mut().unwrap().fisher.pop();
+                    assert_eq!(refusal(&bad), "l.ewc.fisher");
+                    bad.ewc = None;
+                    assert_eq!(refusal(&bad), "l.ewc");
+                }
+            }
         }
     }
 }

@@ -61,6 +61,8 @@ use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::check::{Checked, ensure};
+
 /// A state of driving experience: `[x_ref, y_ref, vx, vy, r]`.
 pub type State = [f64; 5];
 
@@ -302,6 +304,20 @@ impl Decision {
         }
     }
 
+    /// Every entry the decision names: the new entry, the entries it evicted, the dominating
+    /// or highest entry and the collapsed ones.
+    fn refs(&self) -> Vec<&EntryRef> {
+        match self {
+            Decision::Inserted { entry } => vec![entry],
+            Decision::Replaced { entry, evicted, .. } => std::iter::once(entry).chain(evicted).collect(),
+            Decision::Rejected { reason: RejectReason::Dominated { by, collapsed }, .. } => {
+                std::iter::once(by).chain(collapsed).collect()
+            }
+            Decision::Rejected { reason: RejectReason::Full { highest }, .. } => highest.iter().collect(),
+            Decision::Rejected { .. } => Vec::new(),
+        }
+    }
+
     fn n_evicted(&self) -> usize {
         match self {
             Decision::Replaced { evicted, .. } => evicted.len(),
@@ -504,6 +520,106 @@ impl EpisodicMemory {
         }
         self.updates.push(Update { task, available, counts, decisions, len_after: self.entries.len() });
         self.updates.last().expect("just pushed")
+    }
+
+    /// `Ok` when the memory is consistent with the tasks offered to it, task `k` for the `k`-th
+    /// update (one per learned task), `train_lens[k]` the number of training samples of task
+    /// `k`: at most `capacity` entries with ascending ids below the next id, every entry and
+    /// every entry named in the decision log pointing at an offered task's sample, one update
+    /// per task with as many decisions as the selection offers, counts that sum the
+    /// decisions, sizes within the capacity, the last update's size the memory's and the next
+    /// id the number of entries the log made. Else the
+    /// refusal naming the field under `path`. Stored states, actions and scores are data and
+    /// are not looked at.
+    pub fn validate(&self, train_lens: &[usize], path: &str) -> Checked {
+        let cap = self.config.capacity;
+        let n = self.entries.len();
+        ensure(n <= cap, || {
+            (format!("{path}.entries"), format!("{n} entries in a memory of capacity {cap}"))
+        })?;
+        let mut last_id = None;
+        for (i, e) in self.entries.iter().enumerate() {
+            let at = format!("{path}.entries[{i}]");
+            ensure(last_id.is_none_or(|l| e.id > l), || {
+                (format!("{at}.id"), format!("id {} after id {last_id:?} (ids ascend)", e.id))
+            })?;
+            last_id = Some(e.id);
+            self.check_ref(&e.reference(), train_lens, &at)?;
+        }
+        let tasks = train_lens.len();
+        ensure(self.updates.len() == tasks, || {
+            (format!("{path}.updates"), format!("{} updates for {tasks} learned tasks", self.updates.len()))
+        })?;
+        for (k, u) in self.updates.iter().enumerate() {
+            let at = format!("{path}.updates[{k}]");
+            ensure(u.task == k, || {
+                (format!("{at}.task"), format!("task {}, the update of task {k}", u.task))
+            })?;
+            ensure(u.available == train_lens[k], || {
+                (
+                    format!("{at}.available"),
+                    format!("{} samples, task {k} has {}", u.available, train_lens[k]),
+                )
+            })?;
+            let offered = match self.config.selection {
+                Selection::Random { per_task } => per_task.min(u.available),
+                Selection::Evaluated { .. } => u.available,
+            };
+            ensure(u.decisions.len() == offered, || {
+                (
+                    format!("{at}.decisions"),
+                    format!("{} decisions for {offered} offered samples", u.decisions.len()),
+                )
+            })?;
+            let mut counts = Counts::default();
+            for (j, d) in u.decisions.iter().enumerate() {
+                let at = format!("{at}.decisions[{j}]");
+                ensure(d.task() == k && d.sample() < u.available, || {
+                    (
+                        at.clone(),
+                        format!("sample {} of task {}, not one of task {k}'s samples", d.sample(), d.task()),
+                    )
+                })?;
+                for r in d.refs() {
+                    self.check_ref(r, &train_lens[..=k], &at)?;
+                }
+                counts.add(d);
+            }
+            ensure(u.counts == counts, || {
+                (format!("{at}.counts"), format!("{:?}, the decisions give {counts:?}", u.counts))
+            })?;
+            ensure(u.len_after <= cap, || {
+                (format!("{at}.len_after"), format!("{} entries in a memory of capacity {cap}", u.len_after))
+            })?;
+        }
+        let after = self.updates.last().map_or(0, |u| u.len_after);
+        ensure(after == n, || {
+            (format!("{path}.entries"), format!("{n} entries, the last update left {after}"))
+        })?;
+        // Every entry ever made took the next id: one per inserting or replacing decision.
+        let made: usize = self.updates.iter().map(|u| u.counts.inserted + u.counts.replaced).sum();
+        ensure(self.next_id == made as u64, || {
+            (format!("{path}.next_id"), format!("{}, the decision log made {made} entries", self.next_id))
+        })
+    }
+
+    /// An entry reference (at `path`) names an id already given and a training sample of one
+    /// of the tasks of `train_lens`.
+    fn check_ref(&self, r: &EntryRef, train_lens: &[usize], path: &str) -> Checked {
+        ensure(r.id < self.next_id, || {
+            (format!("{path}.id"), format!("id {} not given yet (next id {})", r.id, self.next_id))
+        })?;
+        ensure(r.task < train_lens.len() && r.sample < train_lens[r.task], || {
+            (
+                format!("{path}.sample"),
+                format!(
+                    "sample {} of task {}: not a training sample of the {} tasks offered",
+                    r.sample,
+                    r.task,
+                    train_lens.len()
+                ),
+            )
+        })
     }
 
     fn task_counts(&self) -> BTreeMap<usize, usize> {
@@ -1131,5 +1247,57 @@ mod tests {
         assert!(matches!(mk(f64::NAN, ONES), Err(MemoryError::BadEta(_))));
         assert!(matches!(mk(1.0, [1.0, 0.0, 1.0, 1.0, 1.0]), Err(MemoryError::BadScales(_))));
         assert!(mk(0.0, ONES).is_ok());
+    }
+
+    #[test]
+    fn validate_accepts_what_updates_make_and_names_what_is_wrong() {
+        let data: Vec<(State, f64)> = (0..30).map(|i| (at(i as f64), 0.01 * i as f64)).collect();
+        let mut ev = evaluated(8, 0.5);
+        let mut rnd = random(8, 5, 3);
+        for m in [&mut ev, &mut rnd] {
+            m.offer_task(0, &data);
+            m.offer_task(1, &data[..20]);
+            assert_eq!(m.validate(&[30, 20], "m"), Ok(()));
+        }
+        let refusal = |m: &EpisodicMemory, lens: &[usize]| m.validate(lens, "m").unwrap_err().0;
+        // Tasks offered: one update per task, each of the task's size.
+        assert_eq!(refusal(&ev, &[30]), "m.updates");
+        assert_eq!(refusal(&ev, &[30, 21]), "m.updates[1].available");
+        assert_eq!(refusal(&rnd, &[30, 20, 5]), "m.updates");
+        let mut m = ev.clone();
+        m.config.capacity = 2;
+        assert_eq!(refusal(&m, &[30, 20]), "m.entries");
+        let mut m = ev.clone();
+        m.entries[1].id = m.entries[0].id;
+        assert_eq!(refusal(&m, &[30, 20]), "m.entries[1].id");
+        let mut m = ev.clone();
+        m.entries[0].task = 2;
+        assert_eq!(refusal(&m, &[30, 20]), "m.entries[0].sample");
+        let mut m = ev.clone();
+        m.entries[0].sample = 30;
+        assert_eq!(refusal(&m, &[30, 20]), "m.entries[0].sample");
+        let mut m = ev.clone();
+        m.next_id = 0;
+        assert_eq!(refusal(&m, &[30, 20]), "m.entries[0].id");
+        let mut m = ev.clone();
+        m.next_id = u64::MAX;
+        assert_eq!(refusal(&m, &[30, 20]), "m.next_id");
+        let mut m = ev.clone();
+        m.updates[1].counts.inserted += 1;
+        assert_eq!(refusal(&m, &[30, 20]), "m.updates[1].counts");
+        let mut m = ev.clone();
+        m.updates[0].decisions.pop();
+        assert_eq!(refusal(&m, &[30, 20]), "m.updates[0].decisions");
+        let mut m = rnd.clone();
+        m.updates[1].decisions[0] =
+            Decision::Rejected { task: 0, sample: 0, reason: RejectReason::QuotaReached };
+        assert_eq!(refusal(&m, &[30, 20]), "m.updates[1].decisions[0]");
+        let mut m = ev.clone();
+        m.updates[1].len_after -= 1;
+        assert_eq!(refusal(&m, &[30, 20]), "m.entries");
+        // Stored values are data: a NaN state does not matter here.
+        let mut m = ev.clone();
+        m.entries[0].state[0] = f64::NAN;
+        assert_eq!(m.validate(&[30, 20], "m"), Ok(()));
     }
 }

@@ -14,6 +14,7 @@
 //!
 //! BWT, F and FWT are undefined for `k = 0` and returned as `None` (JSON cannot hold NaN).
 
+use super::check::{Checked, ensure};
 use serde::{Deserialize, Serialize};
 
 fn check_row(b: &[Vec<f64>], k: usize) {
@@ -92,6 +93,33 @@ pub struct MetricsMatrix {
 impl MetricsMatrix {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// `Ok` when the matrix is one of `learned` tasks learned from a stream of `n_tasks`: one
+    /// row per learned task, row `k` holding tasks `0..=k` and at most `n_tasks` (a row has
+    /// the tasks collected when it was measured, so rows never shorten), the initial row at
+    /// most `n_tasks` long. Else the refusal naming the field under `path`. Values are not
+    /// looked at (a diverged policy's errors are NaN).
+    pub fn check(&self, learned: usize, n_tasks: usize, path: &str) -> Checked {
+        ensure(self.rows.len() == learned, || {
+            (format!("{path}.rows"), format!("{} rows for {learned} learned tasks", self.rows.len()))
+        })?;
+        let mut shortest = 0;
+        for (k, row) in self.rows.iter().enumerate() {
+            let n = row.len();
+            ensure(n > k && n <= n_tasks && n >= shortest, || {
+                (
+                    format!("{path}.rows[{k}]"),
+                    format!(
+                        "{n} entries; row {k} holds {} to {n_tasks} (of {n_tasks} tasks)",
+                        shortest.max(k + 1)
+                    ),
+                )
+            })?;
+            shortest = n;
+        }
+        let init = self.initial.as_ref().map_or(0, Vec::len);
+        ensure(init <= n_tasks, || (format!("{path}.initial"), format!("{init} entries for {n_tasks} tasks")))
     }
 
     /// Errors of the network before any learning (`b_init[j]`).
@@ -251,5 +279,24 @@ mod tests {
         assert_eq!(back, m);
         let s = serde_json::to_string(&m.summary(0)).unwrap();
         assert!(s.contains("\"backward_transfer\":null"), "{s}");
+    }
+
+    #[test]
+    fn check_names_the_row() {
+        let m = matrix();
+        assert_eq!(m.check(3, 3, "b"), Ok(()));
+        assert_eq!(m.check(3, 5, "b"), Ok(()), "rows shorter than the stream: tasks collected later");
+        assert_eq!(m.check(2, 3, "b").unwrap_err().0, "b.rows");
+        assert_eq!(m.check(3, 2, "b").unwrap_err().0, "b.rows[0]");
+        let mut short = MetricsMatrix::new();
+        short.rows = vec![vec![1.0, 2.0], vec![f64::NAN]];
+        assert_eq!(short.check(2, 2, "b").unwrap_err().0, "b.rows[1]", "row 1 needs tasks 0 and 1");
+        short.rows = vec![vec![1.0, 2.0, 3.0], vec![1.0, 2.0]];
+        assert_eq!(short.check(2, 3, "b").unwrap_err().0, "b.rows[1]", "rows never shorten");
+        // NaN errors (a diverged policy) are values.
+        short.rows = vec![vec![f64::NAN], vec![f64::NAN, f64::INFINITY]];
+        assert_eq!(short.check(2, 2, "b"), Ok(()));
+        short.initial = Some(vec![0.0; 3]);
+        assert_eq!(short.check(2, 2, "b").unwrap_err().0, "b.initial");
     }
 }

@@ -26,6 +26,8 @@ use nalgebra::{DMatrixView, DMatrixViewMut};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
+use super::check::{Checked, ensure};
+
 /// Why a set of layer sizes or a parameter vector does not make a network.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum MlpError {
@@ -35,6 +37,8 @@ pub enum MlpError {
     ZeroWidth { index: usize },
     #[error("expected {expected} parameters for these sizes, found {found}")]
     ParamCount { expected: usize, found: usize },
+    #[error("the layer sizes give more parameters than a network can have")]
+    TooLarge,
 }
 
 /// A fully connected tanh network with a linear output; see the module docs for the layout.
@@ -111,10 +115,14 @@ fn validate_sizes(sizes: &[usize]) -> Result<Vec<usize>, MlpError> {
         return Err(MlpError::ZeroWidth { index });
     }
     let mut offsets = Vec::with_capacity(sizes.len());
-    let mut off = 0;
+    let mut off = 0usize;
     for w in sizes.windows(2) {
         offsets.push(off);
-        off += w[1] * w[0] + w[1];
+        off = w[1]
+            .checked_mul(w[0])
+            .and_then(|n| n.checked_add(w[1]))
+            .and_then(|n| n.checked_add(off))
+            .ok_or(MlpError::TooLarge)?;
     }
     offsets.push(off);
     Ok(offsets)
@@ -153,6 +161,15 @@ impl Mlp {
     /// Layer sizes, input first.
     pub fn sizes(&self) -> &[usize] {
         &self.sizes
+    }
+
+    /// `Ok` when the layer sizes are exactly `sizes` (input first), else the refusal of
+    /// `PATH.sizes`. The parameter count always fits the sizes (it is checked when a network
+    /// is built or deserialised), so this is the whole shape check of a restored network.
+    pub fn check_sizes(&self, sizes: &[usize], path: &str) -> Checked {
+        ensure(self.sizes == sizes, || {
+            (format!("{path}.sizes"), format!("layers {:?}, the scenario's network is {sizes:?}", self.sizes))
+        })
     }
 
     pub fn input_dim(&self) -> usize {
@@ -925,5 +942,18 @@ mod tests {
         assert!(serde_json::from_str::<Mlp>(bad).is_err());
         assert!(Mlp::from_params(&[5], vec![]).is_err());
         assert!(Mlp::from_params(&[5, 0, 1], vec![]).is_err());
+    }
+
+    #[test]
+    fn check_sizes_compares_the_layers() {
+        let m = Mlp::new(&[5, 8, 1], &mut ChaCha8Rng::seed_from_u64(1));
+        assert_eq!(m.check_sizes(&[5, 8, 1], "p"), Ok(()));
+        // [5, 2, 11, 1] has the same 57 parameters: only the sizes tell them apart.
+        let same_count = Mlp::from_params(&[5, 2, 11, 1], m.params().to_vec()).unwrap();
+        let e = same_count.check_sizes(&[5, 8, 1], "p").unwrap_err();
+        assert_eq!(e.0, "p.sizes");
+        assert!(e.1.contains("[5, 2, 11, 1]") && e.1.contains("[5, 8, 1]"), "{}", e.1);
+        // Sizes whose parameter count overflows are an error, not a panic.
+        assert_eq!(Mlp::from_params(&[5, usize::MAX, 2], Vec::new()), Err(MlpError::TooLarge));
     }
 }

@@ -2,6 +2,7 @@
 //! strategies and the paper's metrics.
 
 pub mod adam;
+pub mod check;
 pub mod coverage;
 pub mod dataset;
 pub mod experiment;

@@ -10,6 +10,7 @@
 //! Runs are independent and deterministic, so collecting them in parallel (rayon, results
 //! merged in id order) gives exactly the serial result.
 
+use super::check::{Checked, ensure};
 use super::dataset::{Dataset, Sample, split_blocks};
 use super::relabel::{LoggedStep, relabel_segments};
 use crate::episode::EpisodeSpec;
@@ -173,6 +174,58 @@ pub fn drive_run(world: &World, run: &RunSpec) -> Result<DrivenRun, String> {
 }
 
 impl TaskStream {
+    /// `Ok` when the stream is what collecting a prefix of `plan` gives: run `i` the planned
+    /// run `i`, the kept runs numbering the tasks in order (a dropped run has none), as many
+    /// tasks as kept runs, task `k` with index `k`, the spec of the run that made it and at
+    /// least 10 samples of which one or more for training (as a kept run has). Else the
+    /// refusal naming the field under `path`. Sample values are data and are not looked at.
+    pub fn check_against(&self, plan: &[RunSpec], path: &str) -> Checked {
+        ensure(self.runs.len() <= plan.len(), || {
+            (format!("{path}.runs"), format!("{} runs, the scenario plans {}", self.runs.len(), plan.len()))
+        })?;
+        let mut kept = 0;
+        for (i, (r, p)) in self.runs.iter().zip(plan).enumerate() {
+            let at = format!("{path}.runs[{i}]");
+            ensure(&r.spec == p, || {
+                (format!("{at}.spec"), format!("differs from the scenario's planned run {i}"))
+            })?;
+            let want = r.kept.then_some(kept);
+            ensure(r.task == want, || {
+                let is = r.task.map_or("no task".into(), |t| format!("task {t}"));
+                let must =
+                    want.map_or("a dropped run has none".into(), |t| format!("this kept run makes task {t}"));
+                (format!("{at}.task"), format!("{is}; {must}"))
+            })?;
+            if let Some(k) = want {
+                ensure(self.tasks.get(k).is_none_or(|t| t.run == r.spec), || {
+                    (
+                        format!("{path}.tasks[{k}].run"),
+                        format!("differs from run {i}, which it was kept from"),
+                    )
+                })?;
+                kept += 1;
+            }
+        }
+        ensure(self.tasks.len() == kept, || {
+            (format!("{path}.tasks"), format!("{} tasks for {kept} kept runs", self.tasks.len()))
+        })?;
+        for (k, t) in self.tasks.iter().enumerate() {
+            ensure(t.index == k, || {
+                (format!("{path}.tasks[{k}].index"), format!("{}, not its position {k}", t.index))
+            })?;
+            let (train, test) = (t.train.len(), t.test.len());
+            ensure(train >= 1 && train + test >= 10, || {
+                (
+                    format!("{path}.tasks[{k}].train"),
+                    format!(
+                        "{train} training and {test} test samples (a task has 10 or more, 1 or more for training)"
+                    ),
+                )
+            })?;
+        }
+        Ok(())
+    }
+
     /// An empty stream.
     pub fn new() -> Self {
         TaskStream { runs: Vec::new(), tasks: Vec::new() }
@@ -245,4 +298,46 @@ pub fn collect_first(world: &World, n: usize) -> TaskStream {
     let runs: Vec<RunSpec> = plan(world).into_iter().take(n).collect();
     let results = runs.iter().map(|r| drive_run(world, r)).collect();
     assemble(world, runs, results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stream of the quick scenario's first three planned runs: kept, dropped, kept.
+    fn stream() -> (Vec<RunSpec>, TaskStream) {
+        let world = World::new(crate::scenario::Scenario::quick()).unwrap();
+        let plan = plan(&world);
+        let samples: Vec<Sample> = (0..20).map(|i| Sample { state: [i as f64; 5], action: 0.0 }).collect();
+        let mut s = TaskStream::new();
+        let driven = || Ok(DrivenRun { samples: samples.clone(), excitation: ExcitationLog::default() });
+        s.push_run(&world, plan[0].clone(), driven());
+        s.push_run(&world, plan[1].clone(), Err("off road".into()));
+        s.push_run(&world, plan[2].clone(), driven());
+        (plan, s)
+    }
+
+    #[test]
+    fn check_against_the_plan_names_the_field() {
+        let (plan, s) = stream();
+        assert_eq!(s.check_against(&plan, "s"), Ok(()));
+        assert_eq!(s.check_against(&plan[..2], "s").unwrap_err().0, "s.runs");
+        let refusal = |f: &dyn Fn(&mut TaskStream)| {
+            let mut bad = s.clone();
+            f(&mut bad);
+            bad.check_against(&plan, "s").unwrap_err().0
+        };
+        assert_eq!(refusal(&|b| b.runs[1].spec.speed = f64::NAN), "s.runs[1].spec");
+        assert_eq!(refusal(&|b| b.runs[0].task = None), "s.runs[0].task");
+        assert_eq!(refusal(&|b| b.runs[1].task = Some(1)), "s.runs[1].task");
+        assert_eq!(refusal(&|b| b.runs[2].kept = false), "s.runs[2].task");
+        assert_eq!(refusal(&|b| b.tasks[0].run = plan[2].clone()), "s.tasks[0].run");
+        assert_eq!(refusal(&|b| drop(b.tasks.pop())), "s.tasks");
+        assert_eq!(refusal(&|b| b.tasks[1].index = 0), "s.tasks[1].index");
+        assert_eq!(refusal(&|b| b.tasks[1].train.samples.clear()), "s.tasks[1].train");
+        // Sample values are data.
+        let mut odd = s.clone();
+        odd.tasks[0].test.samples[0].action = f64::NAN;
+        assert_eq!(odd.check_against(&plan, "s"), Ok(()));
+    }
 }

@@ -2,7 +2,9 @@
 //! `save` / `load` commands that write and read them through the file format in
 //! [`super::save`].
 
+use super::current_episode::CurrentEpisode;
 use super::{EpisodeSnapshot, Event, Result, Snapshot, Workbench, WorkbenchError, save};
+use crate::learn::check::{Checked, ensure};
 use crate::world::World;
 use std::path::Path;
 
@@ -36,41 +38,23 @@ impl Workbench {
     }
 
     /// Rebuild a workbench from a snapshot, re-simulating the current episode to its step.
+    ///
+    /// The snapshot is checked as a whole first: its scenario as a scenario file is
+    /// ([`crate::scenario::Scenario::validate`]), then every part against the workbench that
+    /// scenario makes (each type checks itself: the task stream, every learner with its policy,
+    /// optimiser and memory, the results, the episode). A refusal names the field by its path
+    /// in the saved document (``inconsistent snapshot at `learners[1].adam.m`: ...``); an accepted
+    /// snapshot is one the commands could have produced, as far as sizes, indices and counters
+    /// go, so nothing that later uses it (learning, evaluating, an episode, drawing) panics.
+    /// Values are data: NaN weights or metrics load as they were saved.
     pub fn from_snapshot(s: Snapshot) -> std::result::Result<Self, String> {
-        let world = World::new(s.scenario.clone())?;
-        let mut wb = Workbench::new(world)?;
-        let n = wb.learners.len();
-        if s.learners.len() != n || s.results.len() != n || s.last_test.len() != n {
-            return Err(format!(
-                "the snapshot holds {} learners for {n} methods in its scenario",
-                s.learners.len()
-            ));
-        }
-        for (i, (l, r)) in s.learners.iter().zip(&s.results).enumerate() {
-            let want = wb.learners[i].method;
-            if l.method != want || r.method != want {
-                return Err(format!(
-                    "learner {i} is `{}`, the scenario says `{}`",
-                    l.method.name(),
-                    want.name()
-                ));
-            }
-            if l.learned != s.learned || r.b.len() != s.learned || l.busy() {
-                return Err(format!(
-                    "learner `{}` is inconsistent with {} learned tasks",
-                    want.name(),
-                    s.learned
-                ));
-            }
-        }
-        if s.stream.runs.len() > wb.plan.len()
-            || s.stream.runs.iter().zip(&wb.plan).any(|(r, p)| &r.spec != p)
-            || s.learned > s.stream.tasks.len()
-        {
-            return Err("the collected runs do not match the scenario's plan".into());
-        }
+        s.scenario
+            .validate()
+            .map_err(|(field, message)| inconsistent(&format!("scenario.{field}"), &message))?;
+        let world = World::new(s.scenario.clone()).map_err(|e| inconsistent("scenario", &e))?;
+        let mut wb = Workbench::new(world).map_err(|e| inconsistent("scenario", &e))?;
+        wb.check_snapshot(&s).map_err(|(path, message)| inconsistent(&path, &message))?;
         wb.selected = wb.method_index(s.method).map_err(|e| e.to_string())?;
-        wb.check_controller(&s.controller).map_err(|e| e.to_string())?;
         wb.stream = s.stream;
         wb.learners = s.learners;
         wb.results = s.results;
@@ -80,20 +64,91 @@ impl Workbench {
         wb.controller = s.controller;
         wb.coverage.extend_to(&wb.stream.tasks, wb.learned);
         if let Some(e) = s.episode {
-            wb.check_controller(&e.controller).map_err(|e| e.to_string())?;
-            let (controller, policy) =
-                wb.make_controller(&e.controller, e.policy).map_err(|e| e.to_string())?;
-            let mut cur =
-                wb.start_episode(e.spec, e.controller, controller, policy).map_err(|e| e.to_string())?;
-            while cur.steps < e.steps {
-                if cur.episode.is_done() {
-                    return Err(format!("the episode ended before its saved step {}", e.steps));
-                }
-                cur.step();
-            }
-            wb.episode = Some(cur);
+            wb.episode = Some(wb.restore_episode(e)?);
         }
         Ok(wb)
+    }
+
+    /// Every part of a snapshot against this fresh workbench of its scenario: one learner,
+    /// result and last test (and evaluation, if any) per method, the stream a prefix of the
+    /// plan ([`TaskStream::check_against`](crate::learn::tasks::TaskStream::check_against)),
+    /// no more tasks learned than collected, each learner one this workbench's could have
+    /// become ([`Learner::check_restored`](crate::learn::learner::Learner::check_restored)) with
+    /// its results ([`MethodResult::check_against`](crate::learn::experiment::MethodResult::check_against)),
+    /// the selected method and controller among this scenario's, the episode's controller and
+    /// policy.
+    fn check_snapshot(&self, s: &Snapshot) -> Checked {
+        let n = self.learners.len();
+        let lists =
+            [("learners", s.learners.len()), ("results", s.results.len()), ("last_test", s.last_test.len())];
+        for (field, len) in lists.into_iter().chain(s.evaluation.as_ref().map(|e| ("evaluation", e.len()))) {
+            ensure(len == n, || (field.into(), format!("{len} entries for the scenario's {n} methods")))?;
+        }
+        for (i, (e, l)) in s.evaluation.iter().flatten().zip(&self.learners).enumerate() {
+            ensure(e.method == l.method.name(), || {
+                (
+                    format!("evaluation[{i}].method"),
+                    format!("`{}`, the method here is `{}`", e.method, l.method.name()),
+                )
+            })?;
+        }
+        s.stream.check_against(&self.plan, "stream")?;
+        let tasks = &s.stream.tasks;
+        ensure(s.learned <= tasks.len(), || {
+            ("learned".into(), format!("{} tasks learned of {} collected", s.learned, tasks.len()))
+        })?;
+        let drives = self.world.scenario.evaluation.validation.len();
+        for (i, ((l, r), fresh)) in s.learners.iter().zip(&s.results).zip(&self.learners).enumerate() {
+            l.check_restored(fresh, &tasks[..s.learned], &format!("learners[{i}]"))?;
+            let sizes = match &l.memory {
+                Some(m) => m.updates().iter().map(|u| u.len_after).collect(),
+                None => vec![0; s.learned],
+            };
+            r.check_against(l.method, tasks.len(), &sizes, drives, &format!("results[{i}]"))?;
+        }
+        self.method_index(s.method).map_err(|e| ("method".to_string(), e.to_string()))?;
+        self.check_controller(&s.controller).map_err(|e| ("controller".to_string(), e.to_string()))?;
+        if let Some(e) = &s.episode {
+            self.check_controller(&e.controller)
+                .map_err(|err| ("episode.controller".to_string(), err.to_string()))?;
+            let baseline = crate::world::BASELINES.contains(&e.controller.as_str());
+            match &e.policy {
+                Some(p) if !baseline => p.check_against(&self.world.scenario.learner, "episode.policy")?,
+                None if baseline => {}
+                _ => {
+                    let what = if baseline { "a policy for a baseline" } else { "no policy for a method" };
+                    return Err(("episode.policy".into(), format!("{what} (controller `{}`)", e.controller)));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The saved episode, started again and re-simulated to its saved step (refused when the
+    /// episode cannot take that many steps, so this always ends).
+    fn restore_episode(&mut self, e: EpisodeSnapshot) -> std::result::Result<CurrentEpisode, String> {
+        let (controller, policy) =
+            self.make_controller(&e.controller, e.policy).map_err(|e| e.to_string())?;
+        let mut cur = self
+            .start_episode(e.spec, e.controller, controller, policy)
+            .map_err(|err| inconsistent("episode.spec", &err.to_string()))?;
+        let most = cur.episode.max_steps();
+        if e.steps > most {
+            return Err(inconsistent(
+                "episode.steps",
+                &format!("{} steps, this episode ends within {most}", e.steps),
+            ));
+        }
+        while cur.steps < e.steps {
+            if cur.episode.is_done() {
+                return Err(inconsistent(
+                    "episode.steps",
+                    &format!("{} steps, the episode ended after {}", e.steps, cur.steps),
+                ));
+            }
+            cur.step();
+        }
+        Ok(cur)
     }
 
     pub(super) fn save(&mut self, name: &str) -> Result<()> {
@@ -120,9 +175,14 @@ impl Workbench {
         Ok(())
     }
 
-    /// Read a save file into a new workbench. Errors name the file.
+    /// Read a save file into a new workbench. Errors name the file. Reading never writes.
     pub fn load_file(path: &Path) -> std::result::Result<Self, String> {
         let snap = save::read(path)?;
         Self::from_snapshot(snap).map_err(|e| format!("{}: {e}", path.display()))
     }
+}
+
+/// The refusal of a snapshot whose content is inconsistent, naming the field by its path.
+fn inconsistent(path: &str, message: &str) -> String {
+    format!("inconsistent snapshot at `{path}`: {message}")
 }

@@ -1,0 +1,305 @@
+//! Generated saves (issue 9): a small save (the tiny scenario `tests/scripts/saves.toml`, two
+//! tasks collected, one learned by `agem`, `agem-me` and `ewc`, an evaluation and an episode
+//! in progress) damaged at two levels.
+//!
+//! - Bytes of the file (a flipped byte, a cut): always refused, by the header, the checksum or
+//!   the compressed stream; never a panic. Also a flipped byte of the compressed payload behind
+//!   a re-written (valid) header: refused by the stream's own check or, when it still
+//!   decompresses, taken on like a structural mutation.
+//! - Structure: the MessagePack document decoded to an [`rmpv::Value`], one or two of its nodes
+//!   changed (a number or any node replaced by an extreme: 1e308, -0, NaN, inf, a huge
+//!   integer, nil, a string...; an array or map element deleted or duplicated, a vector cut,
+//!   two fields' values swapped, a byte of the sample block flipped), re-encoded under a valid
+//!   header. Either the load is refused with an error naming a place
+//!   (`snapshot at `PATH``), or it is accepted; then a TUI frame is drawn, the restored episode
+//!   run, `learn 1`, `evaluate`, a new episode and a few ticks done (errors are fine, a panic
+//!   is not), a frame drawn again, and the state reached saves and loads again.
+//!
+//! An input that panics is also written to `target/generated-saves/` for
+//! `tests/regressions/`.
+
+use flate2::Compression;
+use lpt::tui::app::WorkbenchApp;
+use lpt::tui::terminal::AppLike;
+use lpt::tui::{UiState, render};
+use lpt::workbench::{Workbench, save};
+use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+use rmpv::Value;
+use std::io::Write;
+use std::sync::OnceLock;
+
+mod common;
+use common::saves::{bench, cmd, exec, named_place};
+
+/// The base save: its file bytes and its document as a value.
+struct Base {
+    file: Vec<u8>,
+    doc: Value,
+}
+
+fn base() -> &'static Base {
+    static BASE: OnceLock<Base> = OnceLock::new();
+    BASE.get_or_init(|| {
+        let mut wb = bench();
+        exec(&mut wb, &["collect 2", "learn 1", "evaluate", "episode T1 8 agem-me", "tick 5"]);
+        let file = save::to_bytes(&wb.snapshot()).unwrap();
+        let doc = save::inflate(save::decode(&file).unwrap()).unwrap();
+        let doc = rmpv::decode::read_value(&mut doc.as_slice()).unwrap();
+        Base { file, doc }
+    })
+}
+
+/// A save file of a document, under a valid header.
+fn file_of(doc: &Value) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    rmpv::encode::write_value(&mut bytes, doc).unwrap();
+    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Compression::new(save::LEVEL));
+    z.write_all(&bytes).unwrap();
+    save::encode(&z.finish().unwrap())
+}
+
+/// What replaces a node.
+const EXTREMES: usize = 16;
+fn extreme(i: usize) -> Value {
+    match i % EXTREMES {
+        0 => Value::F64(1e308),
+        1 => Value::F64(-1e308),
+        2 => Value::F64(-0.0),
+        3 => Value::F64(f64::NAN),
+        4 => Value::F64(f64::INFINITY),
+        5 => Value::F64(f64::NEG_INFINITY),
+        6 => Value::from(u64::MAX),
+        7 => Value::from(i64::MIN),
+        8 => Value::from(-1),
+        9 => Value::from(0),
+        10 => Value::from(4_294_967_296u64),
+        11 => Value::from(1),
+        12 => Value::Nil,
+        13 => Value::Boolean(true),
+        14 => Value::from("nope"),
+        _ => Value::Array(Vec::new()),
+    }
+}
+
+/// One structural change at the node reached by `walk` (see [`node_mut`]).
+#[derive(Debug, Clone)]
+enum Change {
+    Replace(usize),
+    Delete(usize),
+    Duplicate(usize),
+    Cut(usize),
+    Swap(usize, usize),
+    FlipBlockByte(usize),
+}
+
+fn change() -> impl Strategy<Value = Change> {
+    let n = any::<usize>();
+    prop_oneof![
+        4 => (0..EXTREMES).prop_map(Change::Replace),
+        2 => n.prop_map(Change::Delete),
+        1 => n.prop_map(Change::Duplicate),
+        2 => n.prop_map(Change::Cut),
+        2 => (n, n).prop_map(|(a, b)| Change::Swap(a, b)),
+        1 => n.prop_map(Change::FlipBlockByte),
+    ]
+}
+
+/// A node of the document, reached from the root by `walk`: at each array or map a step
+/// either stops there (one time in ten) or goes into the child its number picks, so each
+/// field of a struct is as likely as another, however long the vectors below it.
+fn node_mut<'a>(mut v: &'a mut Value, walk: &[u32]) -> &'a mut Value {
+    for &w in walk {
+        let len = match &*v {
+            Value::Array(a) => a.len(),
+            Value::Map(m) => m.len(),
+            _ => 0,
+        };
+        if len == 0 || w % 10 == 0 {
+            break;
+        }
+        let i = (w / 10) as usize % len;
+        v = match v {
+            Value::Array(a) => &mut a[i],
+            Value::Map(m) => &mut m[i].1,
+            _ => unreachable!("a container"),
+        };
+    }
+    v
+}
+
+/// Apply a change to a node; a change that does not fit the node replaces it instead.
+fn apply(node: &mut Value, c: &Change) {
+    match (node, c) {
+        (Value::Array(a), Change::Delete(i)) if !a.is_empty() => drop(a.remove(i % a.len())),
+        (Value::Map(m), Change::Delete(i)) if !m.is_empty() => drop(m.remove(i % m.len())),
+        (Value::Array(a), Change::Duplicate(i)) if !a.is_empty() => {
+            let i = i % a.len();
+            a.insert(i, a[i].clone());
+        }
+        (Value::Map(m), Change::Duplicate(i)) if !m.is_empty() => {
+            let i = i % m.len();
+            m.insert(i, m[i].clone());
+        }
+        (Value::Array(a), Change::Cut(k)) => a.truncate(k % (a.len() + 1)),
+        (Value::Map(m), Change::Cut(k)) => m.truncate(k % (m.len() + 1)),
+        (Value::Binary(b), Change::Cut(k)) => b.truncate(k % (b.len() + 1)),
+        (Value::Array(a), Change::Swap(i, j)) if !a.is_empty() => {
+            let n = a.len();
+            a.swap(i % n, j % n);
+        }
+        (Value::Map(m), Change::Swap(i, j)) if !m.is_empty() => {
+            // Two fields swap their values (the keys stay).
+            let n = m.len();
+            let (i, j) = (i % n, j % n);
+            let vi = std::mem::replace(&mut m[i].1, Value::Nil);
+            let vj = std::mem::replace(&mut m[j].1, vi);
+            m[i].1 = vj;
+        }
+        (Value::Binary(b), Change::FlipBlockByte(i)) if !b.is_empty() => {
+            let n = b.len();
+            b[i % n] ^= 0xa5;
+        }
+        (node, c) => {
+            let which = match c {
+                Change::Replace(i) | Change::Delete(i) | Change::Duplicate(i) | Change::Cut(i) => *i,
+                Change::Swap(i, _) | Change::FlipBlockByte(i) => *i,
+            };
+            *node = extreme(which);
+        }
+    }
+}
+
+/// One frame of the TUI at 160x48 (every pane, the memory's table and scatter included).
+fn draw(app: &WorkbenchApp) {
+    let mut t = Terminal::new(TestBackend::new(160, 48)).unwrap();
+    let vm = app.view_model();
+    t.draw(|f| render(f, f.area(), &vm, &UiState::default())).unwrap();
+}
+
+/// Where an input that panicked is kept (for `tests/regressions/`).
+fn keep_failing(file: &[u8]) -> String {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/generated-saves");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("save_{:016x}.lptsave", save::fnv1a64(file)));
+    std::fs::write(&path, file).unwrap();
+    path.display().to_string()
+}
+
+/// Load a save file as `load` does; on success use the workbench as a person would. Err: the
+/// refusal (which must name a place). A panic fails the case, with the input kept.
+fn load_and_use(file: &[u8]) -> Result<Option<String>, TestCaseError> {
+    let run = || -> Result<Option<String>, String> {
+        let snap = match save::from_bytes(file) {
+            Ok(s) => s,
+            Err(e) => return Ok(Some(e)),
+        };
+        let wb = match Workbench::from_snapshot(snap) {
+            Ok(wb) => wb,
+            Err(e) => return Ok(Some(e)),
+        };
+        let mut app = WorkbenchApp::new(wb);
+        app.wb.set_overlays(false);
+        draw(&app);
+        for line in ["run", "learn 1", "evaluate", "method agem-me", "episode T1 8", "tick 3"] {
+            let _ = app.wb.execute(cmd(line));
+        }
+        draw(&app);
+        // What the commands made of an accepted save is itself a save that loads.
+        let again = save::to_bytes(&app.wb.snapshot())?;
+        Workbench::from_snapshot(save::from_bytes(&again)?)
+            .map_err(|e| format!("a re-save is refused: {e}"))?;
+        Ok(None)
+    };
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
+        Ok(Ok(refusal)) => Ok(refusal),
+        Ok(Err(e)) => Err(TestCaseError::fail(format!("{e} (input kept at {})", keep_failing(file)))),
+        Err(_) => Err(TestCaseError::fail(format!("panicked (input kept at {})", keep_failing(file)))),
+    }
+}
+
+#[test]
+fn the_base_save_loads_and_is_small() {
+    let b = base();
+    assert!(b.file.len() < 64_000, "{} bytes", b.file.len());
+    let wb = Workbench::from_snapshot(save::from_bytes(&b.file).unwrap()).unwrap();
+    assert_eq!((wb.tasks().len(), wb.learned(), wb.episode_steps()), (2, 1, 5));
+    assert!(wb.memory_of(lpt::learn::strategy::Method::AgemMe).is_some_and(|m| !m.is_empty()));
+    assert!(wb.evaluation().is_some());
+    // The document re-encoded as it is gives the same file: mutations change only what they change.
+    assert_eq!(file_of(&b.doc), b.file);
+}
+
+#[derive(Debug, Clone)]
+enum ByteDamage {
+    Flip(usize, u8),
+    Cut(usize),
+    /// A byte of the compressed payload flipped and the header written anew for it.
+    FlipPayloadRehead(usize, u8),
+}
+
+fn byte_damage() -> impl Strategy<Value = ByteDamage> {
+    let x = 1..=255u8;
+    prop_oneof![
+        (any::<usize>(), x.clone()).prop_map(|(i, x)| ByteDamage::Flip(i, x)),
+        any::<usize>().prop_map(ByteDamage::Cut),
+        (any::<usize>(), x).prop_map(|(i, x)| ByteDamage::FlipPayloadRehead(i, x)),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, failure_persistence: None, rng_seed: RngSeed::Fixed(9), ..ProptestConfig::default() })]
+
+    #[test]
+    fn damaged_bytes_are_refused(d in byte_damage()) {
+        let file = &base().file;
+        let nl = file.iter().position(|&b| b == b'\n').unwrap();
+        let (bytes, always_refused) = match d {
+            ByteDamage::Flip(i, x) => {
+                let mut b = file.clone();
+                b[i % file.len()] ^= x;
+                (b, true)
+            }
+            ByteDamage::Cut(n) => (file[..n % file.len()].to_vec(), true),
+            ByteDamage::FlipPayloadRehead(i, x) => {
+                let mut payload = file[nl + 1..].to_vec();
+                let n = payload.len();
+                payload[i % n] ^= x;
+                (save::encode(&payload), false)
+            }
+        };
+        let refusal = load_and_use(&bytes)?;
+        if always_refused {
+            // One changed byte always changes the FNV-1a hash; a cut the length.
+            let e = refusal.ok_or_else(|| TestCaseError::fail("a damaged file was accepted"))?;
+            prop_assert!(
+                ["not an lpt", "corrupt", "truncated", "empty file", "version"].iter().any(|w| e.contains(w)),
+                "{e}"
+            );
+        } else if let Some(e) = refusal {
+            prop_assert!(e.contains("compressed") || e.contains("corrupt") || named_place(&e).is_some(), "{e}");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, rng_seed: RngSeed::Fixed(9), ..ProptestConfig::default() })]
+
+    #[test]
+    fn structurally_damaged_saves_are_refused_by_place_or_usable(
+        walk1 in prop::collection::vec(any::<u32>(), 10),
+        c1 in change(),
+        second in proptest::option::of((prop::collection::vec(any::<u32>(), 10), change())),
+    ) {
+        let mut doc = base().doc.clone();
+        apply(node_mut(&mut doc, &walk1), &c1);
+        if let Some((walk2, c2)) = &second {
+            apply(node_mut(&mut doc, walk2), c2);
+        }
+        if let Some(e) = load_and_use(&file_of(&doc))? {
+            prop_assert!(named_place(&e).is_some(), "the refusal names no place: {e}");
+        }
+    }
+}
