@@ -9,8 +9,8 @@
 //! - Structure: the MessagePack document decoded to an [`rmpv::Value`], one or two of its nodes
 //!   changed (a number or any node replaced by an extreme: 1e308, -0, NaN, inf, a huge
 //!   integer, nil, a string...; an array or map element deleted or duplicated, a vector cut,
-//!   two fields' values swapped, a byte of the sample block flipped), re-encoded under a valid
-//!   header. Either the load is refused with an error naming a place
+//!   two fields' values swapped, a byte of the sample block flipped; or one of its floats,
+//!   drawn uniformly, made extreme), re-encoded under a valid header. Either the load is refused with an error naming a place
 //!   (`snapshot at `PATH``), or it is accepted; then a TUI frame is drawn, the restored episode
 //!   run, `learn 1`, `evaluate`, a new episode and a few ticks done (errors are fine, a panic
 //!   is not), a frame drawn again, and the state reached saves and loads again.
@@ -19,25 +19,50 @@
 //! `tests/regressions/`.
 
 use flate2::Compression;
-use lpt::tui::app::WorkbenchApp;
-use lpt::tui::terminal::AppLike;
-use lpt::tui::{UiState, render};
 use lpt::workbench::{Workbench, save};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
-use ratatui::Terminal;
-use ratatui::backend::TestBackend;
 use rmpv::Value;
 use std::io::Write;
 use std::sync::OnceLock;
 
 mod common;
-use common::saves::{bench, cmd, exec, named_place};
+use common::saves::{bench, exec, named_place, use_it};
 
-/// The base save: its file bytes and its document as a value.
+/// The base save: its file bytes, its document as a value and where its floats are.
 struct Base {
     file: Vec<u8>,
     doc: Value,
+    /// The path (child positions from the root) of every float of the document.
+    floats: Vec<Vec<usize>>,
+}
+
+/// The paths of the floats under `v` (at `path`).
+fn float_paths(v: &Value, path: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
+    let children: Box<dyn Iterator<Item = &Value>> = match v {
+        Value::F64(_) => return out.push(path.clone()),
+        Value::Array(a) => Box::new(a.iter()),
+        Value::Map(m) => Box::new(m.iter().map(|(_, v)| v)),
+        _ => return,
+    };
+    for (i, c) in children.enumerate() {
+        path.push(i);
+        float_paths(c, path, out);
+        path.pop();
+    }
+}
+
+/// The node at child positions `path`, if it is still there (an earlier change may have
+/// removed it).
+fn node_at<'a>(mut v: &'a mut Value, path: &[usize]) -> Option<&'a mut Value> {
+    for &i in path {
+        v = match v {
+            Value::Array(a) => a.get_mut(i)?,
+            Value::Map(m) => &mut m.get_mut(i)?.1,
+            _ => return None,
+        };
+    }
+    Some(v)
 }
 
 fn base() -> &'static Base {
@@ -48,7 +73,9 @@ fn base() -> &'static Base {
         let file = save::to_bytes(&wb.snapshot()).unwrap();
         let doc = save::inflate(save::decode(&file).unwrap()).unwrap();
         let doc = rmpv::decode::read_value(&mut doc.as_slice()).unwrap();
-        Base { file, doc }
+        let mut floats = Vec::new();
+        float_paths(&doc, &mut Vec::new(), &mut floats);
+        Base { file, doc, floats }
     })
 }
 
@@ -172,11 +199,32 @@ fn apply(node: &mut Value, c: &Change) {
     }
 }
 
-/// One frame of the TUI at 160x48 (every pane, the memory's table and scatter included).
-fn draw(app: &WorkbenchApp) {
-    let mut t = Terminal::new(TestBackend::new(160, 48)).unwrap();
-    let vm = app.view_model();
-    t.draw(|f| render(f, f.area(), &vm, &UiState::default())).unwrap();
+/// One damage of the document: a change at a node reached by a walk, or one of its floats
+/// (the bulk of a save: weights, moments, metrics, memory entries), chosen uniformly,
+/// replaced by an extreme float (the first six [`extreme`]s).
+#[derive(Debug, Clone)]
+enum Damage {
+    Walk(Vec<u32>, Change),
+    Float(prop::sample::Index, usize),
+}
+
+fn damage() -> impl Strategy<Value = Damage> {
+    prop_oneof![
+        2 => (prop::collection::vec(any::<u32>(), 10), change()).prop_map(|(w, c)| Damage::Walk(w, c)),
+        1 => (any::<prop::sample::Index>(), 0..6usize).prop_map(|(i, x)| Damage::Float(i, x)),
+    ]
+}
+
+fn damage_doc(doc: &mut Value, d: &Damage) {
+    match d {
+        Damage::Walk(walk, c) => apply(node_mut(doc, walk), c),
+        Damage::Float(i, x) => {
+            let floats = &base().floats;
+            if let Some(node) = node_at(doc, &floats[i.index(floats.len())]) {
+                *node = extreme(*x);
+            }
+        }
+    }
 }
 
 /// Where an input that panicked is kept (for `tests/regressions/`).
@@ -200,15 +248,9 @@ fn load_and_use(file: &[u8]) -> Result<Option<String>, TestCaseError> {
             Ok(wb) => wb,
             Err(e) => return Ok(Some(e)),
         };
-        let mut app = WorkbenchApp::new(wb);
-        app.wb.set_overlays(false);
-        draw(&app);
-        for line in ["run", "learn 1", "evaluate", "method agem-me", "episode T1 8", "tick 3"] {
-            let _ = app.wb.execute(cmd(line));
-        }
-        draw(&app);
+        let wb = use_it(wb);
         // What the commands made of an accepted save is itself a save that loads.
-        let again = save::to_bytes(&app.wb.snapshot())?;
+        let again = save::to_bytes(&wb.snapshot())?;
         Workbench::from_snapshot(save::from_bytes(&again)?)
             .map_err(|e| format!("a re-save is refused: {e}"))?;
         Ok(None)
@@ -230,6 +272,85 @@ fn the_base_save_loads_and_is_small() {
     assert!(wb.evaluation().is_some());
     // The document re-encoded as it is gives the same file: mutations change only what they change.
     assert_eq!(file_of(&b.doc), b.file);
+}
+
+/// The node at a path of the document (`learners[1].adam.m`).
+fn at<'a>(mut v: &'a mut Value, path: &str) -> &'a mut Value {
+    for seg in path.split('.') {
+        let (key, indices) = seg.split_once('[').map_or((seg, ""), |(k, rest)| (k, rest));
+        let Value::Map(m) = v else { panic!("{path}: `{key}` is not in a map") };
+        v = &mut m
+            .iter_mut()
+            .find(|(k, _)| k.as_str() == Some(key))
+            .unwrap_or_else(|| panic!("{path}: no `{key}`"))
+            .1;
+        for i in indices.split('[').filter(|i| !i.is_empty()) {
+            let i: usize = i.trim_end_matches(']').parse().unwrap();
+            let Value::Array(a) = v else { panic!("{path}: not an array") };
+            v = &mut a[i];
+        }
+    }
+    v
+}
+
+#[test]
+fn refusals_name_the_field_by_its_path() {
+    let cut = |v: &mut Value| apply(v, &Change::Cut(0)); // empties it
+    let set = |x: Value| move |v: &mut Value| *v = x.clone();
+    let sizes = Value::Array([5u64, 2, 11, 1].map(Value::from).to_vec()); // as many parameters as 5-8-1
+    #[allow(clippy::type_complexity)]
+    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &str)> = vec![
+        ("learners[1].adam.m", Box::new(cut), "learners[1].adam.m"),
+        ("learners[0].adam.t", Box::new(set(Value::from(0))), "learners[0].adam.t"),
+        ("learners[0].policy.mlp.sizes", Box::new(set(sizes)), "learners[0].policy.mlp.sizes"),
+        ("learners[0].cfg.epochs", Box::new(set(Value::from(3))), "learners[0].cfg"),
+        (
+            "learners[1].memory.entries[0].task",
+            Box::new(set(Value::from(5))),
+            "learners[1].memory.entries[0].sample",
+        ),
+        (
+            "learners[1].memory.updates[0].counts.inserted",
+            Box::new(set(Value::from(0))),
+            "learners[1].memory.updates[0].counts",
+        ),
+        ("learners[2].ewc", Box::new(set(Value::Nil)), "learners[2].ewc"),
+        ("results[2].b.rows[0]", Box::new(cut), "results[2].b.rows[0]"),
+        ("results[0].memory_size", Box::new(cut), "results[0].memory_size"),
+        ("stream.runs[0].task", Box::new(set(Value::Nil)), "stream.runs[0].task"),
+        ("stream.tasks[1].index", Box::new(set(Value::from(0))), "stream.tasks[1].index"),
+        ("stream.samples", Box::new(cut), "stream"),
+        ("scenario.road.sample_step", Box::new(set(Value::F64(f64::NAN))), "scenario.road.sample_step"),
+        ("last_test", Box::new(cut), "last_test"),
+        ("evaluation[0].method", Box::new(set(Value::from("naive"))), "evaluation[0].method"),
+        ("episode.steps", Box::new(set(Value::from(1_000_000_000u64))), "episode.steps"),
+        ("episode.policy", Box::new(set(Value::Nil)), "episode.policy"),
+        ("episode.spec.speed", Box::new(set(Value::F64(-1.0))), "episode.spec"),
+        ("learned", Box::new(set(Value::from(2))), "learners[0].learned"),
+    ];
+    for (path, change, want) in cases {
+        let mut doc = base().doc.clone();
+        change(at(&mut doc, path));
+        let e = load_and_use(&file_of(&doc)).unwrap().unwrap_or_else(|| panic!("{path}: accepted"));
+        assert_eq!(named_place(&e), Some(want), "{path}: {e}");
+    }
+}
+
+#[test]
+fn a_diverged_policy_loads_bit_for_bit_and_works() {
+    let mut snap = save::from_bytes(&base().file).unwrap();
+    let nan = f64::from_bits(0x7ff8_0000_0000_0bad);
+    snap.learners[1].policy.mlp.params_mut().fill(nan);
+    snap.learners[1].stats.last_loss = f64::INFINITY;
+    snap.results[1].closed_loop[0].metrics.max_abs_ey = nan;
+    let file = save::to_bytes(&snap).unwrap();
+    let mut wb = Workbench::from_snapshot(save::from_bytes(&file).unwrap()).unwrap();
+    let l = &wb.learners()[1];
+    assert!(l.policy.mlp.params().iter().all(|p| p.to_bits() == nan.to_bits()));
+    assert_eq!(l.stats.last_loss, f64::INFINITY);
+    assert_eq!(save::to_bytes(&wb.snapshot()).unwrap(), file, "saved again as it was");
+    exec(&mut wb, &["learn 1", "evaluate", "method agem-me", "episode T1 8", "run"]);
+    assert_eq!(wb.learned(), 2);
 }
 
 #[derive(Debug, Clone)]
@@ -289,14 +410,13 @@ proptest! {
 
     #[test]
     fn structurally_damaged_saves_are_refused_by_place_or_usable(
-        walk1 in prop::collection::vec(any::<u32>(), 10),
-        c1 in change(),
-        second in proptest::option::of((prop::collection::vec(any::<u32>(), 10), change())),
+        first in damage(),
+        second in proptest::option::of(damage()),
     ) {
         let mut doc = base().doc.clone();
-        apply(node_mut(&mut doc, &walk1), &c1);
-        if let Some((walk2, c2)) = &second {
-            apply(node_mut(&mut doc, walk2), c2);
+        damage_doc(&mut doc, &first);
+        if let Some(d) = &second {
+            damage_doc(&mut doc, d);
         }
         if let Some(e) = load_and_use(&file_of(&doc))? {
             prop_assert!(named_place(&e).is_some(), "the refusal names no place: {e}");

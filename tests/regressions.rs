@@ -1,27 +1,30 @@
 //! Inputs that once panicked or hung (issue 9), kept as regression cases: every file in
 //! `tests/regressions/` must give a clean error that names the place. A scenario file's first
 //! line says which field the error must name: `# expect: FIELD`; a save's (`save_*.lptsave`,
-//! binary) is listed in [`SAVES`].
+//! binary) is listed in [`SAVES`], with the place its refusal names or, for a save that is
+//! valid and once panicked a use of it, none: it loads and can be used.
 
 use lpt::scenario::Scenario;
 use lpt::workbench::Workbench;
 use std::path::PathBuf;
 
 mod common;
-use common::saves::named_place;
+use common::saves::{named_place, use_it};
 
-/// Each regression save and the place in the saved document its refusal must name. Found by
-/// `tests/generated_saves.rs`: the `next_id` one as it is, the others with the content checks
-/// of `Workbench::from_snapshot` switched off (each panicked a command or a query after its
-/// load: an index out of range, an overflow).
-const SAVES: &[(&str, &str)] = &[
-    ("save_learned_beyond_tasks.lptsave", "learned"),
-    ("save_learner_duplicated.lptsave", "learners"),
-    ("save_memory_next_id_max.lptsave", "learners[0].memory.next_id"),
-    ("save_mlp_sizes_overflow.lptsave", "learners[0].policy.mlp"),
-    ("save_results_empty.lptsave", "results"),
-    ("save_results_short.lptsave", "results"),
-    ("save_run_task_out_of_range.lptsave", "stream.runs[1].task"),
+/// Each regression save and the place in the saved document its refusal must name (`None`:
+/// the save is valid, loads, and using it does not panic). Found by `tests/generated_saves.rs`:
+/// the `next_id` and `tui` ones as it is, the others with the content checks of
+/// `Workbench::from_snapshot` switched off (each panicked a command or a query after its load:
+/// an index out of range, an overflow).
+const SAVES: &[(&str, Option<&str>)] = &[
+    ("save_learned_beyond_tasks.lptsave", Some("learned")),
+    ("save_learner_duplicated.lptsave", Some("learners")),
+    ("save_memory_next_id_max.lptsave", Some("learners[0].memory.next_id")),
+    ("save_mlp_sizes_overflow.lptsave", Some("learners[0].policy.mlp")),
+    ("save_results_empty.lptsave", Some("results")),
+    ("save_results_short.lptsave", Some("results")),
+    ("save_run_task_out_of_range.lptsave", Some("stream.runs[1].task")),
+    ("save_tui_scatter_1e308.lptsave", None),
 ];
 
 fn cases(ext: &str) -> Vec<PathBuf> {
@@ -60,11 +63,14 @@ fn regression_saves_are_refused_by_place() {
     let listed: Vec<&str> = SAVES.iter().map(|(f, _)| *f).collect();
     assert_eq!(names, listed, "every regression save is listed in SAVES, in name order");
     for (path, (_, want)) in files.iter().zip(SAVES) {
-        let err = match Workbench::load_file(path) {
-            Ok(_) => panic!("{}: a regression save is refused", path.display()),
-            Err(e) => e,
-        };
-        assert!(err.starts_with(&format!("{}: ", path.display())), "{err}");
-        assert_eq!(named_place(&err), Some(*want), "{err}");
+        match (Workbench::load_file(path), want) {
+            (Ok(wb), None) => drop(use_it(wb)),
+            (Ok(_), Some(_)) => panic!("{}: a regression save is refused", path.display()),
+            (Err(e), None) => panic!("{e}"),
+            (Err(e), Some(want)) => {
+                assert!(e.starts_with(&format!("{}: ", path.display())), "{e}");
+                assert_eq!(named_place(&e), Some(*want), "{e}");
+            }
+        }
     }
 }

@@ -23,12 +23,19 @@ fn thin<T>(v: &[T], max: usize) -> impl Iterator<Item = &T> {
     v.iter().enumerate().filter(move |(i, _)| i % step == 0 || Some(*i) == last).map(|(_, x)| x)
 }
 
-/// Valid axis bounds (finite, min < max).
+/// Largest magnitude of an axis bound. Ratatui's canvas multiplies a span by the cell count
+/// in `f64` and adds the result to a `u16` cell position, so a span near `f64::MAX` (a save's
+/// 1e308 state) would overflow it; `2e300` times any cell count is far from that.
+const MAX_BOUND: f64 = 1e300;
+
+/// Valid axis bounds (finite, at most [`MAX_BOUND`] in magnitude, min < max).
 fn bounds(lo: f64, hi: f64) -> [f64; 2] {
     if !(lo.is_finite() && hi.is_finite()) {
         return [0.0, 1.0];
     }
-    if hi - lo > 1e-12 { [lo, hi] } else { [lo - 0.5, hi + 0.5] }
+    let (lo, hi) = (lo.clamp(-MAX_BOUND, MAX_BOUND), hi.clamp(-MAX_BOUND, MAX_BOUND));
+    let pad = 0.5f64.max(1e-9 * lo.abs().max(hi.abs()));
+    if hi - lo > 1e-12 { [lo, hi] } else { [lo - pad, hi + pad] }
 }
 
 /// Three axis labels: min, middle, max (at least one decimal when the span is under 10).

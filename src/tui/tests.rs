@@ -190,6 +190,42 @@ fn zoom_and_scroll_change_the_view() {
 }
 
 #[test]
+fn extreme_memory_values_render() {
+    // A loaded save may hold any finite value: memory states and EVAL scores at +-1e308 (the
+    // canvas's span times its cell count once overflowed a cell position) and B_k at 1e308.
+    use crate::learn::memory::{EpisodicMemory, Eval, MemoryConfig, Selection};
+    let mut mem = EpisodicMemory::new(MemoryConfig {
+        capacity: 10,
+        selection: Selection::Random { per_task: 10 },
+        eval: Eval::SteeringEffort,
+        seed: 1,
+    })
+    .unwrap();
+    let data =
+        [([1e308, 0.0, 0.0, 0.0, 0.0], 1e154), ([-1e308, -1e308, 1.0, 0.0, 5e-324], -0.0), ([0.0; 5], 1e-3)];
+    mem.offer_task(0, data.as_slice());
+    assert_eq!(mem.len(), 3);
+    let vm = ViewModel {
+        methods: vec![MethodSeries {
+            name: "x".into(),
+            b: vec![1e308, -1e308],
+            max_abs_ey: vec![1e308, f64::MIN_POSITIVE],
+            completed: vec![true, false],
+        }],
+        method: "x".into(),
+        memory: Some(&mem),
+        ..ViewModel::default()
+    };
+    for pane in Pane::ALL {
+        for (scatter_x, scatter_y) in [(0, 1), (0, 6), (5, 6)] {
+            let ui = UiState { pane, scatter_x, scatter_y, ..UiState::default() };
+            draw(80, 24, &vm, &ui);
+            draw(160, 48, &vm, &ui);
+        }
+    }
+}
+
+#[test]
 fn degenerate_data_renders() {
     // NaN errors, one-row traces, a vehicle far off the road, an empty memory.
     let d = demo();

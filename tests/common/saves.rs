@@ -2,7 +2,12 @@
 //! workbench on it driven by script lines, and the place a refused save names.
 
 use lpt::scenario::Scenario;
+use lpt::tui::app::WorkbenchApp;
+use lpt::tui::terminal::AppLike;
+use lpt::tui::{UiState, render};
 use lpt::workbench::{Command, Workbench};
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
 
 /// The tiny scenario of the save tests (three 40 m tasks, a 5-8-1 network, small memories).
 pub const SCENARIO_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scripts/saves.toml");
@@ -34,4 +39,25 @@ pub fn named_place(error: &str) -> Option<&str> {
     let rest = &error[error.find("snapshot at `")? + "snapshot at `".len()..];
     let path = &rest[..rest.find('`')?];
     (!path.is_empty()).then_some(path)
+}
+
+/// One frame of the TUI at 160x48 (every pane, the memory's table and scatter included).
+pub fn draw(app: &WorkbenchApp) {
+    let mut t = Terminal::new(TestBackend::new(160, 48)).unwrap();
+    let vm = app.view_model();
+    t.draw(|f| render(f, f.area(), &vm, &UiState::default())).unwrap();
+}
+
+/// Use a loaded workbench as a person would: a TUI frame, the restored episode run to its
+/// end, `learn 1`, `evaluate`, an `agem-me` episode and a few ticks, a frame again. A command
+/// may fail (an error is an answer); only a panic is wrong. Returns the workbench.
+pub fn use_it(wb: Workbench) -> Workbench {
+    let mut app = WorkbenchApp::new(wb);
+    app.wb.set_overlays(false);
+    draw(&app);
+    for line in ["run", "learn 1", "evaluate", "method agem-me", "episode T1 8", "tick 3"] {
+        let _ = app.wb.execute(cmd(line));
+    }
+    draw(&app);
+    app.wb
 }
