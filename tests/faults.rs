@@ -159,6 +159,12 @@ fn a_script_goes_on_past_divergence_or_stops_on_an_assertion() {
         assert_eq!(wb.metric(Some(m), Metric::Diverged), Ok(1.0), "{m}");
     }
     exec(&mut wb, "assert diverged == 1").unwrap();
+    // A workbench whose learners diverged saves and loads back as it was (the diverged task is
+    // in no memory and no Fisher: the content checks of a save know it).
+    let after = tmp("diverged-after.lpt-save");
+    exec(&mut wb, &format!("save {}", after.display())).unwrap();
+    let back = Workbench::load_file(&after).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(back.snapshot_bytes(), wb.snapshot_bytes());
     match exec(&mut wb, "assert naive.diverged == 0") {
         Err(WorkbenchError::AssertFailed(msg)) => assert!(msg.contains("naive.diverged = 1.0"), "{msg}"),
         other => panic!("{other:?}"),

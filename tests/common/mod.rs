@@ -3,4 +3,5 @@
 #![allow(dead_code)]
 
 pub mod mutate;
+pub mod saves;
 pub mod scripts;
