@@ -5,6 +5,7 @@
 use lpt::scenario::Scenario;
 use lpt::world::World;
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 mod common;
 use common::mutate::{apply_two, mutation};
@@ -16,7 +17,7 @@ const SHIPPED: [(&str, &str); 3] = [
 ];
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, rng_seed: RngSeed::Fixed(9), ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_scenarios_never_panic_and_errors_name_the_place(

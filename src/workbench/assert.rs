@@ -30,6 +30,13 @@
 //!
 //! Checked when parsed: the operator, the metric names, `METHOD` among the method names
 //! ([`Method::ALL`]) and `NUMBER` finite. Checked when run: whether the scenario has the method.
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 use crate::learn::strategy::Method;
 use std::fmt;

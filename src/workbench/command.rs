@@ -35,6 +35,13 @@
 //! section name, a method missing from `learner.methods`, more runs than are left, a missing
 //! save file) is refused when the command runs, by a [`super::WorkbenchError`] that
 //! [`Command::error_message`] prefixes with the command's word.
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 use super::assert::Assertion;
 use crate::learn::strategy::Method;
@@ -144,7 +151,9 @@ impl Command {
         };
         let words = words_at(code);
         let Some(&(_, word)) = words.first() else { return Ok(None) };
-        let args: Vec<&str> = words[1..].iter().map(|&(_, w)| w).collect();
+        let args: Vec<&str> = words.iter().skip(1).map(|&(_, w)| w).collect();
+        // Argument `i` (checked present by `arity` before it is read).
+        let arg = |i: usize| args.get(i).copied().unwrap_or_default();
         let column = |byte: usize| code[..byte].chars().count() + 1;
         // The column of argument `i` (0-based), or just after the line for a missing one.
         let arg_column = |i: usize| match words.get(i + 1) {
@@ -180,37 +189,37 @@ impl Command {
             }
             "method" => {
                 arity(1, 1, "method NAME")?;
-                Method::parse(args[0]).map_err(at_arg(0))?;
-                Command::Method(args[0].to_string())
+                Method::parse(arg(0)).map_err(at_arg(0))?;
+                Command::Method(arg(0).to_string())
             }
             "controller" => {
                 arity(1, 1, "controller NAME (pp, mpc or a method)")?;
-                check_controller_name(args[0]).map_err(at_arg(0))?;
-                Command::Controller(args[0].to_string())
+                check_controller_name(arg(0)).map_err(at_arg(0))?;
+                Command::Controller(arg(0).to_string())
             }
             "episode" => {
                 arity(2, 3, "episode SECTION SPEED [CONTROLLER]")?;
-                let speed = parse_speed(args[1]).map_err(at_arg(1))?;
+                let speed = parse_speed(arg(1)).map_err(at_arg(1))?;
                 if let Some(c) = args.get(2) {
                     check_controller_name(c).map_err(at_arg(2))?;
                 }
                 Command::Episode {
-                    section: args[0].to_string(),
+                    section: arg(0).to_string(),
                     speed,
                     controller: args.get(2).map(|s| s.to_string()),
                 }
             }
             "tick" => {
                 arity(1, 1, "tick N")?;
-                Command::Tick(parse_steps(args[0]).map_err(at_arg(0))?)
+                Command::Tick(parse_steps(arg(0)).map_err(at_arg(0))?)
             }
             "save" | "load" => {
                 arity(1, 1, &format!("{word} PATH"))?;
-                check_path(args[0]).map_err(at_arg(0))?;
+                check_path(arg(0)).map_err(at_arg(0))?;
                 if word == "save" {
-                    Command::Save(args[0].to_string())
+                    Command::Save(arg(0).to_string())
                 } else {
-                    Command::Load(args[0].to_string())
+                    Command::Load(arg(0).to_string())
                 }
             }
             "assert" => {
@@ -219,7 +228,7 @@ impl Command {
                 Command::Assert(Assertion::parse(expr).map_err(|e| (at, e))?)
             }
             other => {
-                let words: Vec<&str> = Self::WORDS[..Self::WORDS.len() - 1].to_vec();
+                let words: Vec<&str> = Self::WORDS.iter().take(Self::WORDS.len() - 1).copied().collect();
                 return Err((1, format!("unknown command `{other}` (expected one of {})", words.join(", "))));
             }
         };

@@ -32,6 +32,13 @@
 //!
 //! A file that decodes is then checked as a whole before it replaces anything
 //! ([`Workbench::from_snapshot`](super::Workbench::from_snapshot)).
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 use super::event::MethodEvaluation;
 use crate::episode::{EpisodeMetrics, EpisodeSpec};
@@ -113,16 +120,17 @@ pub fn decode(bytes: &[u8]) -> Result<&[u8], String> {
             format!("not an lpt workbench save (no `{TAG}` header line)")
         });
     };
-    let header =
-        std::str::from_utf8(&bytes[..nl]).map_err(|_| "not an lpt workbench save (binary header)")?;
+    let (header, payload) = bytes.split_at(nl);
+    let payload = payload.get(1..).unwrap_or_default(); // after the newline
+    let header = std::str::from_utf8(header).map_err(|_| "not an lpt workbench save (binary header)")?;
     let fields: Vec<&str> = header.split(' ').collect();
     if fields.first() != Some(&TAG) {
         return Err(format!("not an lpt workbench save (header does not start with `{TAG}`)"));
     }
-    if fields.len() != 4 {
+    let &[_, version, len, sum] = fields.as_slice() else {
         return Err(format!("corrupt header `{header}`"));
-    }
-    let version: u32 = fields[1].parse().map_err(|_| format!("corrupt header `{header}` (version)"))?;
+    };
+    let version: u32 = version.parse().map_err(|_| format!("corrupt header `{header}` (version)"))?;
     if version == 1 {
         return Err(format!(
             "a version-1 save, written by an older lpt; this lpt reads version {VERSION} only \
@@ -134,10 +142,8 @@ pub fn decode(bytes: &[u8]) -> Result<&[u8], String> {
             "save format version {version} is not supported (this lpt reads version {VERSION})"
         ));
     }
-    let len: usize = fields[2].parse().map_err(|_| format!("corrupt header `{header}` (length)"))?;
-    let sum =
-        u64::from_str_radix(fields[3], 16).map_err(|_| format!("corrupt header `{header}` (checksum)"))?;
-    let payload = &bytes[nl + 1..];
+    let len: usize = len.parse().map_err(|_| format!("corrupt header `{header}` (length)"))?;
+    let sum = u64::from_str_radix(sum, 16).map_err(|_| format!("corrupt header `{header}` (checksum)"))?;
     if payload.len() < len {
         return Err(format!(
             "truncated: the header declares {len} payload bytes, the file holds {}",
@@ -262,7 +268,7 @@ pub fn inflate(payload: &[u8]) -> Result<Vec<u8>, String> {
         let consumed = usize::try_from(z.total_in()).unwrap_or(usize::MAX).min(payload.len());
         let produced = out.len();
         let status = z
-            .decompress_vec(&payload[consumed..], &mut out, FlushDecompress::None)
+            .decompress_vec(payload.get(consumed..).unwrap_or_default(), &mut out, FlushDecompress::None)
             .map_err(|e| format!("corrupt compressed payload ({e})"))?;
         let consumed_now = usize::try_from(z.total_in()).unwrap_or(usize::MAX);
         match status {

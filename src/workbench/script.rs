@@ -13,6 +13,13 @@
 //! evaluation at once; the `stopped ...` event says where), no later command runs, and the
 //! run ends with [`ScriptFailure::Interrupted`]. A flag raised between two commands stops the
 //! script before the next one.
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 use super::command::{Command, ScriptError, parse_script};
 use super::{Event, Workbench};
@@ -80,7 +87,7 @@ impl Script {
         let raised = || interrupt.is_some_and(|f| f.load(Ordering::SeqCst));
         let mut printed = wb.events().len();
         let mut flush = |wb: &Workbench| {
-            let new = &wb.events()[printed.min(wb.events().len())..];
+            let new = wb.events().get(printed..).unwrap_or_default();
             printed = wb.events().len();
             on_events(new).map_err(Outcome::Output)
         };
@@ -142,7 +149,7 @@ fn execute(
     }
     wb.run_until_idle().map_err(failed)?;
     let Some(from) = stopped else { return Ok(()) };
-    let what = wb.events()[from..].iter().find_map(|e| match e {
+    let what = wb.events().iter().skip(from).find_map(|e| match e {
         Event::Stopped { what } => Some(format!("`{cmd}` stopped after {}", what_done(what))),
         _ => None,
     });

@@ -1,6 +1,13 @@
 //! Snapshots: the workbench state as a [`Snapshot`], rebuilding a workbench from one, and the
 //! `save` / `load` commands that write and read them through the file format in
 //! [`super::save`].
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 use super::current_episode::CurrentEpisode;
 use super::{EpisodeSnapshot, Event, Result, Snapshot, Workbench, WorkbenchError, save};
@@ -34,6 +41,7 @@ impl Workbench {
     /// The snapshot's document (what a save holds after its header, before compression):
     /// equal states give equal bytes, floats compared bit for bit.
     pub fn snapshot_bytes(&self) -> Vec<u8> {
+        #[expect(clippy::expect_used, reason = "MessagePack encodes any plain-data Snapshot")]
         save::document(&self.snapshot()).expect("a snapshot encodes (every field is plain data)")
     }
 
@@ -99,7 +107,8 @@ impl Workbench {
         })?;
         let drives = self.world.scenario.evaluation.validation.len();
         for (i, ((l, r), fresh)) in s.learners.iter().zip(&s.results).zip(&self.learners).enumerate() {
-            l.check_restored(fresh, &tasks[..s.learned], &format!("learners[{i}]"))?;
+            let learned = tasks.get(..s.learned).unwrap_or(tasks); // s.learned <= tasks.len(), above
+            l.check_restored(fresh, learned, &format!("learners[{i}]"))?;
             // The memory's size after each learned task: its update's, or unchanged after a
             // task whose learning diverged (not offered to the memory).
             let sizes = match &l.memory {

@@ -13,6 +13,13 @@
 //! other files that serialise a [`TaskStream`] keep its plain JSON.
 //!
 //! [`Snapshot::stream`]: super::Snapshot::stream
+//!
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
+//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
+)]
 
 use crate::learn::dataset::{Dataset, STATE_DIM, Sample};
 use crate::learn::tasks::{RunRecord, RunSpec, Task, TaskStream};
@@ -76,6 +83,7 @@ fn fields(s: &Sample) -> [f64; FIELDS] {
 }
 
 /// The block of the `n` samples of `samples` (layout in the module docs).
+#[expect(clippy::indexing_slicing, reason = "(8f + b) n + i < 48 n for i < n: the block's length")]
 fn pack<'a>(samples: impl Iterator<Item = &'a Sample>, n: usize) -> Vec<u8> {
     let mut block = vec![0u8; n * SAMPLE_BYTES];
     for (i, s) in samples.enumerate() {
@@ -89,6 +97,7 @@ fn pack<'a>(samples: impl Iterator<Item = &'a Sample>, n: usize) -> Vec<u8> {
 }
 
 /// The samples of a block of `n` samples (its length checked by the caller).
+#[expect(clippy::indexing_slicing, reason = "the caller checked the block holds 48 n bytes")]
 fn unpack(block: &[u8], n: usize) -> Vec<Sample> {
     (0..n)
         .map(|i| {
