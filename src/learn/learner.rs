@@ -297,7 +297,12 @@ impl Learner {
     /// The learned tasks whose learning ended normally (not at a diverging step), in order:
     /// those offered to the memory and to EWC's Fisher.
     pub fn offered_tasks(&self) -> Vec<usize> {
-        (0..self.learned).filter(|k| self.stats.diverged.iter().all(|d| d.task != *k)).collect()
+        (0..self.learned).filter(|&k| !self.diverged_on(k)).collect()
+    }
+
+    /// Whether the learning of task `k` ended at a diverging step.
+    fn diverged_on(&self, k: usize) -> bool {
+        self.stats.diverged.iter().any(|d| d.task == k)
     }
 
     /// Is a task being learned?
@@ -314,7 +319,7 @@ impl Learner {
     /// are available to `joint`).
     pub fn begin_task(&mut self, tasks: &[Task], index: usize) {
         let first = if self.method == Method::Joint { 0 } else { index };
-        let diverged = |t: &Task| t.index != index && self.stats.diverged.iter().any(|d| d.task == t.index);
+        let diverged = |t: &Task| t.index != index && self.diverged_on(t.index);
         let mut pool: Vec<(u32, u32)> = tasks[first..=index]
             .iter()
             .filter(|t| !diverged(t))

@@ -21,38 +21,16 @@ pub const EXTREMES: [&str; 12] = [
     "0.0",
 ];
 
-/// Byte ranges of the number literals of `text`.
-pub fn numbers(text: &str) -> Vec<(usize, usize)> {
+/// Byte ranges of the tokens of `text`: a byte `starts(b)` not preceded by a letter, digit or
+/// `_`, then the bytes that `continues(b)`.
+fn tokens(text: &str, starts: fn(u8) -> bool, continues: fn(u8) -> bool) -> Vec<(usize, usize)> {
     let b = text.as_bytes();
     let mut out = Vec::new();
     let mut i = 0;
     while i < b.len() {
-        let starts =
-            b[i].is_ascii_digit() && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_'));
-        if starts {
-            let s = if i > 0 && b[i - 1] == b'-' { i - 1 } else { i };
+        if starts(b[i]) && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_')) {
             let mut j = i;
-            while j < b.len() && (b[j].is_ascii_digit() || b"._eE+-".contains(&b[j])) {
-                j += 1;
-            }
-            out.push((s, j));
-            i = j;
-        } else {
-            i += 1;
-        }
-    }
-    out
-}
-
-/// Byte ranges of the words (letters, `_`, `-` after the first letter) of `text`.
-pub fn words(text: &str) -> Vec<(usize, usize)> {
-    let b = text.as_bytes();
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < b.len() {
-        if b[i].is_ascii_alphabetic() && (i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_')) {
-            let mut j = i;
-            while j < b.len() && (b[j].is_ascii_alphanumeric() || b[j] == b'_' || b[j] == b'-') {
+            while j < b.len() && continues(b[j]) {
                 j += 1;
             }
             out.push((i, j));
@@ -62,6 +40,21 @@ pub fn words(text: &str) -> Vec<(usize, usize)> {
         }
     }
     out
+}
+
+/// Byte ranges of the number literals of `text` (a `-` right before one included).
+pub fn numbers(text: &str) -> Vec<(usize, usize)> {
+    let signed =
+        |(s, e): (usize, usize)| if s > 0 && text.as_bytes()[s - 1] == b'-' { (s - 1, e) } else { (s, e) };
+    tokens(text, |b| b.is_ascii_digit(), |b| b.is_ascii_digit() || b"._eE+-".contains(&b))
+        .into_iter()
+        .map(signed)
+        .collect()
+}
+
+/// Byte ranges of the words (letters, `_`, `-` after the first letter) of `text`.
+pub fn words(text: &str) -> Vec<(usize, usize)> {
+    tokens(text, |b| b.is_ascii_alphabetic(), |b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
 }
 
 #[derive(Debug, Clone)]
