@@ -13,6 +13,8 @@
 )]
 
 use serde::{Deserialize, Serialize};
+
+use crate::learn::real::Precision;
 use std::path::Path;
 
 /// The built-in default scenario (`scenarios/paper.toml`), embedded so `lpt` works anywhere.
@@ -338,6 +340,11 @@ pub struct LearnerConfig {
     /// scenario hash of a scenario without it is what it was before the setting existed.
     #[serde(default = "default_divergence_factor", skip_serializing_if = "is_default_divergence_factor")]
     pub divergence_factor: f64,
+    /// The arithmetic of the network's forward and backward passes, `"f64"` or `"f32"`
+    /// ([`crate::learn::real`]: `f32` passes with `f64` master weights). Optional, default
+    /// `"f64"`; not serialised at its default, so the scenario hash is unchanged without it.
+    #[serde(default, skip_serializing_if = "Precision::is_f64")]
+    pub precision: Precision,
 }
 
 /// The default `learner.divergence_factor`: six orders of magnitude above the reference loss.
@@ -923,6 +930,27 @@ mod tests {
         let bad = QUICK_TOML.replacen("[learner]\n", "[learner]\ndivergence_factor = 0.5\n", 1);
         let err = Scenario::from_toml_str(&bad, "q.toml").unwrap_err().to_string();
         assert!(err.contains("learner.divergence_factor"), "{err}");
+    }
+
+    /// `learner.precision`: `f64` is not serialised (a scenario hashes as it did before the
+    /// setting existed); `f32` is, so its results never merge with `f64` ones; other names are
+    /// refused with the field's place.
+    #[test]
+    fn precision_parses_and_changes_the_hash_only_when_f32() {
+        let q = Scenario::quick();
+        let text = QUICK_TOML.replacen("[learner]\n", "[learner]\nprecision = \"f64\"\n", 1);
+        let f64_set = Scenario::from_toml_str(&text, "q.toml").unwrap();
+        assert_eq!(f64_set.learner.precision, Precision::F64);
+        assert_eq!(f64_set.seedless_hash(), q.seedless_hash());
+        let text = QUICK_TOML.replacen("[learner]\n", "[learner]\nprecision = \"f32\"\n", 1);
+        let f32_set = Scenario::from_toml_str(&text, "q.toml").unwrap();
+        assert_eq!(f32_set.learner.precision, Precision::F32);
+        assert_ne!(f32_set.seedless_hash(), q.seedless_hash());
+        let back: Scenario = serde_json::from_str(&serde_json::to_string(&f32_set).unwrap()).unwrap();
+        assert_eq!(back, f32_set);
+        let bad = QUICK_TOML.replacen("[learner]\n", "[learner]\nprecision = \"f16\"\n", 1);
+        let err = Scenario::from_toml_str(&bad, "q.toml").unwrap_err().to_string();
+        assert!(err.contains("q.toml:") && err.contains("learner.precision"), "{err}");
     }
 
     #[test]

@@ -193,7 +193,10 @@ impl Policy {
 
     /// A freshly initialised `5 -> hidden... -> 1` policy from the learner configuration.
     pub fn from_config(cfg: &LearnerConfig, rng: &mut impl rand::Rng) -> Self {
-        Self::new(Mlp::new(&Self::sizes_of(cfg), rng), FeatureScaling::from_config(cfg))
+        Self::new(
+            Mlp::new(&Self::sizes_of(cfg), rng).with_precision(cfg.precision),
+            FeatureScaling::from_config(cfg),
+        )
     }
 
     /// The layer sizes of the configuration's network: `5, hidden..., 1`.
@@ -209,6 +212,16 @@ impl Policy {
     /// looked at: a diverged policy (NaN weights) is still a policy.
     pub fn check_against(&self, cfg: &LearnerConfig, path: &str) -> Checked {
         self.mlp.check_sizes(&Self::sizes_of(cfg), &format!("{path}.mlp"))?;
+        ensure(self.mlp.precision() == cfg.precision, || {
+            (
+                format!("{path}.mlp.precision"),
+                format!(
+                    "{}, the scenario's learner.precision is {}",
+                    self.mlp.precision().name(),
+                    cfg.precision.name()
+                ),
+            )
+        })?;
         ensure(self.scaling == FeatureScaling::from_config(cfg), || {
             (
                 format!("{path}.scaling"),
@@ -424,5 +437,14 @@ mod tests {
         other = cfg.clone();
         other.action_scale *= 2.0;
         assert_eq!(p.check_against(&other, "p").unwrap_err().0, "p.scaling");
+        other = cfg.clone();
+        other.precision = crate::learn::real::Precision::F32;
+        let e = p.check_against(&other, "p").unwrap_err();
+        assert_eq!(e.0, "p.mlp.precision");
+        assert!(e.1.contains("f64") && e.1.contains("f32"), "{}", e.1);
+        assert_eq!(
+            Policy::from_config(&other, &mut ChaCha8Rng::seed_from_u64(3)).check_against(&other, "p"),
+            Ok(())
+        );
     }
 }

@@ -2,7 +2,8 @@
 //!
 //! Layer `l` (0-based, `l < L = sizes.len() - 1`) maps `sizes[l]` inputs to `sizes[l + 1]`
 //! outputs: `z_l = W_l a_{l-1} + b_l`, `a_l = tanh(z_l)` for hidden layers and `a_L = z_L`
-//! (linear output). All arithmetic is `f64`.
+//! (linear output). Parameters are `f64`; the passes compute in the network's [`Precision`]
+//! (`f64` by default, or `f32` with `f64` master weights, see [`super::real`]).
 //!
 //! # Parameter layout
 //!
@@ -18,7 +19,7 @@
 //! column-major), the wide products go through nalgebra's `gemm` (which dispatches to
 //! `matrixmultiply`), thin layers (a dimension <= 5, such as the 5-wide input and the 1-wide
 //! output) through hand-written loops that vectorise. `tanh` is a vectorisable polynomial
-//! version accurate to about 1e-16 absolute ([`tanh`]).
+//! version accurate to about 1e-16 absolute in `f64` ([`tanh`]) and 2e-7 in `f32`.
 
 use std::cell::RefCell;
 
@@ -27,6 +28,8 @@ use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
 use super::check::{Checked, ensure};
+use super::real::Real;
+pub use super::real::{Precision, tanh_f64 as tanh};
 
 /// Why a set of layer sizes or a parameter vector does not make a network.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -49,26 +52,31 @@ pub struct Mlp {
     params: Vec<f64>,
     /// Offset of `W_l` in `params` for each layer, plus the total count at the end.
     offsets: Vec<usize>,
+    /// The arithmetic of every pass.
+    precision: Precision,
 }
 
-/// The serialised form: sizes and the flat parameters (offsets are derived and validated).
+/// The serialised form: sizes, the flat parameters (offsets are derived and validated) and the
+/// precision (absent at the default `f64`, so a default network serialises as it always has).
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MlpRepr {
     sizes: Vec<usize>,
     params: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Precision::is_f64")]
+    precision: Precision,
 }
 
 impl TryFrom<MlpRepr> for Mlp {
     type Error = MlpError;
     fn try_from(r: MlpRepr) -> Result<Self, MlpError> {
-        Mlp::from_params(&r.sizes, r.params)
+        Ok(Mlp::from_params(&r.sizes, r.params)?.with_precision(r.precision))
     }
 }
 
 impl From<Mlp> for MlpRepr {
     fn from(m: Mlp) -> Self {
-        MlpRepr { sizes: m.sizes, params: m.params }
+        MlpRepr { sizes: m.sizes, params: m.params, precision: m.precision }
     }
 }
 
@@ -84,27 +92,62 @@ thread_local! {
 /// without `_with` use a thread-local one.
 #[derive(Debug, Clone, Default)]
 pub struct Workspace {
-    /// `acts[l]`: output of layer `l`, `sizes[l+1] x n` sample-contiguous.
-    acts: Vec<Vec<f64>>,
-    /// Back-propagated error `dL/dz` of the current and previous layer.
-    delta: Vec<f64>,
-    delta_prev: Vec<f64>,
-    /// Scratch for a transposed weight matrix or gradient (thin layers).
-    scratch: Vec<f64>,
+    /// The buffers of `f64` passes.
+    wide: Buffers<f64>,
+    /// The buffers of `f32` passes, and that pass's copies of the parameters, inputs, targets
+    /// and (at most two) gradients rounded to `f32`.
+    narrow: Buffers<f32>,
+    params32: Vec<f32>,
+    inputs32: Vec<f32>,
+    targets32: Vec<f32>,
+    grads32: [Vec<f32>; 2],
 }
 
 impl Workspace {
     pub fn new() -> Self {
         Self::default()
     }
+}
 
+/// The per-pass buffers in the element type of the pass.
+#[derive(Debug, Clone, Default)]
+struct Buffers<T> {
+    /// `acts[l]`: output of layer `l`, `sizes[l+1] x n` sample-contiguous.
+    acts: Vec<Vec<T>>,
+    /// Back-propagated error `dL/dz` of the current and previous layer.
+    delta: Vec<T>,
+    delta_prev: Vec<T>,
+    /// Scratch for a transposed weight matrix or gradient (thin layers).
+    scratch: Vec<T>,
+}
+
+impl<T: Real> Buffers<T> {
     fn prepare(&mut self, sizes: &[usize], n: usize) {
         let layers = sizes.len() - 1;
         self.acts.resize_with(layers, Vec::new);
         for (l, a) in self.acts.iter_mut().enumerate() {
-            a.resize(sizes[l + 1] * n, 0.0);
+            a.resize(sizes[l + 1] * n, T::zero());
         }
     }
+}
+
+/// `to = from` rounded to `f32` (resized to fit).
+fn round_into(from: &[f64], to: &mut Vec<f32>) {
+    to.clear();
+    to.extend(from.iter().map(|&v| v as f32));
+}
+
+/// `to = from` widened to `f64` (lengths equal).
+fn widen_into(from: &[f32], to: &mut [f64]) {
+    for (t, &f) in to.iter_mut().zip(from) {
+        *t = f64::from(f);
+    }
+}
+
+/// `(1/n) sum (p - t)^2`, the sum in the pass's type.
+fn mean_squared_error<T: Real>(out: &[T], targets: &[T], n: usize) -> f64 {
+    let sse = out.iter().zip(targets).fold(T::zero(), |s, (&p, &t)| s + (p - t) * (p - t));
+    sse.to_f64() / n as f64
 }
 
 fn validate_sizes(sizes: &[usize]) -> Result<Vec<usize>, MlpError> {
@@ -130,7 +173,7 @@ fn validate_sizes(sizes: &[usize]) -> Result<Vec<usize>, MlpError> {
 
 impl Mlp {
     /// A network with Xavier/Glorot uniform weights, `W ~ U(-a, a)`, `a = sqrt(6 / (in + out))`,
-    /// drawn in parameter order from `rng`, and zero biases.
+    /// drawn in parameter order from `rng`, and zero biases; its passes compute in `f64`.
     ///
     /// # Panics
     /// If `sizes` has fewer than two entries or a zero entry.
@@ -145,17 +188,28 @@ impl Mlp {
                 *p = (2.0 * rng.random::<f64>() - 1.0) * limit;
             }
         }
-        Mlp { sizes: sizes.to_vec(), params, offsets }
+        Mlp { sizes: sizes.to_vec(), params, offsets, precision: Precision::F64 }
     }
 
-    /// A network from given parameters (layout in the module docs).
+    /// A network from given parameters (layout in the module docs), computing in `f64`.
     pub fn from_params(sizes: &[usize], params: Vec<f64>) -> Result<Mlp, MlpError> {
         let offsets = validate_sizes(sizes)?;
         let expected = *offsets.last().expect("offsets non-empty");
         if params.len() != expected {
             return Err(MlpError::ParamCount { expected, found: params.len() });
         }
-        Ok(Mlp { sizes: sizes.to_vec(), params, offsets })
+        Ok(Mlp { sizes: sizes.to_vec(), params, offsets, precision: Precision::F64 })
+    }
+
+    /// The same network computing its passes in `precision`.
+    pub fn with_precision(mut self, precision: Precision) -> Mlp {
+        self.precision = precision;
+        self
+    }
+
+    /// The arithmetic of the passes.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// Layer sizes, input first.
@@ -206,13 +260,14 @@ impl Mlp {
         (w0..b0, b0..self.offsets[l + 1])
     }
 
-    fn layer(&self, l: usize) -> (&[f64], &[f64]) {
+    /// `W_l` and `b_l` of the parameters `params` (this network's, in the pass's type).
+    fn layer<'p, T>(&self, params: &'p [T], l: usize) -> (&'p [T], &'p [T]) {
         let (w, b) = self.layer_ranges(l);
-        (&self.params[w], &self.params[b])
+        (&params[w], &params[b])
     }
 
     /// One forward pass for a single input of a network with one output. Allocation-free for
-    /// layers up to 256 wide.
+    /// layers up to 256 wide (in `f32`, after the first call on a thread).
     ///
     /// # Panics
     /// If the output is not one-dimensional or `x` has the wrong length.
@@ -225,30 +280,42 @@ impl Mlp {
             self.forward_batch(x, &mut out);
             return out[0];
         }
+        match self.precision {
+            Precision::F64 => self.forward_one_in(&self.params, x),
+            Precision::F32 => WORKSPACE.with_borrow_mut(|ws| {
+                round_into(&self.params, &mut ws.params32);
+                round_into(x, &mut ws.inputs32);
+                self.forward_one_in(&ws.params32, &ws.inputs32).to_f64()
+            }),
+        }
+    }
+
+    /// [`Mlp::forward_one`] with the parameters and input in the pass's type.
+    fn forward_one_in<T: Real>(&self, params: &[T], x: &[T]) -> T {
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
-            return unsafe { self.forward_one_avx2(x) };
+            return unsafe { self.forward_one_avx2(params, x) };
         }
-        self.forward_one_impl(x)
+        self.forward_one_impl(params, x)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn forward_one_avx2(&self, x: &[f64]) -> f64 {
-        self.forward_one_impl(x)
+    fn forward_one_avx2<T: Real>(&self, params: &[T], x: &[T]) -> T {
+        self.forward_one_impl(params, x)
     }
 
     #[inline(always)]
-    fn forward_one_impl(&self, x: &[f64]) -> f64 {
-        let mut buf_a = [0.0; STACK_WIDTH];
-        let mut buf_b = [0.0; STACK_WIDTH];
+    fn forward_one_impl<T: Real>(&self, params: &[T], x: &[T]) -> T {
+        let mut buf_a = [T::zero(); STACK_WIDTH];
+        let mut buf_b = [T::zero(); STACK_WIDTH];
         buf_a[..x.len()].copy_from_slice(x);
         let (mut cur, mut next) = (&mut buf_a, &mut buf_b);
         let last = self.n_layers() - 1;
         for l in 0..=last {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
-            let (w, b) = self.layer(l);
+            let (w, b) = self.layer(params, l);
             affine_one(w, b, n_in, &cur[..n_in], &mut next[..n_out]);
             if l < last {
                 tanh_slice(&mut next[..n_out]);
@@ -267,8 +334,19 @@ impl Mlp {
     pub fn forward_batch_with(&self, ws: &mut Workspace, inputs: &[f64], out: &mut [f64]) {
         let n = self.batch_len(inputs);
         assert_eq!(out.len(), n * self.output_dim(), "forward_batch: output length");
-        self.forward_ws(ws, inputs, n);
-        out.copy_from_slice(&ws.acts[self.n_layers() - 1]);
+        let last = self.n_layers() - 1;
+        match self.precision {
+            Precision::F64 => {
+                self.forward_in(&self.params, &mut ws.wide, inputs, n);
+                out.copy_from_slice(&ws.wide.acts[last]);
+            }
+            Precision::F32 => {
+                round_into(&self.params, &mut ws.params32);
+                round_into(inputs, &mut ws.inputs32);
+                self.forward_in(&ws.params32, &mut ws.narrow, &ws.inputs32, n);
+                widen_into(&ws.narrow.acts[last], out);
+            }
+        }
     }
 
     fn batch_len(&self, inputs: &[f64]) -> usize {
@@ -277,33 +355,34 @@ impl Mlp {
         inputs.len() / d
     }
 
-    /// Runs the forward pass, leaving every layer's output in `ws.acts`.
-    fn forward_ws(&self, ws: &mut Workspace, inputs: &[f64], n: usize) {
+    /// Runs the forward pass of `params` (this network's, in the pass's type), leaving every
+    /// layer's output in `bufs.acts`.
+    fn forward_in<T: Real>(&self, params: &[T], bufs: &mut Buffers<T>, inputs: &[T], n: usize) {
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
-            return unsafe { self.forward_ws_avx2(ws, inputs, n) };
+            return unsafe { self.forward_avx2(params, bufs, inputs, n) };
         }
-        self.forward_ws_impl(ws, inputs, n)
+        self.forward_impl(params, bufs, inputs, n)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn forward_ws_avx2(&self, ws: &mut Workspace, inputs: &[f64], n: usize) {
-        self.forward_ws_impl(ws, inputs, n)
+    fn forward_avx2<T: Real>(&self, params: &[T], bufs: &mut Buffers<T>, inputs: &[T], n: usize) {
+        self.forward_impl(params, bufs, inputs, n)
     }
 
     #[inline(always)]
-    fn forward_ws_impl(&self, ws: &mut Workspace, inputs: &[f64], n: usize) {
-        ws.prepare(&self.sizes, n);
+    fn forward_impl<T: Real>(&self, params: &[T], bufs: &mut Buffers<T>, inputs: &[T], n: usize) {
+        bufs.prepare(&self.sizes, n);
         let last = self.n_layers() - 1;
         for l in 0..=last {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
-            let (w, b) = self.layer(l);
-            let (before, rest) = ws.acts.split_at_mut(l);
-            let x: &[f64] = if l == 0 { inputs } else { &before[l - 1] };
+            let (w, b) = self.layer(params, l);
+            let (before, rest) = bufs.acts.split_at_mut(l);
+            let x: &[T] = if l == 0 { inputs } else { &before[l - 1] };
             let z = &mut rest[0];
-            affine_batch(w, b, n_in, n_out, n, x, z, &mut ws.scratch);
+            affine_batch(w, b, n_in, n_out, n, x, z, &mut bufs.scratch);
             if l < last {
                 tanh_slice(z);
             }
@@ -323,10 +402,20 @@ impl Mlp {
         if n == 0 {
             return 0.0;
         }
-        self.forward_ws(ws, inputs, n);
-        let out = &ws.acts[self.n_layers() - 1];
-        let sse: f64 = out.iter().zip(targets).map(|(p, t)| (p - t) * (p - t)).sum();
-        sse / n as f64
+        let last = self.n_layers() - 1;
+        match self.precision {
+            Precision::F64 => {
+                self.forward_in(&self.params, &mut ws.wide, inputs, n);
+                mean_squared_error(&ws.wide.acts[last], targets, n)
+            }
+            Precision::F32 => {
+                round_into(&self.params, &mut ws.params32);
+                round_into(inputs, &mut ws.inputs32);
+                round_into(targets, &mut ws.targets32);
+                self.forward_in(&ws.params32, &mut ws.narrow, &ws.inputs32, n);
+                mean_squared_error(&ws.narrow.acts[last], &ws.targets32, n)
+            }
+        }
     }
 
     /// The MSE of eq. 6 (as [`Mlp::loss`]); its gradient with respect to every parameter is
@@ -380,8 +469,8 @@ impl Mlp {
         (loss[0], loss[1])
     }
 
-    /// Loss and gradient of consecutive batches of `sizes` samples, each into its own entry of
-    /// `grads` and `losses`.
+    /// Loss and gradient of consecutive batches of `sizes` (one or two) samples, each into its
+    /// own entry of `grads` and `losses`.
     fn loss_and_grads(
         &self,
         ws: &mut Workspace,
@@ -395,6 +484,7 @@ impl Mlp {
         let n_outs = self.output_dim();
         assert_eq!(sizes.iter().sum::<usize>(), n, "loss_and_grad: batch sizes");
         assert_eq!(targets.len(), n * n_outs, "loss_and_grad: targets length");
+        assert!(sizes.len() <= 2 && grads.len() == sizes.len(), "loss_and_grad: one or two batches");
         for grad in grads.iter() {
             assert_eq!(grad.len(), self.n_params(), "loss_and_grad: gradient length");
         }
@@ -403,82 +493,127 @@ impl Mlp {
             losses.fill(0.0);
             return;
         }
+        match self.precision {
+            Precision::F64 => {
+                self.loss_and_grads_in(&self.params, &mut ws.wide, inputs, targets, sizes, grads, losses)
+            }
+            Precision::F32 => {
+                round_into(&self.params, &mut ws.params32);
+                round_into(inputs, &mut ws.inputs32);
+                round_into(targets, &mut ws.targets32);
+                let [g0, g1] = &mut ws.grads32;
+                g0.resize(self.n_params(), 0.0);
+                g1.resize(self.n_params(), 0.0);
+                let mut narrow: [&mut [f32]; 2] = [g0, g1];
+                let narrow = &mut narrow[..sizes.len()];
+                self.loss_and_grads_in(
+                    &ws.params32,
+                    &mut ws.narrow,
+                    &ws.inputs32,
+                    &ws.targets32,
+                    sizes,
+                    narrow,
+                    losses,
+                );
+                for (g, g32) in grads.iter_mut().zip(narrow.iter()) {
+                    widen_into(g32, g);
+                }
+            }
+        }
+    }
+
+    /// [`Mlp::loss_and_grads`] in the pass's type.
+    #[allow(clippy::too_many_arguments)]
+    fn loss_and_grads_in<T: Real>(
+        &self,
+        params: &[T],
+        bufs: &mut Buffers<T>,
+        inputs: &[T],
+        targets: &[T],
+        sizes: &[usize],
+        grads: &mut [&mut [T]],
+        losses: &mut [f64],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
-            return unsafe { self.loss_and_grads_avx2(ws, inputs, targets, sizes, grads, losses) };
+            return unsafe { self.loss_and_grads_avx2(params, bufs, inputs, targets, sizes, grads, losses) };
         }
-        self.loss_and_grads_impl(ws, inputs, targets, sizes, grads, losses)
+        self.loss_and_grads_impl(params, bufs, inputs, targets, sizes, grads, losses)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn loss_and_grads_avx2(
+    #[allow(clippy::too_many_arguments)]
+    fn loss_and_grads_avx2<T: Real>(
         &self,
-        ws: &mut Workspace,
-        inputs: &[f64],
-        targets: &[f64],
+        params: &[T],
+        bufs: &mut Buffers<T>,
+        inputs: &[T],
+        targets: &[T],
         sizes: &[usize],
-        grads: &mut [&mut [f64]],
+        grads: &mut [&mut [T]],
         losses: &mut [f64],
     ) {
-        self.loss_and_grads_impl(ws, inputs, targets, sizes, grads, losses)
+        self.loss_and_grads_impl(params, bufs, inputs, targets, sizes, grads, losses)
     }
 
     /// Forward pass, then back-propagation of eq. 6 through every layer, each batch of `sizes`
     /// with its own mean (an empty batch gets a zero gradient and loss).
     #[inline(always)]
-    fn loss_and_grads_impl(
+    #[allow(clippy::too_many_arguments)]
+    fn loss_and_grads_impl<T: Real>(
         &self,
-        ws: &mut Workspace,
-        inputs: &[f64],
-        targets: &[f64],
+        params: &[T],
+        bufs: &mut Buffers<T>,
+        inputs: &[T],
+        targets: &[T],
         sizes: &[usize],
-        grads: &mut [&mut [f64]],
+        grads: &mut [&mut [T]],
         losses: &mut [f64],
     ) {
         let n: usize = sizes.iter().sum();
-        self.forward_ws_impl(ws, inputs, n);
+        self.forward_impl(params, bufs, inputs, n);
         let last = self.n_layers() - 1;
         let n_outs = self.output_dim();
 
         // dL/dz_L = (2/N) (a_L - y), N the size of the sample's own batch.
-        ws.delta.clear();
+        bufs.delta.clear();
         let mut start = 0;
         for (&len, loss) in sizes.iter().zip(losses.iter_mut()) {
             let range = start * n_outs..(start + len) * n_outs;
-            let scale = 2.0 / len as f64;
-            let mut sse = 0.0;
-            for (p, t) in ws.acts[last][range.clone()].iter().zip(&targets[range]) {
+            let scale = T::of_f64(2.0 / len as f64);
+            let mut sse = T::zero();
+            for (&p, &t) in bufs.acts[last][range.clone()].iter().zip(&targets[range]) {
                 let e = p - t;
                 sse += e * e;
-                ws.delta.push(scale * e);
+                bufs.delta.push(scale * e);
             }
-            *loss = if len == 0 { 0.0 } else { sse / len as f64 };
+            *loss = if len == 0 { 0.0 } else { sse.to_f64() / len as f64 };
             start += len;
         }
 
         for l in (0..=last).rev() {
             let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
-            let (w, _) = self.layer(l);
+            let (w, _) = self.layer(params, l);
             let (gw_r, gb_r) = self.layer_ranges(l);
-            let x: &[f64] = if l == 0 { inputs } else { &ws.acts[l - 1] };
+            let x: &[T] = if l == 0 { inputs } else { &bufs.acts[l - 1] };
             let mut start = 0;
             for (&len, grad) in sizes.iter().zip(grads.iter_mut()) {
                 let (gw, gb) = grad[gw_r.start..gb_r.end].split_at_mut(gw_r.len());
-                let d = &ws.delta[start * n_out..(start + len) * n_out];
+                let d = &bufs.delta[start * n_out..(start + len) * n_out];
                 let xs = &x[start * n_in..(start + len) * n_in];
-                weight_grad(d, xs, n_in, n_out, len, gw, gb, &mut ws.scratch);
+                weight_grad(d, xs, n_in, n_out, len, gw, gb, &mut bufs.scratch);
                 start += len;
             }
             if l > 0 {
-                ws.delta_prev.resize(n_in * n, 0.0);
-                input_grad(w, &ws.delta, n_in, n_out, n, &mut ws.delta_prev, &mut ws.scratch);
+                bufs.delta_prev.resize(n_in * n, T::zero());
+                input_grad(w, &bufs.delta, n_in, n_out, n, &mut bufs.delta_prev, &mut bufs.scratch);
                 // dL/dz_{l-1} = dL/da_{l-1} * (1 - a_{l-1}^2)
-                for (d, a) in ws.delta_prev.iter_mut().zip(x) {
-                    *d *= 1.0 - a * a;
+                for (d, &a) in bufs.delta_prev.iter_mut().zip(x) {
+                    *d *= T::one() - a * a;
                 }
-                std::mem::swap(&mut ws.delta, &mut ws.delta_prev);
+                std::mem::swap(&mut bufs.delta, &mut bufs.delta_prev);
             }
         }
     }
@@ -493,7 +628,7 @@ fn wide(a: usize, b: usize, c: usize) -> bool {
 
 /// `z = W x + b` for one sample.
 #[inline(always)]
-fn affine_one(w: &[f64], b: &[f64], n_in: usize, x: &[f64], z: &mut [f64]) {
+fn affine_one<T: Real>(w: &[T], b: &[T], n_in: usize, x: &[T], z: &mut [T]) {
     if n_in >= 8 {
         for (o, zo) in z.iter_mut().enumerate() {
             *zo = b[o] + dot(&w[o * n_in..(o + 1) * n_in], x);
@@ -512,15 +647,15 @@ fn affine_one(w: &[f64], b: &[f64], n_in: usize, x: &[f64], z: &mut [f64]) {
 /// `Z = W X + b 1^T` for `n` samples (`X`: `n_in x n`, `Z`: `n_out x n`, sample-contiguous).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn affine_batch(
-    w: &[f64],
-    b: &[f64],
+fn affine_batch<T: Real>(
+    w: &[T],
+    b: &[T],
     n_in: usize,
     n_out: usize,
     n: usize,
-    x: &[f64],
-    z: &mut [f64],
-    scratch: &mut Vec<f64>,
+    x: &[T],
+    z: &mut [T],
+    scratch: &mut Vec<T>,
 ) {
     if wide(n_out, n_in, n) {
         for col in z.chunks_exact_mut(n_out) {
@@ -529,7 +664,7 @@ fn affine_batch(
         let wv = DMatrixView::from_slice_with_strides(w, n_out, n_in, n_in, 1);
         let xv = DMatrixView::from_slice(x, n_in, n);
         let mut zv = DMatrixViewMut::from_slice(z, n_out, n);
-        zv.gemm(1.0, &wv, &xv, 1.0);
+        zv.gemm(T::one(), &wv, &xv, T::one());
     } else if n_out < 8 {
         for (xj, zj) in x.chunks_exact(n_in).zip(z.chunks_exact_mut(n_out)) {
             for (o, zo) in zj.iter_mut().enumerate() {
@@ -551,29 +686,29 @@ fn affine_batch(
 /// `dW = D X^T` (row-major into `gw`) and `db = D 1` for `D` (`n_out x n`) and `X` (`n_in x n`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn weight_grad(
-    delta: &[f64],
-    x: &[f64],
+fn weight_grad<T: Real>(
+    delta: &[T],
+    x: &[T],
     n_in: usize,
     n_out: usize,
     n: usize,
-    gw: &mut [f64],
-    gb: &mut [f64],
-    scratch: &mut Vec<f64>,
+    gw: &mut [T],
+    gb: &mut [T],
+    scratch: &mut Vec<T>,
 ) {
-    gb.fill(0.0);
+    gb.fill(T::zero());
     for dj in delta.chunks_exact(n_out) {
         for (g, d) in gb.iter_mut().zip(dj) {
-            *g += d;
+            *g += *d;
         }
     }
     if wide(n_out, n_in, n) {
         let dv = DMatrixView::from_slice(delta, n_out, n);
         let xtv = DMatrixView::from_slice_with_strides(x, n, n_in, n_in, 1);
         let mut gv = DMatrixViewMut::from_slice_with_strides_mut(gw, n_out, n_in, n_in, 1);
-        gv.gemm(1.0, &dv, &xtv, 0.0);
+        gv.gemm(T::one(), &dv, &xtv, T::zero());
     } else if n_in >= n_out {
-        gw.fill(0.0);
+        gw.fill(T::zero());
         for (dj, xj) in delta.chunks_exact(n_out).zip(x.chunks_exact(n_in)) {
             for (o, &d) in dj.iter().enumerate() {
                 axpy(d, xj, &mut gw[o * n_in..(o + 1) * n_in]);
@@ -582,7 +717,7 @@ fn weight_grad(
     } else {
         // Accumulate dW^T (n_in x n_out) with contiguous axpys over the outputs, then transpose.
         scratch.clear();
-        scratch.resize(n_in * n_out, 0.0);
+        scratch.resize(n_in * n_out, T::zero());
         for (dj, xj) in delta.chunks_exact(n_out).zip(x.chunks_exact(n_in)) {
             for (i, &xi) in xj.iter().enumerate() {
                 axpy(xi, dj, &mut scratch[i * n_out..(i + 1) * n_out]);
@@ -598,24 +733,24 @@ fn weight_grad(
 
 /// `dX = W^T D` (`n_in x n`) for `D` (`n_out x n`).
 #[inline(always)]
-fn input_grad(
-    w: &[f64],
-    delta: &[f64],
+fn input_grad<T: Real>(
+    w: &[T],
+    delta: &[T],
     n_in: usize,
     n_out: usize,
     n: usize,
-    dx: &mut [f64],
-    scratch: &mut Vec<f64>,
+    dx: &mut [T],
+    scratch: &mut Vec<T>,
 ) {
     if wide(n_in, n_out, n) {
         // Row-major W (n_out x n_in) read column-major is W^T (n_in x n_out).
         let wtv = DMatrixView::from_slice(w, n_in, n_out);
         let dv = DMatrixView::from_slice(delta, n_out, n);
         let mut dxv = DMatrixViewMut::from_slice(dx, n_in, n);
-        dxv.gemm(1.0, &wtv, &dv, 0.0);
+        dxv.gemm(T::one(), &wtv, &dv, T::zero());
     } else if n_out <= n_in {
         for (dj, dxj) in delta.chunks_exact(n_out).zip(dx.chunks_exact_mut(n_in)) {
-            dxj.fill(0.0);
+            dxj.fill(T::zero());
             for (o, &d) in dj.iter().enumerate() {
                 axpy(d, &w[o * n_in..(o + 1) * n_in], dxj);
             }
@@ -632,9 +767,9 @@ fn input_grad(
 
 /// Row-major `rows x cols` into row-major `cols x rows`.
 #[inline(always)]
-fn transpose(a: &[f64], rows: usize, cols: usize, out: &mut Vec<f64>) {
+fn transpose<T: Real>(a: &[T], rows: usize, cols: usize, out: &mut Vec<T>) {
     out.clear();
-    out.resize(rows * cols, 0.0);
+    out.resize(rows * cols, T::zero());
     for r in 0..rows {
         for c in 0..cols {
             out[c * rows + r] = a[r * cols + c];
@@ -644,35 +779,35 @@ fn transpose(a: &[f64], rows: usize, cols: usize, out: &mut Vec<f64>) {
 
 /// `y += a x`.
 #[inline(always)]
-fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+fn axpy<T: Real>(a: T, x: &[T], y: &mut [T]) {
     for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
+        *yi += a * *xi;
     }
 }
 
 /// Dot product with eight independent partial sums in two 4-lane groups (vectorises; fixed
 /// summation order).
 #[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let mut lo = [0.0f64; 4];
-    let mut hi = [0.0f64; 4];
+    let mut lo = [T::zero(); 4];
+    let mut hi = [T::zero(); 4];
     let mut ca = a.chunks_exact(8);
     let mut cb = b.chunks_exact(8);
     for (x, y) in (&mut ca).zip(&mut cb) {
-        let x: &[f64; 8] = x.try_into().expect("chunk of 8");
-        let y: &[f64; 8] = y.try_into().expect("chunk of 8");
+        let x: &[T; 8] = x.try_into().expect("chunk of 8");
+        let y: &[T; 8] = y.try_into().expect("chunk of 8");
         for k in 0..4 {
             lo[k] += x[k] * y[k];
             hi[k] += x[k + 4] * y[k + 4];
         }
     }
-    let mut tail = 0.0;
+    let mut tail = T::zero();
     for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        tail += x * y;
+        tail += *x * *y;
     }
-    let s: [f64; 4] = std::array::from_fn(|k| lo[k] + hi[k]);
+    let s: [T; 4] = std::array::from_fn(|k| lo[k] + hi[k]);
     ((s[0] + s[2]) + (s[1] + s[3])) + tail
 }
 
@@ -689,14 +824,14 @@ pub fn tanh_in_place(z: &mut [f64]) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn tanh_slice_avx2(z: &mut [f64]) {
+fn tanh_slice_avx2<T: Real>(z: &mut [T]) {
     tanh_slice(z)
 }
 
 #[inline(always)]
-fn tanh_slice(z: &mut [f64]) {
+fn tanh_slice<T: Real>(z: &mut [T]) {
     for v in z {
-        *v = tanh(*v);
+        *v = v.fast_tanh();
     }
 }
 
@@ -707,50 +842,6 @@ fn tanh_slice(z: &mut [f64]) {
 #[inline]
 pub(crate) fn has_avx2() -> bool {
     std::arch::is_x86_feature_detected!("avx2")
-}
-
-/// Hyperbolic tangent, `1 - 2 / (exp(2|x|) + 1)` with the sign of `x`, using a branch-free
-/// `exp` (range reduction by ln 2, degree-13 Taylor polynomial, exponent by bit manipulation)
-/// so that loops over it vectorise. Absolute error about 1e-16 everywhere (relative accuracy is
-/// lost only for |x| < 1e-8 or so, where the absolute error is still ~1e-16); NaN propagates.
-#[inline(always)]
-pub fn tanh(x: f64) -> f64 {
-    // tanh(|x|) rounds to 1 for |x| > 19.06.
-    let ax = x.abs();
-    let ax = if ax > 20.0 { 20.0 } else { ax };
-    let e = exp_small(2.0 * ax);
-    (1.0 - 2.0 / (e + 1.0)).copysign(x)
-}
-
-/// `exp(y)` for `0 <= y <= 40` (or NaN), branch-free.
-#[inline(always)]
-fn exp_small(y: f64) -> f64 {
-    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer
-    // ln 2 split as in fdlibm: LN2_HI has its low 32 bits zero, so k * LN2_HI is exact.
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    let kf = y * std::f64::consts::LOG2_E + SHIFT;
-    let k = kf - SHIFT;
-    let r = (y - k * LN2_HI) - k * LN2_LO; // |r| <= ln2 / 2
-    // exp(r) = sum r^i / i!, i <= 13 (truncation < 5e-18 relative).
-    let mut p = 1.0 / 6_227_020_800.0;
-    p = p * r + 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
-    // 2^k from the integer sitting in the low mantissa bits of kf.
-    let ki = kf.to_bits().wrapping_sub(SHIFT.to_bits());
-    let scale = f64::from_bits(ki.wrapping_add(1023) << 52);
-    p * scale
 }
 
 #[cfg(test)]
@@ -851,20 +942,6 @@ mod tests {
     }
 
     #[test]
-    fn fast_tanh_matches_std() {
-        let mut worst: f64 = 0.0;
-        for k in -400_000..=400_000 {
-            let x = k as f64 * 5e-5;
-            worst = worst.max((tanh(x) - x.tanh()).abs());
-        }
-        for x in [25.0, -25.0, 1e300, f64::INFINITY, f64::NEG_INFINITY, 1e-12, -0.0] {
-            assert!((tanh(x) - x.tanh()).abs() <= 2e-16, "x = {x}");
-        }
-        assert!(tanh(f64::NAN).is_nan());
-        assert!(worst <= 3e-16, "worst abs error {worst:e}");
-    }
-
-    #[test]
     #[cfg(target_arch = "x86_64")]
     fn avx2_builds_are_bitwise_identical_to_portable() {
         if !has_avx2() {
@@ -876,16 +953,23 @@ mod tests {
         let (mut ws1, mut ws2) = (Workspace::new(), Workspace::new());
         let (mut g1, mut g2) = (vec![0.0; net.n_params()], vec![0.0; net.n_params()]);
         let (mut l1, mut l2) = ([0.0], [0.0]);
-        net.loss_and_grads_impl(&mut ws1, &x, &y, &[64], &mut [&mut g1], &mut l1);
+        let p = net.params();
+        net.loss_and_grads_impl(p, &mut ws1.wide, &x, &y, &[64], &mut [&mut g1], &mut l1);
         // SAFETY: AVX2 checked above.
-        unsafe { net.loss_and_grads_avx2(&mut ws2, &x, &y, &[64], &mut [&mut g2], &mut l2) };
+        unsafe { net.loss_and_grads_avx2(p, &mut ws2.wide, &x, &y, &[64], &mut [&mut g2], &mut l2) };
         assert_eq!(l1[0].to_bits(), l2[0].to_bits());
         assert_eq!(g1, g2);
-        let o1 = net.forward_one_impl(&x[..5]);
+        let o1 = net.forward_one_impl(p, &x[..5]);
         // SAFETY: AVX2 checked above.
-        let o2 = unsafe { net.forward_one_avx2(&x[..5]) };
+        let o2 = unsafe { net.forward_one_avx2(p, &x[..5]) };
         assert_eq!(o1.to_bits(), o2.to_bits());
         let mut t1: Vec<f64> = (0..1001).map(|k| (k as f64 - 500.0) * 0.013).collect();
+        let mut t2 = t1.clone();
+        tanh_slice(&mut t1);
+        // SAFETY: AVX2 checked above.
+        unsafe { tanh_slice_avx2(&mut t2) };
+        assert_eq!(t1, t2);
+        let mut t1: Vec<f32> = (0..1001).map(|k| (k as f32 - 500.0) * 0.013).collect();
         let mut t2 = t1.clone();
         tanh_slice(&mut t1);
         // SAFETY: AVX2 checked above.
@@ -911,6 +995,76 @@ mod tests {
             assert_eq!(bits(&ga), bits(&ea), "{n_a}+{n_b}: gradient A");
             assert_eq!(bits(&gb), bits(&eb), "{n_a}+{n_b}: gradient B");
         }
+    }
+
+    /// The `f32` passes compute what the `f64` ones do, to single precision: the loss and every
+    /// gradient entry against the `f64` gradient (relative to the gradient's largest entry),
+    /// for the paper's network and batch, a pair of batches, and thin layers.
+    #[test]
+    fn f32_passes_match_f64_to_single_precision() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for (sizes, n_a, n_b) in
+            [(vec![5, 64, 64, 1], 64, 64), (vec![5, 8, 7, 1], 13, 0), (vec![5, 3, 9, 2], 11, 9)]
+        {
+            let net64 = Mlp::new(&sizes, &mut rng);
+            let net32 = net64.clone().with_precision(Precision::F32);
+            let (x, y) = random_batch(&mut rng, n_a + n_b, sizes[0], *sizes.last().unwrap());
+            let mut ws = Workspace::new();
+            let np = net64.n_params();
+            let (mut a64, mut b64, mut a32, mut b32) =
+                (vec![0.0; np], vec![0.0; np], vec![0.0; np], vec![0.0; np]);
+            let l64 = net64.loss_and_grad_pair_with(&mut ws, &x, &y, n_a, &mut a64, &mut b64);
+            let l32 = net32.loss_and_grad_pair_with(&mut ws, &x, &y, n_a, &mut a32, &mut b32);
+            assert!(
+                rel_err(l64.0, l32.0) < 1e-5 && (n_b == 0 || rel_err(l64.1, l32.1) < 1e-5),
+                "{l64:?} {l32:?}"
+            );
+            for (g64, g32) in [(&a64, &a32), (&b64, &b32)] {
+                let scale = g64.iter().fold(0.0f64, |m, g| m.max(g.abs())).max(1e-300);
+                let worst = g64.iter().zip(g32).fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / scale));
+                assert!(worst < 1e-5, "sizes {sizes:?}: gradient error {worst:e} of the largest entry");
+                assert!(g32.iter().any(|&g| g != 0.0) || n_b == 0);
+            }
+            // The f32 gradient is the exact gradient of the f32 network, not of the f64 one:
+            // it differs from f64 in the last digits (the precision does something).
+            assert_ne!(a64, a32);
+            let outs = (n_a + n_b) * net64.output_dim();
+            let (mut out64, mut out32) = (vec![0.0; outs], vec![0.0; outs]);
+            net64.forward_batch_with(&mut ws, &x, &mut out64);
+            net32.forward_batch_with(&mut ws, &x, &mut out32);
+            for (a, b) in out64.iter().zip(&out32) {
+                assert!((a - b).abs() < 1e-5 * (1.0 + a.abs()), "{a} vs {b}");
+            }
+            let pooled = (l32.0 * n_a as f64 + l32.1 * n_b as f64) / (n_a + n_b) as f64;
+            assert!(rel_err(net32.loss_with(&mut ws, &x, &y), pooled) < 1e-5);
+        }
+    }
+
+    /// In `f32`, one input through `forward_one` equals the batched pass bit for bit at the
+    /// paper's size (both are the same `f32` arithmetic on the same rounded parameters).
+    #[test]
+    fn f32_forward_one_equals_batched_forward() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let net = Mlp::new(&[5, 64, 64, 1], &mut rng).with_precision(Precision::F32);
+        let (x, _) = random_batch(&mut rng, 3, 5, 1);
+        let mut out = vec![0.0; 3];
+        net.forward_batch(&x, &mut out);
+        for (j, xj) in x.chunks_exact(5).enumerate() {
+            assert!((net.forward_one(xj) - out[j]).abs() <= 1e-6, "{} vs {}", net.forward_one(xj), out[j]);
+        }
+    }
+
+    /// The precision survives serialisation, and is absent from a default (`f64`) network's
+    /// form, which therefore reads as it always did.
+    #[test]
+    fn precision_round_trips_and_is_absent_at_the_default() {
+        let net = Mlp::new(&[5, 4, 1], &mut ChaCha8Rng::seed_from_u64(9));
+        assert!(!serde_json::to_string(&net).unwrap().contains("precision"));
+        let json = serde_json::to_string(&net.clone().with_precision(Precision::F32)).unwrap();
+        assert!(json.contains(r#""precision":"f32""#), "{json}");
+        assert_eq!(serde_json::from_str::<Mlp>(&json).unwrap().precision(), Precision::F32);
+        let bytes = rmp_serde::to_vec_named(&net.clone().with_precision(Precision::F32)).unwrap();
+        assert_eq!(rmp_serde::from_slice::<Mlp>(&bytes).unwrap(), net.with_precision(Precision::F32));
     }
 
     #[test]

@@ -12,6 +12,7 @@ pub mod metrics;
 pub mod mlp;
 pub mod policy_controller;
 pub mod projection;
+pub mod real;
 pub mod relabel;
 pub mod stats;
 pub mod strategy;
