@@ -95,6 +95,41 @@ fn bench_method_steps(c: &mut Criterion) {
     }
     g.finish();
 
+    // The evaluated memory's update at the end of a task (eq. 8-10 over every training sample
+    // of the last task), from the memory the AgemMe learner holds after the earlier tasks.
+    let mut learner = Learner::new(Method::AgemMe, &world.scenario.learner, 1);
+    for k in 0..tasks.len() - 1 {
+        learner.learn_task(tasks, k);
+    }
+    let memory = learner.memory.clone().expect("agem-me has a memory");
+    let last = &tasks[tasks.len() - 1];
+    let mut g = c.benchmark_group("memory");
+    g.throughput(Throughput::Elements(last.train.len() as u64));
+    g.bench_function(format!("offer_task_evaluated_{}_entries", memory.len()), |b| {
+        b.iter_batched(
+            || memory.clone(),
+            |mut m| black_box(m.offer_task(last.index, last.train.samples.as_slice()).decisions.len()),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    // A full memory (capacity entries of spread-out random states) offered 2700 more.
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut full = learner.memory.clone().expect("agem-me has a memory");
+    let mut k = 1000;
+    while full.len() < world.scenario.learner.memory_capacity {
+        full.offer_task(k, data(&mut rng, 2700).as_slice());
+        k += 1;
+    }
+    let offered = data(&mut rng, 2700);
+    g.bench_function(format!("offer_task_evaluated_full_{}_entries", full.len()), |b| {
+        b.iter_batched(
+            || full.clone(),
+            |mut m| black_box(m.offer_task(k, offered.as_slice()).decisions.len()),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    g.finish();
+
     // The evaluation after a task: the b row over these tasks and the closed-loop test (S1 at
     // 10 m/s with the coverage against the tasks learned).
     let mut learner = Learner::new(Method::Naive, &world.scenario.learner, 1);

@@ -340,15 +340,24 @@ pub struct LearnerConfig {
     /// scenario hash of a scenario without it is what it was before the setting existed.
     #[serde(default = "default_divergence_factor", skip_serializing_if = "is_default_divergence_factor")]
     pub divergence_factor: f64,
-    /// The arithmetic of the network's forward and backward passes, `"f64"` or `"f32"`
+    /// The arithmetic of the network's forward and backward passes, `"f32"` or `"f64"`
     /// ([`crate::learn::real`]: `f32` passes with `f64` master weights). Optional, default
-    /// `"f64"`; not serialised at its default, so the scenario hash is unchanged without it.
-    #[serde(default, skip_serializing_if = "Precision::is_f64")]
+    /// [`DEFAULT_PRECISION`] (`"f32"`, chosen by validation: README, "Speed (issue 8)");
+    /// `"f64"` computes every result as before the setting existed. Always serialised, so
+    /// results of the two never share a scenario hash.
+    #[serde(default = "default_precision")]
     pub precision: Precision,
 }
 
 /// The default `learner.divergence_factor`: six orders of magnitude above the reference loss.
 pub const DEFAULT_DIVERGENCE_FACTOR: f64 = 1e6;
+
+/// The default `learner.precision`.
+pub const DEFAULT_PRECISION: Precision = Precision::F32;
+
+fn default_precision() -> Precision {
+    DEFAULT_PRECISION
+}
 
 fn default_divergence_factor() -> f64 {
     DEFAULT_DIVERGENCE_FACTOR
@@ -932,23 +941,23 @@ mod tests {
         assert!(err.contains("learner.divergence_factor"), "{err}");
     }
 
-    /// `learner.precision`: `f64` is not serialised (a scenario hashes as it did before the
-    /// setting existed); `f32` is, so its results never merge with `f64` ones; other names are
-    /// refused with the field's place.
+    /// `learner.precision`: absent it is [`DEFAULT_PRECISION`]; it is always serialised, so
+    /// `f32` and `f64` scenarios never share a hash; other names are refused with the field's
+    /// place.
     #[test]
-    fn precision_parses_and_changes_the_hash_only_when_f32() {
+    fn precision_parses_defaults_and_enters_the_hash() {
         let q = Scenario::quick();
-        let text = QUICK_TOML.replacen("[learner]\n", "[learner]\nprecision = \"f64\"\n", 1);
+        let absent =
+            Scenario::from_toml_str(&QUICK_TOML.replace("precision = \"f32\"\n", ""), "q.toml").unwrap();
+        assert_eq!(absent.learner.precision, DEFAULT_PRECISION);
+        let text = QUICK_TOML.replace("precision = \"f32\"", "precision = \"f64\"");
         let f64_set = Scenario::from_toml_str(&text, "q.toml").unwrap();
         assert_eq!(f64_set.learner.precision, Precision::F64);
-        assert_eq!(f64_set.seedless_hash(), q.seedless_hash());
-        let text = QUICK_TOML.replacen("[learner]\n", "[learner]\nprecision = \"f32\"\n", 1);
-        let f32_set = Scenario::from_toml_str(&text, "q.toml").unwrap();
-        assert_eq!(f32_set.learner.precision, Precision::F32);
-        assert_ne!(f32_set.seedless_hash(), q.seedless_hash());
-        let back: Scenario = serde_json::from_str(&serde_json::to_string(&f32_set).unwrap()).unwrap();
-        assert_eq!(back, f32_set);
-        let bad = QUICK_TOML.replacen("[learner]\n", "[learner]\nprecision = \"f16\"\n", 1);
+        assert_ne!(f64_set.seedless_hash(), q.seedless_hash());
+        assert!(serde_json::to_string(&q).unwrap().contains(r#""precision":"f32""#));
+        let back: Scenario = serde_json::from_str(&serde_json::to_string(&f64_set).unwrap()).unwrap();
+        assert_eq!(back, f64_set);
+        let bad = QUICK_TOML.replace("precision = \"f32\"", "precision = \"f16\"");
         let err = Scenario::from_toml_str(&bad, "q.toml").unwrap_err().to_string();
         assert!(err.contains("q.toml:") && err.contains("learner.precision"), "{err}");
     }

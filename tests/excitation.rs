@@ -50,13 +50,15 @@ fn assert_contains(golden: &serde_json::Value, new: &serde_json::Value, path: &s
 }
 
 /// `tests/golden/quick_strict_results.json` is `lpt experiment --scenario quick` written by the
-/// build before excitation existed (commit 159340f). With excitation off and clarabel solving
-/// every MPC step (as then), every number is the same.
+/// build before excitation existed (commit 159340f). With excitation off, clarabel solving
+/// every MPC step and f64 passes (as then), every number is the same.
 #[test]
 fn excitation_off_reproduces_the_earlier_results_bit_for_bit() {
     let mut s = Scenario::quick();
-    // The golden file predates the MPC's closed-form shortcut: clarabel at every step.
+    // The golden file predates the MPC's closed-form shortcut (clarabel at every step) and
+    // learner.precision (every pass in f64).
     s.mpc.closed_form_shortcut = false;
+    s.learner.precision = lpt::learn::real::Precision::F64;
     let w = World::new(s).unwrap();
     let stream = collect(&w, true);
     let results: Vec<_> = [Method::Naive, Method::Agem, Method::AgemMe]

@@ -103,12 +103,13 @@ fn the_experiment_goes_on_past_a_diverging_task() {
 }
 
 /// An exploding (finite, huge) loss through `lpt experiment`: a collection on disk whose
-/// task 1 holds a steering label of 1e100 rad; the run completes, says so on stderr and in
+/// task 1 holds a steering label of 1e10 rad (finite in the default f32 passes too; 1e100
+/// would overflow f32 and be a non-finite loss); the run completes, says so on stderr and in
 /// results.json.
 #[test]
 fn lpt_experiment_reports_an_exploding_loss_and_completes() {
     let mut poisoned = stream().clone();
-    poisoned.tasks[1].train.samples[5].action = 1e100;
+    poisoned.tasks[1].train.samples[5].action = 1e10;
     let dir = tmp("exploding-tasks");
     lpt::learn::task_files::write_stream(&dir, &poisoned).unwrap();
     let out = tmp("exploding-out");

@@ -318,3 +318,63 @@ fn bad_input_is_a_clean_error_naming_the_folder() {
         &[s(&other.join("seed_3")), "scenario_hash", "another scenario"],
     );
 }
+
+/// `lpt compare`: the quick run against the same seeds in f64 arithmetic. Every paired
+/// difference is the difference of the two summaries' per-seed values, the means are theirs;
+/// a run against itself differs nowhere; runs without a common seed are a clean error.
+#[test]
+fn compare_pairs_two_runs_by_seed() {
+    let shared = reproduced();
+    let f64_dir = tmp("compare-f64");
+    let scenario = f64_dir.join("quick_f64.toml");
+    let text = include_str!("../scenarios/quick.toml").replace("precision = \"f32\"", "precision = \"f64\"");
+    std::fs::write(&scenario, text).unwrap();
+    let run = f64_dir.join("run");
+    ok(&["reproduce", "--scenario", s(&scenario), "--seeds", "2", "--out", s(&run), "--quiet"]);
+    let out_json = f64_dir.join("compare.json");
+    let printed =
+        String::from_utf8(ok(&["compare", s(shared), s(&run), "--out", s(&out_json)]).stdout).unwrap();
+    assert!(printed.contains("| agem | final_B |"), "{printed}");
+    let doc = json(&out_json);
+    let (sa, sb) = (json(&shared.join("summary.json")), json(&run.join("summary.json")));
+    assert_ne!(doc["a"]["scenario_hash"], doc["b"]["scenario_hash"], "the precision is in the hash");
+    assert_eq!(doc["seeds"], serde_json::json!([1, 2]));
+    let metrics = doc["metrics"].as_array().unwrap();
+    assert_eq!(metrics.len(), 3 * 6, "three methods, six metrics (no validation drives in quick)");
+    let mut differing = 0;
+    for m in metrics {
+        let (method, metric) = (m["method"].as_str().unwrap(), m["metric"].as_str().unwrap());
+        let per_seed = |s: &serde_json::Value| {
+            let v = &s["per_method"][method];
+            let v = if metric == "completion_rate_after_20" {
+                &v["completion_after_20"]["rate"]
+            } else {
+                &v[metric]
+            };
+            v["per_seed"].as_array().unwrap().iter().map(|x| x.as_f64()).collect::<Vec<_>>()
+        };
+        let (xa, xb) = (per_seed(&sa), per_seed(&sb));
+        let want: Vec<f64> = xa.iter().zip(&xb).filter_map(|(a, b)| Some((*a)? - (*b)?)).collect();
+        let got: Vec<f64> =
+            m["differences"].as_array().unwrap().iter().map(|d| d.as_f64().unwrap()).collect();
+        assert_eq!(got, want, "{method} {metric}");
+        differing += usize::from(want.iter().any(|d| *d != 0.0));
+        if let Some(w) = m["wilcoxon"].as_object() {
+            // Two pairs: the smallest two-sided exact p is 2 / 2^2.
+            assert!(w["p_value"].as_f64().unwrap() >= 0.5, "{method} {metric}: {w:?}");
+        }
+    }
+    assert!(differing >= 3, "f32 and f64 arithmetic give different numbers ({differing} metrics differ)");
+
+    let itself = String::from_utf8(ok(&["compare", s(shared), s(shared)]).stdout).unwrap();
+    let rows: Vec<&str> =
+        itself.lines().filter(|l| l.starts_with("| naive") || l.starts_with("| agem")).collect();
+    assert_eq!(rows.len(), 18, "{itself}");
+    assert!(rows.iter().all(|r| r.ends_with("| 0 | - |")), "{itself}");
+
+    let (only_1, only_2) = (tmp("compare-1"), tmp("compare-2"));
+    copy_dir(&shared.join("seed_1"), &only_1.join("seed_1"));
+    copy_dir(&shared.join("seed_2"), &only_2.join("seed_2"));
+    fails_with(&["compare", s(&only_1), s(&only_2)], &["share no seed"]);
+    fails_with(&["compare", s(&only_1), s(&f64_dir.join("nothing"))], &["nothing"]);
+}

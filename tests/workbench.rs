@@ -227,9 +227,9 @@ fn damaged_saves_are_refused_and_nothing_changes() {
     let mut flipped = bytes.clone();
     let mid = nl + 1 + payload.len() / 2;
     flipped[mid] ^= 0x01;
-    let header_v3 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 2 ", " 3 ", 1);
-    let mut v3 = header_v3.into_bytes();
-    v3.extend_from_slice(&bytes[nl..]);
+    let header_v4 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 3 ", " 4 ", 1);
+    let mut v4 = header_v4.into_bytes();
+    v4.extend_from_slice(&bytes[nl..]);
     // A save as lpt wrote it before compact saves: version 1, a JSON payload.
     let json = br#"{"scenario":{},"learned":1}"#;
     let mut v1 = format!("lpt-workbench-save 1 {} {:016x}\n", json.len(), save::fnv1a64(json)).into_bytes();
@@ -244,7 +244,7 @@ fn damaged_saves_are_refused_and_nothing_changes() {
         ("cut-header.json", bytes[..10].to_vec(), "not an lpt workbench save"),
         ("empty.json", Vec::new(), "empty file"),
         ("flipped.json", flipped, "checksum"),
-        ("v3.json", v3, "version 3 is not supported"),
+        ("v4.json", v4, "version 4 is not supported"),
         ("v1.json", v1, "a version-1 save, written by an older lpt"),
         ("lying.json", save::to_bytes(&lying).unwrap(), "inconsistent"),
         ("cut-stream.json", cut, "truncated compressed payload"),

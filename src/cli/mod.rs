@@ -12,6 +12,7 @@
 )]
 
 mod collect;
+mod compare;
 mod experiment;
 mod memory;
 mod plot;
@@ -46,6 +47,9 @@ pub enum Command {
     /// The experiment over many seeds (in parallel, resumable) with a summary and figures, or
     /// `--merge` of seed folders produced anywhere.
     Reproduce(reproduce::ReproduceArgs),
+    /// Two reproduce runs paired by seed: per method and metric, both means, the median
+    /// difference and the exact Wilcoxon signed-rank test (e.g. two settings on the same seeds).
+    Compare(compare::CompareArgs),
     /// Execute a workbench script headless: one command per line (collect, learn, evaluate,
     /// method, controller, episode, tick, run, stop, save, load, assert; `#` comments).
     Run(run::RunArgs),
@@ -103,6 +107,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Experiment(a)) => experiment::run(a),
         Some(Command::Plot(a)) => plot::run(a),
         Some(Command::Reproduce(a)) => reproduce::run(a),
+        Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Memory(a)) => memory::run(a),
         Some(Command::Scenario { action: ScenarioAction::Check { file } }) => scenario_check::run(&file),

@@ -248,15 +248,21 @@ fn expand(dirs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn merge(a: &ReproduceArgs) -> anyhow::Result<()> {
-    let folders = expand(&a.merge)?;
+/// A seed folder and what it holds.
+pub(super) type SeedFolder = (PathBuf, SeedInput);
+
+/// The seed folders under `dirs` (each a seed folder or a folder of `seed_*` folders), read and
+/// checked to be one run: the same scenario hash and methods, no seed twice, every record
+/// complete. Returns them with the methods.
+pub(super) fn load_run(dirs: &[PathBuf]) -> anyhow::Result<(Vec<SeedFolder>, Vec<String>)> {
+    let folders = expand(dirs)?;
     let mut inputs = Vec::new();
     for f in folders {
         let input = read_seed_folder(&f)?;
         inputs.push((f, input));
     }
     let Some((f0, first)) = inputs.first().map(|(f, i)| (f, &i.results)) else {
-        bail!("--merge: no seed folder found");
+        bail!("no seed folder found");
     };
     let methods = first.methods_list.clone();
     let set0: BTreeSet<&String> = methods.iter().collect();
@@ -288,6 +294,12 @@ fn merge(a: &ReproduceArgs) -> anyhow::Result<()> {
         r.check_complete(&methods)
             .map_err(|e| anyhow::anyhow!("{}: results.json is incomplete: {e}", f.display()))?;
     }
+    Ok((inputs, methods))
+}
+
+fn merge(a: &ReproduceArgs) -> anyhow::Result<()> {
+    let (inputs, methods) = load_run(&a.merge)?;
+    let Some(first) = inputs.first().map(|(_, i)| &i.results) else { bail!("no seed folder found") };
     let scenario =
         super::load_scenario(a.scenario.as_deref()).ok().filter(|s| s.seedless_hash() == first.scenario_hash);
     finish(a, &inputs, &methods, scenario.as_ref())?;

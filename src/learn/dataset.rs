@@ -438,7 +438,10 @@ mod tests {
         other.action_scale *= 2.0;
         assert_eq!(p.check_against(&other, "p").unwrap_err().0, "p.scaling");
         other = cfg.clone();
-        other.precision = crate::learn::real::Precision::F32;
+        other.precision = match cfg.precision {
+            crate::learn::real::Precision::F32 => crate::learn::real::Precision::F64,
+            crate::learn::real::Precision::F64 => crate::learn::real::Precision::F32,
+        };
         let e = p.check_against(&other, "p").unwrap_err();
         assert_eq!(e.0, "p.mlp.precision");
         assert!(e.1.contains("f64") && e.1.contains("f32"), "{}", e.1);

@@ -634,7 +634,9 @@ mod tests {
     #[test]
     fn an_exploding_loss_is_caught_by_the_bound() {
         let mut data = tasks(1);
-        data[0].train.samples[100].action = 1e100;
+        // Finite in f32 too (scaled and squared, about 1e20; 1e100 would overflow f32 to an
+        // infinite loss, a NonFiniteLoss divergence).
+        data[0].train.samples[100].action = 1e10;
         let mut l = Learner::new(Method::Naive, &config(), 11);
         l.learn_task(&data, 0);
         let d = l.stats.diverged[0].clone();

@@ -133,14 +133,36 @@ impl<T: Real> Buffers<T> {
 
 /// `to = from` rounded to `f32` (resized to fit).
 fn round_into(from: &[f64], to: &mut Vec<f32>) {
-    to.clear();
-    to.extend(from.iter().map(|&v| v as f32));
+    to.resize(from.len(), 0.0);
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2 (checked at run time).
+        return unsafe { convert_avx2(from, to) };
+    }
+    convert(from, to)
 }
 
 /// `to = from` widened to `f64` (lengths equal).
 fn widen_into(from: &[f32], to: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2 (checked at run time).
+        return unsafe { convert_avx2(from, to) };
+    }
+    convert(from, to)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn convert_avx2<A: Real, B: Real>(from: &[A], to: &mut [B]) {
+    convert(from, to)
+}
+
+/// `to[i] = from[i]` rounded or widened (the shorter length).
+#[inline(always)]
+fn convert<A: Real, B: Real>(from: &[A], to: &mut [B]) {
     for (t, &f) in to.iter_mut().zip(from) {
-        *t = f64::from(f);
+        *t = B::of_f64(f.to_f64());
     }
 }
 

@@ -14,6 +14,7 @@ pub mod policy_controller;
 pub mod projection;
 pub mod real;
 pub mod relabel;
+pub mod run_comparison;
 pub mod stats;
 pub mod strategy;
 pub mod summary;

@@ -425,7 +425,7 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
 }
 
 /// The paired comparison of `xa` and `xb` over the seeds where both are defined.
-fn compare(a: &str, b: &str, metric: &str, seeds: &[u64], xa: &Metric, xb: &Metric) -> Comparison {
+pub(crate) fn compare(a: &str, b: &str, metric: &str, seeds: &[u64], xa: &Metric, xb: &Metric) -> Comparison {
     let pairs: Vec<(u64, f64)> = seeds
         .iter()
         .zip(xa.per_seed.iter().zip(&xb.per_seed))

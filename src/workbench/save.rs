@@ -1,9 +1,9 @@
 //! Save files: a versioned, checksummed snapshot of the whole workbench.
 //!
-//! # Format (version 2)
+//! # Format (version 3)
 //!
 //! ```text
-//! lpt-workbench-save 2 <LEN> <FNV1A64>\n
+//! lpt-workbench-save 3 <LEN> <FNV1A64>\n
 //! <payload: LEN bytes, a zlib stream (RFC 1950) of the MessagePack document of a Snapshot>
 //! ```
 //!
@@ -22,7 +22,10 @@
 //! compression level is [`LEVEL`]; the same snapshot always gives the same bytes.
 //!
 //! Version 1 (the JSON payload of lpt before compact saves) is refused with a message saying
-//! so; re-create such a save with the script that wrote it.
+//! so; re-create such a save with the script that wrote it. Version 2 is version 3 before
+//! `learner.precision` existed, when every network computed in `f64`: it is read and migrated
+//! (its scenario's `learner.precision` becomes `f64`, whatever the default is now), so it
+//! loads and continues exactly as it was saved.
 //!
 //! Writes are atomic ([`write_atomic`]): the bytes go to a temporary file in the destination
 //! folder, which is flushed to disk (fsync) and renamed over the destination; a failed write
@@ -45,6 +48,7 @@ use crate::episode::{EpisodeMetrics, EpisodeSpec};
 use crate::learn::dataset::Policy;
 use crate::learn::experiment::MethodResult;
 use crate::learn::learner::Learner;
+use crate::learn::real::Precision;
 use crate::learn::strategy::Method;
 use crate::learn::tasks::TaskStream;
 use crate::scenario::Scenario;
@@ -59,7 +63,9 @@ pub mod stream;
 /// The format tag opening every save.
 pub const TAG: &str = "lpt-workbench-save";
 /// The format version this build writes and reads.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
+/// The older version this build reads and migrates ([`migrate_from_2`]).
+pub const MIGRATED_VERSION: u32 = 2;
 /// The zlib compression level of the payload (0-9). Level 1 (deflate's fast, greedy matching):
 /// on the paper stream it writes 9.2 MB in about 0.1 s, where level 6 gains 0.6 MB (the sample
 /// block's noisy low bytes barely compress at any level) for six times the time.
@@ -113,6 +119,11 @@ pub fn encode(payload: &[u8]) -> Vec<u8> {
 
 /// Check the header and return the payload. Errors say what is wrong (not the file name).
 pub fn decode(bytes: &[u8]) -> Result<&[u8], String> {
+    decode_versioned(bytes).map(|(_, payload)| payload)
+}
+
+/// [`decode`], with the format version of the header ([`VERSION`] or [`MIGRATED_VERSION`]).
+pub fn decode_versioned(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
     let Some(nl) = bytes.iter().take(200).position(|&b| b == b'\n') else {
         return Err(if bytes.is_empty() {
             "empty file, not an lpt workbench save".into()
@@ -133,13 +144,14 @@ pub fn decode(bytes: &[u8]) -> Result<&[u8], String> {
     let version: u32 = version.parse().map_err(|_| format!("corrupt header `{header}` (version)"))?;
     if version == 1 {
         return Err(format!(
-            "a version-1 save, written by an older lpt; this lpt reads version {VERSION} only \
+            "a version-1 save, written by an older lpt; this lpt reads versions {MIGRATED_VERSION} and {VERSION} \
              (re-create it with the script or commands that wrote it)"
         ));
     }
-    if version != VERSION {
+    if version != VERSION && version != MIGRATED_VERSION {
         return Err(format!(
-            "save format version {version} is not supported (this lpt reads version {VERSION})"
+            "save format version {version} is not supported (this lpt reads versions \
+             {MIGRATED_VERSION} and {VERSION})"
         ));
     }
     let len: usize = len.parse().map_err(|_| format!("corrupt header `{header}` (length)"))?;
@@ -157,7 +169,7 @@ pub fn decode(bytes: &[u8]) -> Result<&[u8], String> {
     if actual != sum {
         return Err(format!("corrupt: checksum {actual:016x} does not match the header's {sum:016x}"));
     }
-    Ok(payload)
+    Ok((version, payload))
 }
 
 /// Where `save NAME` / `load NAME` go: a name without a path separator is `saves/NAME.json`
@@ -292,10 +304,23 @@ pub fn inflate(payload: &[u8]) -> Result<Vec<u8>, String> {
 /// Decode the file contents of a save (header, checksum, decompression, document). Errors
 /// say what is wrong (not the file name).
 pub fn from_bytes(bytes: &[u8]) -> Result<Snapshot, String> {
-    let doc = inflate(decode(bytes)?)?;
+    let (version, payload) = decode_versioned(bytes)?;
+    let doc = inflate(payload)?;
     let de = &mut rmp_serde::Deserializer::from_read_ref(&doc);
-    serde_path_to_error::deserialize(de)
-        .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))
+    let snapshot: Snapshot = serde_path_to_error::deserialize(de)
+        .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))?;
+    Ok(if version == MIGRATED_VERSION { migrate_from_2(snapshot) } else { snapshot })
+}
+
+/// A version-2 snapshot as version 3: version 2 had no `learner.precision` and computed every
+/// pass in `f64`, so its scenario and every learner's configuration say `f64` (a missing field
+/// reads as today's default; the networks, whose missing precision reads as `f64`, already do).
+pub fn migrate_from_2(mut snapshot: Snapshot) -> Snapshot {
+    snapshot.scenario.learner.precision = Precision::F64;
+    for learner in &mut snapshot.learners {
+        learner.cfg.precision = Precision::F64;
+    }
+    snapshot
 }
 
 /// Read and check a save file; errors name the file.
@@ -312,15 +337,17 @@ mod tests {
     fn header_round_trip_and_refusals() {
         let p = br#"{"a":1}"#;
         let file = encode(p);
-        assert!(file.starts_with(b"lpt-workbench-save 2 7 "));
+        assert!(file.starts_with(b"lpt-workbench-save 3 7 "));
         assert_eq!(decode(&file).unwrap(), p);
         let e = decode(&file[..file.len() - 1]).unwrap_err();
         assert!(e.starts_with("truncated"), "{e}");
         let mut bad = file.clone();
         *bad.last_mut().unwrap() = b']';
         assert!(decode(&bad).unwrap_err().contains("checksum"));
-        let v3 = String::from_utf8(file.clone()).unwrap().replacen(" 2 ", " 3 ", 1);
-        assert!(decode(v3.as_bytes()).unwrap_err().contains("version 3 is not supported"));
+        let v4 = String::from_utf8(file.clone()).unwrap().replacen(" 3 ", " 4 ", 1);
+        assert!(decode(v4.as_bytes()).unwrap_err().contains("version 4 is not supported"));
+        let v2 = String::from_utf8(file.clone()).unwrap().replacen(" 3 ", " 2 ", 1);
+        assert_eq!(decode_versioned(v2.as_bytes()).unwrap(), (2, &p[..]));
         assert!(decode(b"").unwrap_err().contains("empty"));
         assert!(decode(b"{\"json\": true}\n").unwrap_err().contains("not an lpt workbench save"));
         let mut extra = file.clone();
@@ -339,7 +366,7 @@ mod tests {
     fn version_1_is_refused_by_name() {
         let e = from_bytes(&version_1_file(br#"{"scenario":{}}"#)).unwrap_err();
         assert!(e.starts_with("a version-1 save, written by an older lpt"), "{e}");
-        assert!(e.contains("reads version 2 only"), "{e}");
+        assert!(e.contains("reads versions 2 and 3"), "{e}");
     }
 
     #[test]
@@ -409,6 +436,22 @@ mod tests {
         assert_eq!(back.stream.tasks[1..], s.stream.tasks[1..]);
         assert_eq!(back.episode, s.episode);
         assert_eq!(back.learned, 1);
+    }
+
+    /// A version-2 file (the same payload under a version-2 header) reads with its scenario's
+    /// precision set to `f64`, the arithmetic of every version-2 save; version 3 keeps it.
+    #[test]
+    fn a_version_2_save_is_migrated_to_f64() {
+        let s = special_snapshot();
+        assert_eq!(s.scenario.learner.precision, crate::scenario::DEFAULT_PRECISION);
+        assert_eq!(crate::scenario::DEFAULT_PRECISION, Precision::F32);
+        let file = to_bytes(&s).unwrap();
+        let v2 = [b"lpt-workbench-save 2".as_slice(), &file[b"lpt-workbench-save 3".len()..]].concat();
+        let back = from_bytes(&v2).unwrap();
+        assert_eq!(back.scenario.learner.precision, Precision::F64);
+        assert!(!back.learners.is_empty() && back.learners.iter().all(|l| l.cfg.precision == Precision::F64));
+        assert_eq!(from_bytes(&file).unwrap().scenario.learner.precision, Precision::F32);
+        assert_eq!(document(&migrate_from_2(s.clone())).unwrap(), document(&back).unwrap());
     }
 
     #[test]
