@@ -1,7 +1,9 @@
 //! Learner benchmarks: one training step (batch 64: pack + loss_and_grad + Adam) of the paper's
 //! 5-64-64-1 policy, reported in samples/s; one step of each paper method's learner on real
 //! paper tasks with its memory filled (A-GEM's step includes the memory batch and the
-//! projection); the evaluation after a task (b row and closed-loop test); single-state inference.
+//! projection); both in f64 and f32 passes (`learner.precision`); the evaluated memory's update
+//! at the end of a task; the evaluation after a task (b row and closed-loop test);
+//! single-state inference.
 
 use std::hint::black_box;
 
@@ -11,7 +13,7 @@ use lpt::learn::coverage::CoverageIndex;
 use lpt::learn::dataset::{FeatureScaling, MiniBatch, Policy, Sample};
 use lpt::learn::experiment::Checkpoint;
 use lpt::learn::learner::Learner;
-use lpt::learn::mlp::{Mlp, Workspace};
+use lpt::learn::mlp::{Mlp, Precision, Workspace};
 use lpt::learn::strategy::Method;
 use lpt::learn::tasks::collect_first;
 use lpt::scenario::Scenario;
@@ -41,34 +43,41 @@ fn scaling() -> FeatureScaling {
 }
 
 fn bench_train_step(c: &mut Criterion) {
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let samples = data(&mut rng, 4096);
-    let sc = scaling();
-    let mut mlp = Mlp::new(&[5, 64, 64, 1], &mut rng);
-    let mut adam = Adam::with_lr(mlp.n_params(), 1e-3);
-    let mut grad = vec![0.0; mlp.n_params()];
-    let mut ws = Workspace::new();
-    let mut batch = MiniBatch::new();
-    let mut idx = vec![0usize; BATCH];
-
     let mut g = c.benchmark_group("learn");
     g.throughput(Throughput::Elements(BATCH as u64));
-    g.bench_function("train_step_b64_5x64x64x1", |b| {
-        b.iter(|| {
-            for i in idx.iter_mut() {
-                *i = rng.random_range(0..samples.len());
-            }
-            batch.fill(&sc, &samples, &idx);
-            let loss = mlp.loss_and_grad_with(&mut ws, &batch.inputs, &batch.targets, &mut grad);
-            adam.step(mlp.params_mut(), &grad);
-            black_box(loss)
-        })
-    });
-    g.bench_function("loss_and_grad_b64_5x64x64x1", |b| {
-        b.iter(|| {
-            black_box(mlp.loss_and_grad_with(&mut ws, black_box(&batch.inputs), &batch.targets, &mut grad))
-        })
-    });
+    for precision in [Precision::F64, Precision::F32] {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let samples = data(&mut rng, 4096);
+        let sc = scaling();
+        let mut mlp = Mlp::new(&[5, 64, 64, 1], &mut rng).with_precision(precision);
+        let mut adam = Adam::with_lr(mlp.n_params(), 1e-3);
+        let mut grad = vec![0.0; mlp.n_params()];
+        let mut ws = Workspace::new();
+        let mut batch = MiniBatch::new();
+        let mut idx = vec![0usize; BATCH];
+        let name = precision.name();
+        g.bench_function(format!("train_step_b64_5x64x64x1_{name}"), |b| {
+            b.iter(|| {
+                for i in idx.iter_mut() {
+                    *i = rng.random_range(0..samples.len());
+                }
+                batch.fill(&sc, &samples, &idx);
+                let loss = mlp.loss_and_grad_with(&mut ws, &batch.inputs, &batch.targets, &mut grad);
+                adam.step(mlp.params_mut(), &grad);
+                black_box(loss)
+            })
+        });
+        g.bench_function(format!("loss_and_grad_b64_5x64x64x1_{name}"), |b| {
+            b.iter(|| {
+                black_box(mlp.loss_and_grad_with(
+                    &mut ws,
+                    black_box(&batch.inputs),
+                    &batch.targets,
+                    &mut grad,
+                ))
+            })
+        });
+    }
     g.finish();
 }
 
@@ -82,16 +91,20 @@ fn bench_method_steps(c: &mut Criterion) {
     let mut cfg = world.scenario.learner.clone();
     let mut g = c.benchmark_group("learner_step");
     g.throughput(Throughput::Elements(cfg.batch_size as u64));
-    for method in [Method::Naive, Method::Agem, Method::AgemMe] {
-        cfg.epochs = world.scenario.learner.epochs;
-        let mut learner = Learner::new(method, &cfg, 1);
-        for k in 0..tasks.len() - 1 {
-            learner.learn_task(tasks, k);
+    for precision in [Precision::F64, Precision::F32] {
+        cfg.precision = precision;
+        for method in [Method::Naive, Method::Agem, Method::AgemMe] {
+            cfg.epochs = world.scenario.learner.epochs;
+            let mut learner = Learner::new(method, &cfg, 1);
+            for k in 0..tasks.len() - 1 {
+                learner.learn_task(tasks, k);
+            }
+            // Enough epochs that the benchmark never ends the task.
+            learner.cfg.epochs = usize::MAX / (tasks[tasks.len() - 1].train.len() + 1);
+            learner.begin_task(tasks, tasks.len() - 1);
+            let name = format!("{}_{}", method.name(), precision.name());
+            g.bench_function(name, |b| b.iter(|| black_box(learner.advance(tasks, 1))));
         }
-        // Enough epochs that the benchmark never ends the task.
-        learner.cfg.epochs = usize::MAX / (tasks[tasks.len() - 1].train.len() + 1);
-        learner.begin_task(tasks, tasks.len() - 1);
-        g.bench_function(method.name(), |b| b.iter(|| black_box(learner.advance(tasks, 1))));
     }
     g.finish();
 

@@ -165,9 +165,12 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
 
     progress.started(tasks.len(), methods);
     type Run = (MethodResult, MethodTiming, Option<Result<ControllerTrace, String>>);
-    let runs: Vec<Run> = methods
+    // Costliest method first, so the cores finish together; results come back in `methods`'
+    // order (the schedule changes no number).
+    let order = Method::start_order(methods);
+    let mut scheduled: Vec<(usize, Run)> = order
         .par_iter()
-        .enumerate()
+        .map(|&i| (i, &methods[i]))
         .map(|(i, m)| {
             let policy_trace = Mutex::new(None);
             let (r, _, t) = run_method_observed(world, tasks, *m, seed, &|k, learner| {
@@ -178,9 +181,11 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
                 progress.task_done(i);
             });
             progress.method_done(i);
-            (r, t, policy_trace.into_inner().unwrap_or_else(|e| e.into_inner()))
+            (i, (r, t, policy_trace.into_inner().unwrap_or_else(|e| e.into_inner())))
         })
         .collect();
+    scheduled.sort_by_key(|(i, _)| *i);
+    let runs: Vec<Run> = scheduled.into_iter().map(|(_, run)| run).collect();
     for (r, _, tr) in &runs {
         let tr =
             tr.clone().with_context(|| format!("{}: no policy after task {trace_k}", r.method.name()))?;

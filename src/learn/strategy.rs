@@ -90,11 +90,41 @@ impl Method {
     pub fn uses_memory(self) -> bool {
         matches!(self, Method::Agem | Method::AgemMe | Method::Gem | Method::Replay)
     }
+
+    /// A rough training cost relative to naive (gradient passes per step, plus the evaluated
+    /// memory's update for agem-me; measured: agem-me > agem ~ replay > ewc ~ naive). Only the
+    /// order in which methods start uses it (longest first, so the cores finish together);
+    /// no result depends on it.
+    pub fn relative_cost(self) -> u32 {
+        match self {
+            Method::Naive | Method::Joint | Method::Ewc => 2,
+            Method::Agem | Method::Replay => 4,
+            Method::AgemMe => 5,
+            Method::Gem => 8,
+        }
+    }
+
+    /// Positions of `methods` in the order to start them: most costly first, ties in the
+    /// given order.
+    pub fn start_order(methods: &[Method]) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..methods.len()).collect();
+        order.sort_by_key(|&i| std::cmp::Reverse(methods[i].relative_cost()));
+        order
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn start_order_is_costliest_first_and_stable() {
+        let m = [Method::Naive, Method::Agem, Method::AgemMe];
+        assert_eq!(Method::start_order(&m), vec![2, 1, 0]);
+        let m = [Method::Ewc, Method::Naive, Method::Gem, Method::Replay, Method::Agem];
+        assert_eq!(Method::start_order(&m), vec![2, 3, 4, 0, 1]);
+        assert!(Method::start_order(&[]).is_empty());
+    }
 
     #[test]
     fn names_round_trip_and_errors_list_the_choices() {
