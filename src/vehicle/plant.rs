@@ -260,14 +260,37 @@ impl Plant {
     pub fn resistance(&self, vx: f64) -> f64 {
         let c = &self.cfg;
         0.5 * c.drag_rho_cd_a * vx * vx.abs()
-            + c.rolling_resistance * c.mass * GRAVITY * (vx / ROLLING_SIGN_SPEED).tanh()
+            + c.rolling_resistance * c.mass * GRAVITY * saturating_tanh(vx / ROLLING_SIGN_SPEED)
     }
+}
+
+/// `tanh(x)`, with `tanh(x) = +-1` taken as given for `|x| >= 19.5`: there `1 - tanh|x| =
+/// 2 / (e^{2|x|} + 1) < 2^-55`, so every faithfully rounded `tanh` returns exactly `+-1` and so
+/// does this, without the `expm1` call (the plant's rolling-resistance sign at driving speeds).
+#[inline]
+fn saturating_tanh(x: f64) -> f64 {
+    if x.abs() >= 19.5 { 1.0f64.copysign(x) } else { x.tanh() }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::scenario::Scenario;
+
+    /// The shortcut returns what `tanh` does, bit for bit, on both sides of its threshold.
+    #[test]
+    fn saturating_tanh_is_tanh() {
+        for k in 0..=200_000 {
+            let x = k as f64 * 2e-4; // 0 ..= 40
+            for x in [x, -x] {
+                assert_eq!(saturating_tanh(x).to_bits(), x.tanh().to_bits(), "x = {x}");
+            }
+        }
+        for x in [19.5, 19.499_999_999, 1e300, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(saturating_tanh(x).to_bits(), x.tanh().to_bits(), "x = {x}");
+        }
+        assert!(saturating_tanh(f64::NAN).is_nan());
+    }
     use crate::vehicle::bicycle::LinearBicycle;
     use crate::vehicle::speed::SpeedController;
 
