@@ -170,7 +170,7 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
     let order = Method::start_order(methods);
     let mut scheduled: Vec<(usize, Run)> = order
         .par_iter()
-        .map(|&i| (i, &methods[i]))
+        .filter_map(|&i| methods.get(i).map(|m| (i, m)))
         .map(|(i, m)| {
             let policy_trace = Mutex::new(None);
             let (r, _, t) = run_method_observed(world, tasks, *m, seed, &|k, learner| {
