@@ -54,6 +54,20 @@ pub struct Mlp {
     offsets: Vec<usize>,
     /// The arithmetic of every pass.
     precision: Precision,
+    /// The parameters rounded to `f32` for [`Mlp::forward_one`] in `f32`, made on first use.
+    single: SingleCache,
+}
+
+/// A cache of the parameters rounded to `f32`, so that single-input `f32` passes (a policy
+/// driving, one control step at a time) do not round every parameter on every call. Emptied
+/// whenever the parameters may change ([`Mlp::params_mut`]); not part of the network's value.
+#[derive(Debug, Clone, Default)]
+struct SingleCache(std::sync::OnceLock<Vec<f32>>);
+
+impl PartialEq for SingleCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// The serialised form: sizes, the flat parameters (offsets are derived and validated) and the
@@ -210,7 +224,7 @@ impl Mlp {
                 *p = (2.0 * rng.random::<f64>() - 1.0) * limit;
             }
         }
-        Mlp { sizes: sizes.to_vec(), params, offsets, precision: Precision::F64 }
+        Mlp::from_params(sizes, params).unwrap_or_else(|e| panic!("Mlp::new: {e}"))
     }
 
     /// A network from given parameters (layout in the module docs), computing in `f64`.
@@ -220,7 +234,13 @@ impl Mlp {
         if params.len() != expected {
             return Err(MlpError::ParamCount { expected, found: params.len() });
         }
-        Ok(Mlp { sizes: sizes.to_vec(), params, offsets, precision: Precision::F64 })
+        Ok(Mlp {
+            sizes: sizes.to_vec(),
+            params,
+            offsets,
+            precision: Precision::F64,
+            single: SingleCache::default(),
+        })
     }
 
     /// The same network computing its passes in `precision`.
@@ -271,7 +291,9 @@ impl Mlp {
         &self.params
     }
 
+    /// The parameters, to change (the `f32` copy of single-input passes is dropped).
     pub fn params_mut(&mut self) -> &mut [f64] {
+        self.single = SingleCache::default();
         &mut self.params
     }
 
@@ -289,7 +311,7 @@ impl Mlp {
     }
 
     /// One forward pass for a single input of a network with one output. Allocation-free for
-    /// layers up to 256 wide (in `f32`, after the first call on a thread).
+    /// layers up to 256 wide (in `f32`, after the first call since the parameters changed).
     ///
     /// # Panics
     /// If the output is not one-dimensional or `x` has the wrong length.
@@ -304,11 +326,14 @@ impl Mlp {
         }
         match self.precision {
             Precision::F64 => self.forward_one_in(&self.params, x),
-            Precision::F32 => WORKSPACE.with_borrow_mut(|ws| {
-                round_into(&self.params, &mut ws.params32);
-                round_into(x, &mut ws.inputs32);
-                self.forward_one_in(&ws.params32, &ws.inputs32).to_f64()
-            }),
+            Precision::F32 => {
+                let params = self.single.0.get_or_init(|| self.params.iter().map(|&v| v as f32).collect());
+                let mut x32 = [0.0f32; STACK_WIDTH];
+                for (n, &v) in x32.iter_mut().zip(x) {
+                    *n = v as f32;
+                }
+                self.forward_one_in(params, &x32[..x.len()]).to_f64()
+            }
         }
     }
 
@@ -1074,6 +1099,25 @@ mod tests {
         for (j, xj) in x.chunks_exact(5).enumerate() {
             assert!((net.forward_one(xj) - out[j]).abs() <= 1e-6, "{} vs {}", net.forward_one(xj), out[j]);
         }
+    }
+
+    /// The cached f32 parameters of single-input passes follow every change of the parameters.
+    #[test]
+    fn f32_forward_one_sees_changed_parameters() {
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let mut net = Mlp::new(&[5, 16, 16, 1], &mut rng).with_precision(Precision::F32);
+        let (x, _) = random_batch(&mut rng, 1, 5, 1);
+        let before = net.forward_one(&x);
+        let last = net.n_params() - 1; // the output bias
+        net.params_mut()[last] += 0.5;
+        let after = net.forward_one(&x);
+        assert!((after - before - 0.5).abs() < 1e-6, "{before} -> {after}");
+        let mut out = [0.0];
+        net.forward_batch(&x, &mut out);
+        assert!((after - out[0]).abs() <= 1e-6, "{after} vs the batched {}", out[0]);
+        let copy = net.clone();
+        assert_eq!(copy, net);
+        assert_eq!(copy.forward_one(&x).to_bits(), after.to_bits());
     }
 
     /// The precision survives serialisation, and is absent from a default (`f64`) network's
