@@ -81,7 +81,7 @@ fn scenario_check_summarises() {
     let out = lpt(&["scenario", "check", concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/paper.toml")]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
-    for needle in ["road:", "S1", "S2", "S3", "min radius", "vehicle:"] {
+    for needle in ["road:", "S1", "S2", "S3", "min radius", "vehicle:", "f32 passes"] {
         assert!(text.contains(needle), "missing {needle} in\n{text}");
     }
 }

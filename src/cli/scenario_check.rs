@@ -47,11 +47,12 @@ pub fn run(file: &str) -> anyhow::Result<()> {
     );
     let runs: usize = s.tasks.entries.iter().map(|e| e.speeds.len() * e.profiles.len() * e.repetitions).sum();
     println!(
-        "evaluation: {} at {} m/s ({}); task stream: {runs} runs; learner: {:?} hidden, methods {}",
+        "evaluation: {} at {} m/s ({}); task stream: {runs} runs; learner: {:?} hidden, {} passes, methods {}",
         s.evaluation.section,
         s.evaluation.speed,
         s.evaluation.profile,
         s.learner.hidden,
+        s.learner.precision.name(),
         s.learner.methods.join(",")
     );
     Ok(())
