@@ -54,13 +54,14 @@ pub struct Mlp {
     offsets: Vec<usize>,
     /// The arithmetic of every pass.
     precision: Precision,
-    /// The parameters rounded to `f32` for [`Mlp::forward_one`] in `f32`, made on first use.
+    /// The parameters rounded to `f32` for the passes outside training, made on first use.
     single: SingleCache,
 }
 
-/// A cache of the parameters rounded to `f32`, so that single-input `f32` passes (a policy
-/// driving, one control step at a time) do not round every parameter on every call. Emptied
-/// whenever the parameters may change ([`Mlp::params_mut`]); not part of the network's value.
+/// A cache of the parameters rounded to `f32` ([`Mlp::rounded_params`]), so that the `f32`
+/// passes of a network not being trained (a policy driving, one control step at a time; the
+/// b row) do not round every parameter on every call. Emptied whenever the parameters may
+/// change ([`Mlp::params_mut`]); not part of the network's value.
 #[derive(Debug, Clone, Default)]
 struct SingleCache(std::sync::OnceLock<Vec<f32>>);
 
@@ -109,7 +110,7 @@ pub struct Workspace {
     /// The buffers of `f64` passes.
     wide: Buffers<f64>,
     /// The buffers of `f32` passes, and that pass's copies of the parameters, inputs, targets
-    /// and (at most two) gradients rounded to `f32`.
+    /// and (at most two) gradients rounded to `f32` (the parameters: for training passes only).
     narrow: Buffers<f32>,
     params32: Vec<f32>,
     inputs32: Vec<f32>,
@@ -327,14 +328,22 @@ impl Mlp {
         match self.precision {
             Precision::F64 => self.forward_one_in(&self.params, x),
             Precision::F32 => {
-                let params = self.single.0.get_or_init(|| self.params.iter().map(|&v| v as f32).collect());
                 let mut x32 = [0.0f32; STACK_WIDTH];
-                for (n, &v) in x32.iter_mut().zip(x) {
-                    *n = v as f32;
-                }
-                self.forward_one_in(params, &x32[..x.len()]).to_f64()
+                convert(x, &mut x32[..x.len()]);
+                self.forward_one_in(self.rounded_params(), &x32[..x.len()]).to_f64()
             }
         }
+    }
+
+    /// The parameters rounded to `f32`, made once per change of the parameters: what the `f32`
+    /// passes of a network that is not being trained use (a driving policy, the b row). The
+    /// training pass rounds into its workspace instead, since every step changes them.
+    fn rounded_params(&self) -> &[f32] {
+        self.single.0.get_or_init(|| {
+            let mut rounded = Vec::new();
+            round_into(&self.params, &mut rounded);
+            rounded
+        })
     }
 
     /// [`Mlp::forward_one`] with the parameters and input in the pass's type.
@@ -388,9 +397,8 @@ impl Mlp {
                 out.copy_from_slice(&ws.wide.acts[last]);
             }
             Precision::F32 => {
-                round_into(&self.params, &mut ws.params32);
                 round_into(inputs, &mut ws.inputs32);
-                self.forward_in(&ws.params32, &mut ws.narrow, &ws.inputs32, n);
+                self.forward_in(self.rounded_params(), &mut ws.narrow, &ws.inputs32, n);
                 widen_into(&ws.narrow.acts[last], out);
             }
         }
@@ -456,10 +464,9 @@ impl Mlp {
                 mean_squared_error(&ws.wide.acts[last], targets, n)
             }
             Precision::F32 => {
-                round_into(&self.params, &mut ws.params32);
                 round_into(inputs, &mut ws.inputs32);
                 round_into(targets, &mut ws.targets32);
-                self.forward_in(&ws.params32, &mut ws.narrow, &ws.inputs32, n);
+                self.forward_in(self.rounded_params(), &mut ws.narrow, &ws.inputs32, n);
                 mean_squared_error(&ws.narrow.acts[last], &ws.targets32, n)
             }
         }
