@@ -13,6 +13,7 @@ use lpt::learn::coverage::CoverageIndex;
 use lpt::learn::dataset::{FeatureScaling, MiniBatch, Policy, Sample};
 use lpt::learn::experiment::Checkpoint;
 use lpt::learn::learner::Learner;
+use lpt::learn::memory::NeighbourSearch;
 use lpt::learn::mlp::{Mlp, Precision, Workspace};
 use lpt::learn::strategy::Method;
 use lpt::learn::tasks::collect_first;
@@ -118,13 +119,19 @@ fn bench_method_steps(c: &mut Criterion) {
     let last = &tasks[tasks.len() - 1];
     let mut g = c.benchmark_group("memory");
     g.throughput(Throughput::Elements(last.train.len() as u64));
-    g.bench_function(format!("offer_task_evaluated_{}_entries", memory.len()), |b| {
-        b.iter_batched(
-            || memory.clone(),
-            |mut m| black_box(m.offer_task(last.index, last.train.samples.as_slice()).decisions.len()),
-            criterion::BatchSize::SmallInput,
-        )
-    });
+    let eval = memory.config().eval;
+    for search in [NeighbourSearch::Grid, NeighbourSearch::Scan] {
+        g.bench_function(format!("offer_task_evaluated_{}_entries_{search:?}", memory.len()), |b| {
+            b.iter_batched(
+                || memory.clone(),
+                |mut m| {
+                    let data = last.train.samples.as_slice();
+                    black_box(m.offer_task_searching(last.index, data, &eval, search).decisions.len())
+                },
+                criterion::BatchSize::SmallInput,
+            )
+        });
+    }
     // A full memory (capacity entries of spread-out random states) offered 2700 more.
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut full = learner.memory.clone().expect("agem-me has a memory");
@@ -134,13 +141,17 @@ fn bench_method_steps(c: &mut Criterion) {
         k += 1;
     }
     let offered = data(&mut rng, 2700);
-    g.bench_function(format!("offer_task_evaluated_full_{}_entries", full.len()), |b| {
-        b.iter_batched(
-            || full.clone(),
-            |mut m| black_box(m.offer_task(k, offered.as_slice()).decisions.len()),
-            criterion::BatchSize::SmallInput,
-        )
-    });
+    for search in [NeighbourSearch::Grid, NeighbourSearch::Scan] {
+        g.bench_function(format!("offer_task_evaluated_full_{}_entries_{search:?}", full.len()), |b| {
+            b.iter_batched(
+                || full.clone(),
+                |mut m| {
+                    black_box(m.offer_task_searching(k, offered.as_slice(), &eval, search).decisions.len())
+                },
+                criterion::BatchSize::SmallInput,
+            )
+        });
+    }
     g.finish();
 
     // The evaluation after a task: the b row over these tasks and the closed-loop test (S1 at

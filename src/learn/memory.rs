@@ -51,9 +51,12 @@
 //! [`Evaluator`] can be passed to [`EpisodicMemory::offer_task_with`] (entries keep the score they
 //! were given when they entered; mixing evaluators in one memory is the caller's decision).
 //!
-//! Cost of an evaluated update: one linear scan of the memory per offered sample
-//! (O(samples x entries), about 4 million distance evaluations for 2,000 x 2,000), plus an O(entries)
-//! compaction only when entries are evicted. No per-sample allocation beyond the log.
+//! Cost of an evaluated update: finding the similar entries of each offered sample is one
+//! linear scan of the memory ([`NeighbourSearch::Scan`], O(samples x entries), about 4 million
+//! distance evaluations for 2,000 x 2,000), or, by default, a look into the 3 x 3 cells of a
+//! grid around it ([`NeighbourSearch::Grid`], module [`neighbour_grid`](super::neighbour_grid)),
+//! which gives the same set to the bit; evictions shift the entries after them. No per-sample
+//! allocation beyond the log.
 
 use std::collections::BTreeMap;
 
@@ -62,6 +65,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::check::{Checked, ensure};
+use super::neighbour_grid::NeighbourGrid;
 
 /// A state of driving experience: `[x_ref, y_ref, vx, vy, r]`.
 pub type State = [f64; 5];
@@ -381,6 +385,17 @@ pub struct Update {
     pub len_after: usize,
 }
 
+/// How an evaluated update finds the entries similar to an offered sample (eq. 8/10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NeighbourSearch {
+    /// Test every entry: `O(entries)` per sample; the reference.
+    Scan,
+    /// Test only the entries that a [grid](super::neighbour_grid) of cells `sqrt(eta)` wide
+    /// places near the sample (a superset of the similar ones), then sort them into position
+    /// order: the scan's result, to the bit, at a fraction of its cost.
+    Grid,
+}
+
 /// Episodic memory with a decision log. See the module docs for the rules.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct EpisodicMemory {
@@ -507,11 +522,23 @@ impl EpisodicMemory {
         data: &S,
         evaluator: &dyn Evaluator,
     ) -> &Update {
+        self.offer_task_searching(task, data, evaluator, NeighbourSearch::Grid)
+    }
+
+    /// [`offer_task_with`](Self::offer_task_with) finding the similar entries of eq. 8/10 by
+    /// `search` (the same decisions, bit for bit, either way).
+    pub fn offer_task_searching<S: SampleSource + ?Sized>(
+        &mut self,
+        task: usize,
+        data: &S,
+        evaluator: &dyn Evaluator,
+        search: NeighbourSearch,
+    ) -> &Update {
         let available = data.n_samples();
         let decisions = match self.config.selection {
             Selection::Random { per_task } => self.update_random(task, data, per_task, evaluator),
             Selection::Evaluated { eta, scales } => {
-                self.update_evaluated(task, data, eta, &scales, evaluator)
+                self.update_evaluated(task, data, eta, &scales, evaluator, search)
             }
         };
         let mut counts = Counts::default();
@@ -709,24 +736,45 @@ impl EpisodicMemory {
         eta: f64,
         scales: &State,
         evaluator: &dyn Evaluator,
+        search: NeighbourSearch,
     ) -> Vec<Decision> {
-        let w: State = std::array::from_fn(|k| 1.0 / (scales[k] * scales[k]));
+        let w = standardising_weights(scales);
         let n = data.n_samples();
+        let offered: Vec<(State, f64)> = (0..n).map(|i| data.sample(i)).collect();
+        let mut grid = (search == NeighbourSearch::Grid).then(|| {
+            let finite_offered = offered.iter().map(|x| &x.0).filter(|s| s.iter().all(|v| v.is_finite()));
+            let mut g =
+                NeighbourGrid::new(eta, scales, self.entries.iter().map(|e| &e.state).chain(finite_offered));
+            for e in &self.entries {
+                g.insert(e.id, &e.state);
+            }
+            g
+        });
         let mut decisions = Vec::with_capacity(n);
         let mut similar: Vec<usize> = Vec::new();
-        for i in 0..n {
-            let (state, action) = data.sample(i);
+        let mut candidates: Vec<u64> = Vec::new();
+        for (i, &(state, action)) in offered.iter().enumerate() {
             let eval = evaluator.eval(&state, action);
             if !finite(&state, action) || !eval.is_finite() {
                 decisions.push(Decision::Rejected { task, sample: i, reason: RejectReason::NonFinite });
                 continue;
             }
-            // Eq. 8 / 10: similar entries (standardised squared distance <= eta).
+            // Eq. 8 / 10: similar entries (standardised squared distance <= eta), ascending.
             similar.clear();
-            for (p, e) in self.entries.iter().enumerate() {
-                if sq_dist_weighted(&state, &e.state, &w) <= eta {
-                    similar.push(p);
+            let within = |s: &State| sq_dist_weighted(&state, s, &w) <= eta;
+            match &grid {
+                Some(g) => {
+                    candidates.clear();
+                    g.candidates(&state, |id, s| {
+                        if within(s) {
+                            candidates.push(id);
+                        }
+                    });
+                    similar.extend(candidates.iter().map(|&id| self.position_of(id)));
+                    similar.sort_unstable();
+                    similar.dedup();
                 }
+                None => similar.extend((0..self.entries.len()).filter(|&p| within(&self.entries[p].state))),
             }
 
             if similar.is_empty() {
@@ -734,7 +782,7 @@ impl EpisodicMemory {
                 if self.entries.len() < self.config.capacity {
                     let e = self.make_entry(task, i, state, action, eval);
                     decisions.push(Decision::Inserted { entry: e.reference() });
-                    self.entries.push(e);
+                    self.push_indexed(e, &mut grid);
                     continue;
                 }
                 // Full: displace the highest-EVAL entry (ties: oldest) if strictly better.
@@ -744,14 +792,14 @@ impl EpisodicMemory {
                 });
                 match worst {
                     Some(p) if eval < self.entries[p].eval => {
-                        let evicted = self.entries.remove(p).reference();
+                        let evicted = self.remove_indexed(p, &mut grid);
                         let e = self.make_entry(task, i, state, action, eval);
                         decisions.push(Decision::Replaced {
                             entry: e.reference(),
                             cause: ReplaceCause::Capacity,
                             evicted: vec![evicted],
                         });
-                        self.entries.push(e);
+                        self.push_indexed(e, &mut grid);
                     }
                     _ => decisions.push(Decision::Rejected {
                         task,
@@ -769,17 +817,17 @@ impl EpisodicMemory {
                 .fold(similar[0], |b, p| if self.entries[p].eval < self.entries[b].eval { p } else { b });
             if eval < self.entries[best].eval {
                 // The new sample wins: every similar entry leaves.
-                let evicted = self.remove_positions(&similar, None);
+                let evicted = self.remove_positions(&similar, None, &mut grid);
                 let e = self.make_entry(task, i, state, action, eval);
                 decisions.push(Decision::Replaced {
                     entry: e.reference(),
                     cause: ReplaceCause::Similar,
                     evicted,
                 });
-                self.entries.push(e);
+                self.push_indexed(e, &mut grid);
             } else {
                 let by = self.entries[best].reference();
-                let collapsed = self.remove_positions(&similar, Some(best));
+                let collapsed = self.remove_positions(&similar, Some(best), &mut grid);
                 decisions.push(Decision::Rejected {
                     task,
                     sample: i,
@@ -790,10 +838,54 @@ impl EpisodicMemory {
         decisions
     }
 
-    /// Remove the entries at the ascending `positions`, except `keep`; one O(len) pass.
-    fn remove_positions(&mut self, positions: &[usize], keep: Option<usize>) -> Vec<EntryRef> {
+    /// Append `e` (its id above every other) and record it in `grid`.
+    fn push_indexed(&mut self, e: Entry, grid: &mut Option<NeighbourGrid>) {
+        if let Some(g) = grid {
+            g.insert(e.id, &e.state);
+        }
+        self.entries.push(e);
+    }
+
+    /// Remove the entry at position `p`, also from `grid`.
+    fn remove_indexed(&mut self, p: usize, grid: &mut Option<NeighbourGrid>) -> EntryRef {
+        let e = self.entries.remove(p);
+        if let Some(g) = grid {
+            g.remove(e.id, &e.state);
+        }
+        e.reference()
+    }
+
+    /// Position of the entry with `id`: a binary search, since entries are in ascending id
+    /// order (a scan if a restored memory broke that order).
+    ///
+    /// # Panics
+    /// If no entry has that id (the grid holds only present ids).
+    fn position_of(&self, id: u64) -> usize {
+        self.entries.binary_search_by_key(&id, |e| e.id).unwrap_or_else(|_| {
+            self.entries.iter().position(|e| e.id == id).expect("the grid holds only present ids")
+        })
+    }
+
+    /// Remove the entries at the ascending `positions`, except `keep` (also from `grid`): one
+    /// shift of the tail per entry for a few, one O(len) pass for more.
+    fn remove_positions(
+        &mut self,
+        positions: &[usize],
+        keep: Option<usize>,
+        grid: &mut Option<NeighbourGrid>,
+    ) -> Vec<EntryRef> {
         let mut removed = Vec::with_capacity(positions.len());
-        if positions.iter().all(|&p| Some(p) == keep) {
+        let leaving = positions.iter().filter(|&&p| Some(p) != keep).count();
+        if leaving == 0 {
+            return removed;
+        }
+        if leaving <= FEW_REMOVALS {
+            // A shift of the tail per removal (the usual case: one similar entry) beats a
+            // visit of every entry.
+            for &p in positions.iter().rev().filter(|&&p| Some(p) != keep) {
+                removed.push(self.remove_indexed(p, grid));
+            }
+            removed.reverse();
             return removed;
         }
         let mut next = 0; // index into positions
@@ -805,6 +897,9 @@ impl EpisodicMemory {
                 next += 1;
                 if Some(here) != keep {
                     removed.push(e.reference());
+                    if let Some(g) = grid.as_mut() {
+                        g.remove(e.id, &e.state);
+                    }
                     return false;
                 }
             }
@@ -814,13 +909,21 @@ impl EpisodicMemory {
     }
 }
 
+/// Up to this many evictions at once are done by [`Vec::remove`], more by one pass.
+const FEW_REMOVALS: usize = 4;
+
 fn finite(state: &State, action: f64) -> bool {
     action.is_finite() && state.iter().all(|x| x.is_finite())
 }
 
+/// `w_k = 1 / scale_k^2`, the weights of [`sq_dist_weighted`].
+pub(crate) fn standardising_weights(scales: &State) -> State {
+    std::array::from_fn(|k| 1.0 / (scales[k] * scales[k]))
+}
+
 /// `sum_k w_k (a_k - b_k)^2`, with `w_k = 1 / scale_k^2`: the standardised squared distance.
 #[inline]
-fn sq_dist_weighted(a: &State, b: &State, w: &State) -> f64 {
+pub(crate) fn sq_dist_weighted(a: &State, b: &State, w: &State) -> f64 {
     let mut d = 0.0;
     for k in 0..5 {
         let x = a[k] - b[k];
@@ -1092,6 +1195,66 @@ mod tests {
         let last = m.counts_for_task(5);
         assert_eq!(last, m.last_update().unwrap().counts);
         assert!(last.replaced > 0 && last.rejected > 0);
+    }
+
+    /// A stream of tasks whose states sit on a coarse lattice plus small noise, so that many
+    /// samples fall within `eta` of each other (and on cell borders), with actions from a few
+    /// values, so that EVAL ties happen.
+    fn clustered_task(rng: &mut ChaCha8Rng, scales: &State, n: usize) -> Vec<(State, f64)> {
+        (0..n)
+            .map(|_| {
+                let s = std::array::from_fn(|k| {
+                    scales[k] * (rng.random_range(-4..4) as f64 * 0.05 + rng.random_range(-0.03..0.03))
+                });
+                (s, [0.0, 0.1, -0.1, 0.2][rng.random_range(0..4)])
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        /// The grid search gives the scan's memory and decision log, bit for bit: on dense
+        /// clustered streams, with ties in EVAL, a full memory and every threshold kind.
+        #[test]
+        fn grid_search_equals_the_scan(seed in 0u64..1_000_000, eta_pick in 0usize..6, capacity in 1usize..400) {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let eta = [0.0, 1e-9, 1e-4, 1e-3, 0.02, 3.0][eta_pick];
+            let scales: State = std::array::from_fn(|_| rng.random_range(0.05..20.0));
+            let config = MemoryConfig { capacity, selection: Selection::Evaluated { eta, scales }, eval: Eval::SteeringEffort, seed };
+            let mut grid = EpisodicMemory::new(config).unwrap();
+            let mut scan = grid.clone();
+            for t in 0..4 {
+                let data = clustered_task(&mut rng, &scales, 300);
+                grid.offer_task_searching(t, &data, &Eval::SteeringEffort, NeighbourSearch::Grid);
+                scan.offer_task_searching(t, &data, &Eval::SteeringEffort, NeighbourSearch::Scan);
+                proptest::prop_assert_eq!(grid.entries(), scan.entries());
+                proptest::prop_assert_eq!(grid.updates(), scan.updates());
+            }
+        }
+    }
+
+    #[test]
+    fn grid_search_equals_the_scan_on_spread_data() {
+        let scales = [2.0, 0.5, 10.0, 0.5, 0.5];
+        let config = MemoryConfig {
+            capacity: 700,
+            selection: Selection::Evaluated { eta: 0.01, scales },
+            eval: Eval::SteeringEffort,
+            seed: 0,
+        };
+        let mut grid = EpisodicMemory::new(config).unwrap();
+        let mut scan = grid.clone();
+        for t in 0..5 {
+            let data = synthetic_task(200 + t as u64, 1500);
+            grid.offer_task_searching(t, &data, &Eval::SteeringEffort, NeighbourSearch::Grid);
+            scan.offer_task_searching(t, &data, &Eval::SteeringEffort, NeighbourSearch::Scan);
+        }
+        assert_eq!(grid.entries(), scan.entries());
+        assert_eq!(grid.updates(), scan.updates());
+        // Every kind of decision was taken (so every path of the update met the grid).
+        let (first, last) = (grid.counts_for_task(0), grid.counts_for_task(4));
+        assert!(first.inserted > 0 && last.replaced > 0 && last.rejected > 0, "{first:?} {last:?}");
+        assert_eq!(grid.len(), 700);
     }
 
     #[test]

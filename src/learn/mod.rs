@@ -10,6 +10,7 @@ pub mod learner;
 pub mod memory;
 pub mod metrics;
 pub mod mlp;
+pub mod neighbour_grid;
 pub mod policy_controller;
 pub mod projection;
 pub mod real;
