@@ -197,9 +197,17 @@ impl Road {
         (p[0] - r.x).powi(2) + (p[1] - r.y).powi(2)
     }
 
-    /// Index of the nearest row among `lo..=hi`.
+    /// Index of the nearest row among `lo..=hi` (the first of equally near ones, by
+    /// `total_cmp`; each distance computed once).
     fn nearest_row_in(&self, p: [f64; 2], lo: usize, hi: usize) -> usize {
-        (lo..=hi).min_by(|&i, &j| self.row_dist2(p, i).total_cmp(&self.row_dist2(p, j))).unwrap_or(lo)
+        let mut best = (lo, self.row_dist2(p, lo));
+        for i in lo + 1..=hi {
+            let d = self.row_dist2(p, i);
+            if d.total_cmp(&best.1).is_lt() {
+                best = (i, d);
+            }
+        }
+        best.0
     }
 
     /// Nearest row of the whole table.
@@ -676,6 +684,24 @@ mod tests {
         let p = road.project(r.x, r.y, Some(100.0));
         assert!((p.s - 600.0).abs() < 1e-6, "{p:?}");
         assert!(p.e_y.abs() < 1e-6);
+    }
+
+    #[test]
+    fn nearest_row_is_the_first_minimum() {
+        // The circle's centre is equidistant from every row: the first of the range wins.
+        let road = Road::from_waypoints(&circle(true), 0.1).unwrap();
+        let reference = |p: [f64; 2], lo: usize, hi: usize| {
+            (lo..=hi).min_by(|&i, &j| road.row_dist2(p, i).total_cmp(&road.row_dist2(p, j))).unwrap_or(lo)
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let last = road.samples.len() - 1;
+        for _ in 0..200 {
+            let p = [rng.random_range(-80.0..80.0), rng.random_range(-80.0..80.0)];
+            let lo = rng.random_range(0..last);
+            let hi = rng.random_range(lo..=last);
+            assert_eq!(road.nearest_row_in(p, lo, hi), reference(p, lo, hi));
+        }
+        assert_eq!(road.nearest_row_in([0.0, 0.0], 7, last), reference([0.0, 0.0], 7, last));
     }
 
     #[test]
