@@ -205,3 +205,23 @@ fn plot_of_a_missing_folder_is_a_clean_error() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("results.json: cannot read"));
 }
+
+/// A reader that goes away (`lpt ... | head -1`) ends `lpt` by SIGPIPE like any Unix filter,
+/// never by a panic in `println!`.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_pipe_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lpt"))
+        .args(["scenario", "check", "paper"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run lpt");
+    drop(child.stdout.take()); // the reader is gone before lpt writes its first line
+    let out = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?} {stderr}", out.status);
+}

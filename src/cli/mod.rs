@@ -77,6 +77,7 @@ pub enum ScenarioAction {
 
 /// Entry point; returns the process exit code.
 pub fn main() -> i32 {
+    end_quietly_on_closed_pipe();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -94,6 +95,19 @@ pub fn main() -> i32 {
             eprintln!("error: {e:#}");
             1
         }
+    }
+}
+
+/// Restore the default action of `SIGPIPE` (end the process), which the Rust runtime sets to
+/// "ignore": then `lpt ... | head` ends like any Unix filter when the reader goes away, instead
+/// of panicking in the next `println!`. A file being written is left as on any kill: saves
+/// and outputs are written to a temporary file and renamed, so nothing complete is lost.
+fn end_quietly_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: `signal` with `SIG_DFL` installs no handler code; it runs first thing in `main`,
+    // before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 
