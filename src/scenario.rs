@@ -646,6 +646,16 @@ impl Scenario {
         }
         c.range(l.action_scale, 1e-6, 10.0, "learner.action_scale");
         c.check(!l.methods.is_empty(), "learner.methods", "needs at least one method");
+        for (i, name) in l.methods.iter().enumerate() {
+            let field = format!("learner.methods[{i}]");
+            match crate::learn::strategy::Method::parse(name) {
+                Err(e) => c.fail(&field, &e),
+                Ok(_) if l.methods.iter().take(i).any(|m| m == name) => {
+                    c.fail(&field, &format!("method `{name}` listed twice"))
+                }
+                Ok(_) => {}
+            }
+        }
         c.range(l.divergence_factor, 1.0, 1e300, "learner.divergence_factor");
         c.done()
     }
@@ -900,6 +910,18 @@ mod tests {
         );
         let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
         assert!(e.contains("evaluation.validation[0].section") && e.contains("unknown section"), "{e}");
+    }
+
+    #[test]
+    fn method_names_are_checked_where_written() {
+        let mut s = Scenario::quick();
+        s.learner.methods = vec!["naive".into(), "ewc".into(), "naive".into()];
+        let (field, message) = s.validate().unwrap_err();
+        assert_eq!((field.as_str(), message.as_str()), ("learner.methods[2]", "method `naive` listed twice"));
+        s.learner.methods = vec!["SGD".into()];
+        let (field, message) = s.validate().unwrap_err();
+        assert_eq!(field, "learner.methods[0]");
+        assert!(message.starts_with("unknown method `SGD`"), "{message}");
     }
 
     #[test]
