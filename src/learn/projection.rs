@@ -54,6 +54,18 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// `(dot(a, b), dot(b, b))` in one pass: the same two sequential sums, bit for bit, as two
+/// calls of [`dot`]. Each sum is a chain of dependent additions, so the second runs in the
+/// shadow of the first (A-GEM needs `b . b` only when it projects, about a third of its
+/// steps, but then costs nothing extra).
+#[inline]
+pub fn dot_and_square(a: &[f64], b: &[f64]) -> (f64, f64) {
+    debug_assert_eq!(a.len(), b.len());
+    // The starting value of `Iterator::sum` for f64, so that every bit matches `dot`.
+    let zero: f64 = std::iter::empty::<f64>().sum();
+    a.iter().zip(b).fold((zero, zero), |(ab, bb), (x, y)| (ab + x * y, bb + y * y))
+}
+
 /// A-GEM projection (paper eq. 4) of the flat gradient `g` against the reference gradient `g_ref`.
 ///
 /// If `g . g_ref < 0` then `g <- g - (g . g_ref / g_ref . g_ref) g_ref` and the function returns
@@ -64,12 +76,11 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// In debug builds, if the lengths differ.
 pub fn agem_project(g: &mut [f64], g_ref: &[f64]) -> bool {
     debug_assert_eq!(g.len(), g_ref.len(), "agem_project: length mismatch");
-    let gg_ref = dot(g, g_ref);
+    let (gg_ref, rr) = dot_and_square(g, g_ref);
     // `!(x < 0)` also covers NaN: a non-finite gradient is not "conflicting".
     if gg_ref.partial_cmp(&0.0) != Some(std::cmp::Ordering::Less) {
         return false;
     }
-    let rr = dot(g_ref, g_ref);
     if rr <= 0.0 || !rr.is_finite() {
         return false;
     }
@@ -261,6 +272,25 @@ mod tests {
                 return (g, r);
             }
         }
+    }
+
+    #[test]
+    fn dot_and_square_is_two_dots_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for n in [0usize, 1, 2, 7, 4609] {
+            let a: Vec<f64> =
+                (0..n).map(|_| rng.random_range(-1.0..1.0) * 1e3f64.powi(rng.random_range(-3..3))).collect();
+            let b: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let (ab, bb) = dot_and_square(&a, &b);
+            assert_eq!(
+                (ab.to_bits(), bb.to_bits()),
+                (dot(&a, &b).to_bits(), dot(&b, &b).to_bits()),
+                "n = {n}"
+            );
+        }
+        let z = [-0.0, -0.0];
+        let (ab, bb) = dot_and_square(&z, &z);
+        assert_eq!((ab.to_bits(), bb.to_bits()), (dot(&z, &z).to_bits(), dot(&z, &z).to_bits()));
     }
 
     #[test]
