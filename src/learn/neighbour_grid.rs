@@ -75,7 +75,6 @@ impl NeighbourGrid {
         Self { dims, inv_width, cells: HashMap::default() }
     }
 
-    /// The cell of `state`.
     /// The bucket key of a cell: its indices mixed into one word.
     fn key(cell: &Cell) -> u64 {
         cell.iter().fold(0x243F_6A88_85A3_08D3u64, |h, &c| {
@@ -83,6 +82,7 @@ impl NeighbourGrid {
         })
     }
 
+    /// The cell of `state`: `floor(s_k / (scale_k h))` in each of the grid's coordinates.
     fn cell(&self, state: &State) -> Cell {
         // `as` saturates (and maps NaN to 0), which keeps neighbours adjacent.
         std::array::from_fn(|i| (state[self.dims[i]] * self.inv_width[i]).floor() as i64)
