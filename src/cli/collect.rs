@@ -22,23 +22,23 @@ pub fn run(a: CollectArgs) -> anyhow::Result<()> {
     let stream = collect(&world, !a.serial);
     write_stream(&a.out, &stream)?;
     let kept = stream.tasks.len();
-    println!(
+    outln!(
         "collect: {} runs, {kept} kept, {} dropped, {} samples, {:.1} s -> {}",
         stream.runs.len(),
         stream.runs.len() - kept,
         stream.tasks.iter().map(|t| t.train.len() + t.test.len()).sum::<usize>(),
         t0.elapsed().as_secs_f64(),
         a.out.display()
-    );
+    )?;
     for r in stream.runs.iter().filter(|r| !r.kept) {
-        println!(
+        outln!(
             "  dropped run {:>3} {}@{} {}: {}",
             r.spec.id,
             r.spec.section,
             r.spec.speed,
             r.spec.profile,
             r.reason.as_deref().unwrap_or("?")
-        );
+        )?;
     }
     Ok(())
 }

@@ -31,7 +31,7 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
     let (sa, sb) = (summary_of(&a.a)?, summary_of(&a.b)?);
     let (la, lb) = (a.a.display().to_string(), a.b.display().to_string());
     let comparison = compare_runs(&la, &sa, &lb, &sb).map_err(anyhow::Error::msg)?;
-    print!("{}", comparison.to_markdown());
+    out!("{}", comparison.to_markdown())?;
     if let Some(out) = &a.out {
         let json = serde_json::to_string_pretty(&comparison)? + "\n";
         write_atomic(out, json.as_bytes()).map_err(anyhow::Error::msg).with_context(|| "--out")?;

@@ -53,7 +53,7 @@ pub fn run(a: ExperimentArgs) -> anyhow::Result<()> {
     let bars = Bars { multi: MultiProgress::with_draw_target(draw_target(a.quiet)), bars: OnceLock::new() };
     let outcome = run_experiment(&world, &plan, &bars)?;
     if a.json {
-        print!("{}", outcome.results_text);
+        out!("{}", outcome.results_text)?;
     }
     eprint!("{}", summary(&outcome.stream, &outcome.results, &outcome.baselines));
     Ok(())

@@ -49,13 +49,13 @@ pub fn run(a: MemoryArgs) -> anyhow::Result<()> {
         let mut f = std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?;
         f.write_all(bytes).with_context(|| format!("{}: cannot write", p.display()))?;
     }
-    println!(
+    outln!(
         "memory {}: {} entries -> {}; {n} decisions over {} updates -> {}",
         method.name(),
         mem.len(),
         a.csv.display(),
         mem.updates().len(),
         log.display()
-    );
+    )?;
     Ok(())
 }

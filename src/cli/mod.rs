@@ -11,6 +11,25 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
 )]
 
+/// `println!` that gives an error (`cannot write to standard output: ...`) instead of a
+/// panic when standard output cannot be written (a full disk, a closed descriptor; a closed
+/// pipe ends the process by SIGPIPE first, see `end_quietly_on_closed_pipe`).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*).map_err(crate::cli::stdout_error)
+    }};
+}
+
+/// [`outln!`] without the newline.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let mut stdout = std::io::stdout().lock();
+        write!(stdout, $($arg)*).and_then(|()| stdout.flush()).map_err(crate::cli::stdout_error)
+    }};
+}
+
 mod collect;
 mod compare;
 mod experiment;
@@ -109,6 +128,11 @@ fn end_quietly_on_closed_pipe() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+}
+
+/// The error of a failed write to standard output.
+fn stdout_error(e: std::io::Error) -> anyhow::Error {
+    anyhow::anyhow!("cannot write to standard output: {e}")
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

@@ -14,6 +14,6 @@ pub struct PlotArgs {
 pub fn run(a: PlotArgs) -> anyhow::Result<()> {
     let out = a.out.unwrap_or_else(|| a.dir.clone());
     crate::report::plot_results(&a.dir.join("results.json"), &out)?;
-    println!("plot: {} and {}", out.join("B_k.svg").display(), out.join("closed_loop.svg").display());
+    outln!("plot: {} and {}", out.join("B_k.svg").display(), out.join("closed_loop.svg").display())?;
     Ok(())
 }

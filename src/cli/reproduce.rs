@@ -213,13 +213,13 @@ fn compute(a: &ReproduceArgs) -> anyhow::Result<()> {
         .map(|&s| Ok((seed_dir(s), read_seed_folder(&seed_dir(s))?)))
         .collect::<anyhow::Result<_>>()?;
     pool.install(|| finish(a, &inputs, &names, Some(&base)))?;
-    println!(
+    outln!(
         "reproduce: {} seeds ({} reused, {} computed) in {:.1} s",
         seeds.len(),
         seeds.len() - todo.len(),
         todo.len(),
         t_start.elapsed().as_secs_f64()
-    );
+    )?;
     Ok(())
 }
 
@@ -303,7 +303,7 @@ fn merge(a: &ReproduceArgs) -> anyhow::Result<()> {
     let scenario =
         super::load_scenario(a.scenario.as_deref()).ok().filter(|s| s.seedless_hash() == first.scenario_hash);
     finish(a, &inputs, &methods, scenario.as_ref())?;
-    println!("reproduce --merge: {} seed folders", inputs.len());
+    outln!("reproduce --merge: {} seed folders", inputs.len())?;
     Ok(())
 }
 

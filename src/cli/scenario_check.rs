@@ -6,47 +6,53 @@ pub fn run(file: &str) -> anyhow::Result<()> {
     let world = super::load_world(Some(file))?;
     let s = &world.scenario;
     let road = &world.road;
-    println!("scenario `{}` ({file}): ok, seed {}", s.name, s.seed);
-    println!(
+    outln!("scenario `{}` ({file}): ok, seed {}", s.name, s.seed)?;
+    outln!(
         "road: {:.1} m from {} waypoints ({} samples every {} m)",
         road.length(),
         s.road.waypoints.len(),
         road.samples().len(),
         road.step()
-    );
-    println!("sections:");
+    )?;
+    outln!("sections:")?;
     for sec in road.sections() {
-        println!(
+        outln!(
             "  {:<6} {:>7.1} .. {:>7.1} m  length {:>6.1} m  min radius {:>6.1} m",
             sec.name,
             sec.start,
             sec.end,
             sec.end - sec.start,
             road.min_radius(sec.start, sec.end)
-        );
+        )?;
     }
     let v = &s.vehicle;
     let bike = LinearBicycle::from_config(v);
-    println!(
+    outln!(
         "vehicle: m {} kg, Iz {} kg m^2, a {} m, b {} m, h {} m, tracks {}/{} m",
-        v.mass, v.yaw_inertia, v.cg_to_front, v.cg_to_rear, v.cg_height, v.track_front, v.track_rear
-    );
-    println!(
+        v.mass,
+        v.yaw_inertia,
+        v.cg_to_front,
+        v.cg_to_rear,
+        v.cg_height,
+        v.track_front,
+        v.track_rear
+    )?;
+    outln!(
         "  axle cornering stiffness front {:.0} N/rad, rear {:.0} N/rad; understeer gradient {:.2e} rad/(m/s^2)",
         bike.cf,
         bike.cr,
         bike.understeer_gradient()
-    );
-    println!(
+    )?;
+    outln!(
         "  steering: lag {} s, rate {} rad/s, max {} rad; control period {} s, RK4 step {} s",
         v.steering.time_constant,
         v.steering.max_rate,
         v.steering.max_angle,
         s.simulation.control_period,
         s.simulation.dt
-    );
+    )?;
     let runs: usize = s.tasks.entries.iter().map(|e| e.speeds.len() * e.profiles.len() * e.repetitions).sum();
-    println!(
+    outln!(
         "evaluation: {} at {} m/s ({}); task stream: {runs} runs; learner: {:?} hidden, {} passes, methods {}",
         s.evaluation.section,
         s.evaluation.speed,
@@ -54,6 +60,6 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         s.learner.hidden,
         s.learner.precision.name(),
         s.learner.methods.join(",")
-    );
+    )?;
     Ok(())
 }

@@ -41,13 +41,13 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
     w.flush()?;
     #[expect(clippy::expect_used, reason = "the simulation writes the t = 0 row first")]
     let last = rows.last().expect("at least the t = 0 row");
-    println!(
+    outln!(
         "sim: {} rows to {}; final vx {:.3} m/s, r {:.4} rad/s, delta {:.4} rad",
         rows.len(),
         a.csv.display(),
         last.vx,
         last.r,
         last.delta
-    );
+    )?;
     Ok(())
 }

@@ -43,25 +43,27 @@ pub fn run(a: TrackArgs) -> anyhow::Result<()> {
     }
     let solve = ep.solve_time_stats();
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&track_json(&a, &ep))?);
+        outln!("{}", serde_json::to_string_pretty(&track_json(&a, &ep))?)?;
     } else {
         let status = match &m.failure {
             None => "completed".to_string(),
             Some(f) => format!("FAILED ({f})"),
         };
-        println!("track {} at {} m/s ({}) with {}: {status}", a.section, a.speed, a.profile, a.controller);
-        println!("  mean |e_y|         {:.4} m", m.mean_abs_ey);
-        println!("  max |e_y|          {:.4} m", m.max_abs_ey);
-        println!("  rms e_y            {:.4} m", m.rms_ey);
-        println!("  max |e_psi|        {:.4} rad", m.max_abs_epsi);
-        println!("  mean |steer rate|  {:.4} rad/s", m.mean_abs_steer_rate);
-        println!("  distance           {:.1} m in {:.2} s ({} steps)", m.distance, m.duration, m.steps);
+        outln!("track {} at {} m/s ({}) with {}: {status}", a.section, a.speed, a.profile, a.controller)?;
+        outln!("  mean |e_y|         {:.4} m", m.mean_abs_ey)?;
+        outln!("  max |e_y|          {:.4} m", m.max_abs_ey)?;
+        outln!("  rms e_y            {:.4} m", m.rms_ey)?;
+        outln!("  max |e_psi|        {:.4} rad", m.max_abs_epsi)?;
+        outln!("  mean |steer rate|  {:.4} rad/s", m.mean_abs_steer_rate)?;
+        outln!("  distance           {:.1} m in {:.2} s ({} steps)", m.distance, m.duration, m.steps)?;
         if let Some((median, p99)) = solve {
             let (closed_form, clarabel, _) = ep.solve_counts();
-            println!(
+            outln!(
                 "  QP solve           median {median:.0} us, p99 {p99:.0} us; closed form {}, clarabel {}, fallbacks {}",
-                closed_form, clarabel, m.fallbacks
-            );
+                closed_form,
+                clarabel,
+                m.fallbacks
+            )?;
         }
     }
     Ok(())
