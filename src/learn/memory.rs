@@ -742,9 +742,8 @@ impl EpisodicMemory {
         let n = data.n_samples();
         let offered: Vec<(State, f64)> = (0..n).map(|i| data.sample(i)).collect();
         let mut grid = (search == NeighbourSearch::Grid).then(|| {
-            let finite_offered = offered.iter().map(|x| &x.0).filter(|s| s.iter().all(|v| v.is_finite()));
-            let mut g =
-                NeighbourGrid::new(eta, scales, self.entries.iter().map(|e| &e.state).chain(finite_offered));
+            let queried = offered.iter().filter(|(s, a)| finite(s, *a)).map(|(s, _)| s);
+            let mut g = NeighbourGrid::new(eta, scales, self.entries.iter().map(|e| &e.state).chain(queried));
             for e in &self.entries {
                 g.insert(e.id, &e.state);
             }
@@ -752,7 +751,6 @@ impl EpisodicMemory {
         });
         let mut decisions = Vec::with_capacity(n);
         let mut similar: Vec<usize> = Vec::new();
-        let mut candidates: Vec<u64> = Vec::new();
         for (i, &(state, action)) in offered.iter().enumerate() {
             let eval = evaluator.eval(&state, action);
             if !finite(&state, action) || !eval.is_finite() {
@@ -764,13 +762,11 @@ impl EpisodicMemory {
             let within = |s: &State| sq_dist_weighted(&state, s, &w) <= eta;
             match &grid {
                 Some(g) => {
-                    candidates.clear();
                     g.candidates(&state, |id, s| {
                         if within(s) {
-                            candidates.push(id);
+                            similar.push(self.position_of(id));
                         }
                     });
-                    similar.extend(candidates.iter().map(|&id| self.position_of(id)));
                     similar.sort_unstable();
                     similar.dedup();
                 }
