@@ -14,6 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::learn::memory::{Eval, MemoryFull, OfferOrder};
 use crate::learn::real::Precision;
 use std::path::Path;
 
@@ -24,6 +25,18 @@ pub const PAPER_TOML: &str = include_str!("../scenarios/paper.toml");
 pub const PAPER_STRICT_TOML: &str = include_str!("../scenarios/paper-strict.toml");
 /// The small scenario used by fast tests (`scenarios/quick.toml`).
 pub const QUICK_TOML: &str = include_str!("../scenarios/quick.toml");
+
+/// The evaluated memory's rules of every result before issue 16, written out.
+pub const HIGHEST_EVAL_RULES: &str =
+    "memory_full = \"highest-eval\"\nmemory_offer = \"stream\"\nmemory_eval = \"steering-effort\"\n";
+
+/// The built-in `paper-highest-eval`: `paper` with the evaluated memory's rules of every result
+/// before issue 16 ([`HIGHEST_EVAL_RULES`]), so that verdict stays reproducible. `[learner]`
+/// is the last table of `paper.toml`, so the keys appended land in it.
+pub fn paper_highest_eval_toml() -> String {
+    let body = PAPER_TOML.replacen("name = \"paper\"", "name = \"paper-highest-eval\"", 1);
+    format!("{body}{HIGHEST_EVAL_RULES}")
+}
 
 /// Reference speeds a scenario or a script may ask for, m/s (inclusive bounds): slow enough
 /// for a walking-pace run, fast enough to fail every turn, and never an episode without end.
@@ -321,8 +334,28 @@ pub struct LearnerConfig {
     pub memory_per_task: usize,
     /// Memory minibatch size for g_ref / replay.
     pub memory_batch: usize,
-    /// Similarity threshold eta of eq. 8-10 (squared distance of standardised states).
+    /// Similarity threshold eta of eq. 8-10 (squared distance of standardised states). A
+    /// larger eta merges more samples into one entry, so the evaluated memory fills later.
     pub eta: f64,
+    /// The evaluated memory (`agem-me`): what a novel sample does when the memory is full,
+    /// `"highest-eval"`, `"balanced"` or `"coverage"` ([`crate::learn::memory::full`]).
+    /// Optional; not serialised at `highest-eval`, the rule before the setting existed.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub memory_full: MemoryFull,
+    /// The evaluated memory: the order a task's samples are offered in, `"stream"` (data
+    /// order) or `"shuffled"` (seeded) ([`crate::learn::memory::offer`]). Optional; not
+    /// serialised at `stream`.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub memory_offer: OfferOrder,
+    /// The evaluated memory: at most this many samples of a task are offered (a seeded
+    /// subset); absent: all of them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub memory_offer_quota: Option<usize>,
+    /// The evaluated memory's EVAL of eq. 9: `"steering-effort"` (eq. 11, a^2), `"zero"` or
+    /// `"label-deviation"` ([`crate::learn::memory::eval`]). Optional; not serialised at
+    /// `steering-effort`.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub memory_eval: Eval,
     /// EWC penalty weight lambda.
     pub ewc_lambda: f64,
     /// GEM margin (gamma >= 0 in the dual QP).
@@ -354,6 +387,12 @@ pub const DEFAULT_DIVERGENCE_FACTOR: f64 = 1e6;
 
 /// The default `learner.precision`.
 pub const DEFAULT_PRECISION: Precision = Precision::F32;
+
+/// `v` is its type's default (the settings that are not serialised at their default keep the
+/// scenario hash of scenarios written before them).
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
+}
 
 fn default_precision() -> Precision {
     DEFAULT_PRECISION
@@ -637,6 +676,7 @@ impl Scenario {
         c.range(l.learning_rate, 1e-8, 1.0, "learner.learning_rate");
         c.check(l.memory_capacity >= 1, "learner.memory_capacity", "must be >= 1");
         c.check(l.memory_per_task >= 1, "learner.memory_per_task", "must be >= 1");
+        c.check(l.memory_offer_quota.is_none_or(|q| q >= 1), "learner.memory_offer_quota", "must be >= 1");
         c.check(l.memory_batch >= 1, "learner.memory_batch", "must be >= 1");
         c.range(l.eta, 0.0, 1e6, "learner.eta");
         c.range(l.ewc_lambda, 0.0, 1e9, "learner.ewc_lambda");
@@ -869,6 +909,47 @@ mod tests {
 
     /// An element of an inline array is located at its first character, across lines,
     /// nested arrays, comments and strings with commas.
+    /// The built-in `paper-highest-eval` is `paper` but for its name and the evaluated
+    /// memory's rules before issue 16; a bad value of each new setting is refused by name.
+    #[test]
+    fn paper_highest_eval_and_the_memory_settings() {
+        let old = Scenario::from_toml_str(&paper_highest_eval_toml(), "p.toml").unwrap();
+        assert_eq!(old.name, "paper-highest-eval");
+        let l = &old.learner;
+        assert_eq!(
+            (l.memory_full, l.memory_offer, l.memory_eval),
+            (MemoryFull::HighestEval, OfferOrder::Stream, Eval::SteeringEffort)
+        );
+        assert_eq!(l.memory_offer_quota, None);
+        let paper = Scenario::paper();
+        assert_eq!(
+            LearnerConfig {
+                memory_full: paper.learner.memory_full,
+                memory_offer: paper.learner.memory_offer,
+                memory_eval: paper.learner.memory_eval,
+                ..l.clone()
+            },
+            paper.learner
+        );
+        for (key, bad) in [
+            ("memory_full", "\"newest\""),
+            ("memory_offer", "\"random\""),
+            ("memory_eval", "\"a4\""),
+            ("memory_offer_quota", "0"),
+        ] {
+            let text = PAPER_TOML.replacen("[learner]\n", &format!("[learner]\n{key} = {bad}\n"), 1);
+            let e = Scenario::from_toml_str(&text, "p.toml").unwrap_err().to_string();
+            assert!(e.contains(&format!("learner.{key}")), "{key}: {e}");
+        }
+        let text = PAPER_TOML.replacen(
+            "[learner]\n",
+            "[learner]\nmemory_offer_quota = 300\nmemory_full = \"coverage\"\n",
+            1,
+        );
+        let s = Scenario::from_toml_str(&text, "p.toml").unwrap();
+        assert_eq!((s.learner.memory_offer_quota, s.learner.memory_full), (Some(300), MemoryFull::Coverage));
+    }
+
     #[test]
     fn array_elements_are_located() {
         let text =

@@ -192,6 +192,11 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
         traces.push(tr.map_err(anyhow::Error::msg)?);
     }
     let results: Vec<MethodResult> = runs.iter().map(|(r, _, _)| r.clone()).collect();
+    for r in &results {
+        if let Some(warning) = memory_warning(r) {
+            eprintln!("warning: {warning}");
+        }
+    }
 
     let out = plan.out;
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
@@ -223,6 +228,21 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
         .map_err(anyhow::Error::msg)?;
     write_atomic(&results_path, text.as_bytes()).map_err(anyhow::Error::msg)?;
     Ok(Outcome { stream, results, baselines, results_text: text })
+}
+
+/// The warning of a memory whose `|a|` departs from its data's
+/// ([`crate::learn::memory::diagnostics`]), if it did after some task.
+pub fn memory_warning(r: &MethodResult) -> Option<String> {
+    let (k, ks, n) = r.memory_departure()?;
+    Some(format!(
+        "{}: the memory holds less steering than its data after task {} (one-sided KS D of |a| = {ks:.2} > {}; after {n} of {} tasks): \
+         see methods.{}.memory in results.json",
+        r.method.name(),
+        k + 1,
+        crate::learn::memory::diagnostics::DEPARTS_KS,
+        r.memory.len(),
+        r.method.name()
+    ))
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {

@@ -1,5 +1,7 @@
 //! `lpt memory`: export the episodic memory of a save as CSV (entries, and the decision log
-//! next to it as `OUT.log.csv`; columns in [`crate::workbench::export`]).
+//! next to it as `OUT.log.csv`; columns in [`crate::workbench::export`]), and its
+//! diagnostics after every tested task as `OUT.diagnostics.json`
+//! ([`crate::learn::memory::diagnostics`]; an empty list when the save has none).
 
 use crate::learn::strategy::Method;
 use crate::workbench::{Workbench, export, save};
@@ -41,21 +43,38 @@ pub fn run(a: MemoryArgs) -> anyhow::Result<()> {
         .as_ref()
         .ok_or_else(|| anyhow::anyhow!("method `{}` keeps no episodic memory", method.name()))?;
     let log = export::log_path(&a.csv);
+    let diagnostics_path = a.csv.with_extension("diagnostics.json");
+    let diagnostics = wb.results().iter().find(|r| r.method == method).map_or(&[][..], |r| &r.memory[..]);
+    let diagnostics_text = serde_json::to_string_pretty(diagnostics)? + "\n";
     let mut entries = Vec::new();
     export::write_memory_csv(&mut entries, mem)?;
     let mut decisions = Vec::new();
     let n = export::write_log_csv(&mut decisions, mem)?;
-    for (p, bytes) in [(&a.csv, &entries), (&log, &decisions)] {
+    for (p, bytes) in
+        [(&a.csv, &entries), (&log, &decisions), (&diagnostics_path, &diagnostics_text.into_bytes())]
+    {
         let mut f = std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?;
         f.write_all(bytes).with_context(|| format!("{}: cannot write", p.display()))?;
     }
     outln!(
-        "memory {}: {} entries -> {}; {n} decisions over {} updates -> {}",
+        "memory {}: {} entries -> {}; {n} decisions over {} updates -> {}; diagnostics of {} tests -> {}",
         method.name(),
         mem.len(),
         a.csv.display(),
         mem.updates().len(),
-        log.display()
+        log.display(),
+        diagnostics.len(),
+        diagnostics_path.display()
     )?;
+    if let Some(d) = diagnostics.last() {
+        outln!(
+            "  |a| median {:.4} rad in memory, {:.4} in the data; one-sided KS {:.2}{}; full since {}",
+            d.abs_action.p50,
+            d.data_abs_action.p50,
+            d.action_ks_low.unwrap_or(f64::NAN),
+            if d.departs { " (the memory holds less steering than its data)" } else { "" },
+            d.filled_at.map_or("-".to_string(), |t| format!("task {t}"))
+        )?;
+    }
     Ok(())
 }

@@ -152,8 +152,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-/// Load a scenario: a file path, or the built-in names `paper` (the default), `paper-strict`
-/// and `quick`.
+/// Load a scenario: a file path, or the built-in names `paper` (the default), `paper-strict`,
+/// `paper-highest-eval` (`paper` with the evaluated memory's rules before issue 16) and `quick`.
 pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
     let name = name.unwrap_or("paper");
     let path = Path::new(name);
@@ -166,7 +166,13 @@ pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
             Ok(Scenario::from_toml_str(PAPER_STRICT_TOML, "scenarios/paper-strict.toml (built in)")?)
         }
         "quick" => Ok(Scenario::from_toml_str(QUICK_TOML, "scenarios/quick.toml (built in)")?),
-        _ => anyhow::bail!("{name}: no such scenario file (built-in names: paper, paper-strict, quick)"),
+        "paper-highest-eval" => Ok(Scenario::from_toml_str(
+            &crate::scenario::paper_highest_eval_toml(),
+            "scenarios/paper.toml + the rules before issue 16 (built in)",
+        )?),
+        _ => anyhow::bail!(
+            "{name}: no such scenario file (built-in names: paper, paper-strict, paper-highest-eval, quick)"
+        ),
     }
 }
 

@@ -61,5 +61,15 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         s.learner.precision.name(),
         s.learner.methods.join(",")
     )?;
+    let l = &s.learner;
+    outln!(
+        "evaluated memory (agem-me): capacity {}, eta {}, full {}, offer {}{}, EVAL {}",
+        l.memory_capacity,
+        l.eta,
+        l.memory_full.name(),
+        l.memory_offer.name(),
+        l.memory_offer_quota.map_or(String::new(), |q| format!(" (at most {q} per task)")),
+        l.memory_eval.name()
+    )?;
     Ok(())
 }

@@ -7,6 +7,8 @@ use super::check::{Checked, ensure};
 use super::coverage::CoverageIndex;
 use super::dataset::Policy;
 use super::learner::{Learner, LearnerStats};
+use super::memory::SampleSource;
+use super::memory::diagnostics::{MemoryDiagnostics, MemoryView, diagnose};
 use super::metrics::MetricsMatrix;
 use super::policy_controller::PolicyController;
 use super::strategy::Method;
@@ -45,6 +47,10 @@ pub struct MethodResult {
     /// Per task, the scenario's validation drives (empty without any).
     #[serde(default)]
     pub validation: Vec<Vec<EpisodeMetrics>>,
+    /// Per task, what the episodic memory holds against the data
+    /// ([`MemoryDiagnostics`]); empty without memory (and in saves before issue 16).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub memory: Vec<MemoryDiagnostics>,
     pub stats: LearnerStats,
 }
 
@@ -56,8 +62,17 @@ impl MethodResult {
             closed_loop: Vec::new(),
             memory_size: Vec::new(),
             validation: Vec::new(),
+            memory: Vec::new(),
             stats: LearnerStats::default(),
         }
+    }
+
+    /// The first task after which the memory's `|a|` departed from the data's
+    /// ([`MemoryDiagnostics::departs`]), with its KS statistic, and on how many tasks it did.
+    pub fn memory_departure(&self) -> Option<(usize, f64, usize)> {
+        let n = self.memory.iter().filter(|d| d.departs).count();
+        let k = self.memory.iter().position(|d| d.departs)?;
+        Some((k, self.memory[k].action_ks_low.unwrap_or(f64::NAN), n))
     }
 
     /// `Ok` when these are the results of `method` after learning one task per entry of
@@ -103,6 +118,12 @@ impl MethodResult {
             (
                 format!("{path}.validation"),
                 format!("{} entries for {learned} learned tasks", self.validation.len()),
+            )
+        })?;
+        ensure(self.memory.is_empty() || self.memory.len() == learned, || {
+            (
+                format!("{path}.memory"),
+                format!("{} diagnostics for {learned} learned tasks", self.memory.len()),
             )
         })?;
         for (k, v) in self.validation.iter().enumerate() {
@@ -161,6 +182,9 @@ impl MethodResult {
                     }))
                     .collect::<Vec<_>>()
             );
+        }
+        if !self.memory.is_empty() {
+            doc["memory"] = serde_json::to_value(&self.memory).expect("diagnostics serialise");
         }
         if self.validation.iter().any(|v| !v.is_empty()) {
             doc["validation"] = serde_json::json!(
@@ -254,11 +278,14 @@ fn test_record(
 pub fn push_test(
     result: &mut MethodResult,
     learner: &Learner,
+    tasks: &[Task],
     row: Vec<f64>,
     test: ClosedLoopRecord,
     validation: Vec<EpisodeMetrics>,
 ) {
-    Checkpoint::of(learner).push(result, Evaluation { row, test, validation });
+    let checkpoint = Checkpoint::of(learner);
+    let memory = checkpoint.memory_diagnostics(tasks);
+    checkpoint.push(result, Evaluation { row, test, validation, memory });
 }
 
 /// Record the evaluation after the learner's latest task into `result`: the b row and the
@@ -286,6 +313,8 @@ pub struct Checkpoint {
     pub learned: usize,
     /// Episodic-memory entries (0 without memory).
     pub memory_size: usize,
+    /// What the memory holds (without its decision log), for its diagnostics.
+    pub memory: Option<MemoryView>,
     pub stats: LearnerStats,
 }
 
@@ -295,6 +324,8 @@ pub struct Evaluation {
     pub row: Vec<f64>,
     pub test: ClosedLoopRecord,
     pub validation: Vec<EpisodeMetrics>,
+    /// The memory's diagnostics; `None` without memory.
+    pub memory: Option<MemoryDiagnostics>,
 }
 
 impl Checkpoint {
@@ -304,8 +335,21 @@ impl Checkpoint {
             policy: learner.policy.clone(),
             learned: learner.learned,
             memory_size: learner.memory.as_ref().map_or(0, |m| m.len()),
+            memory: learner.memory.as_ref().map(|m| MemoryView::of(m, &learner.cfg.feature_scales)),
             stats: learner.stats.clone(),
         }
+    }
+
+    /// The diagnostics of the memory against the training data of the tasks offered to it
+    /// (the learned ones whose learning did not diverge); `None` without memory.
+    pub fn memory_diagnostics(&self, tasks: &[Task]) -> Option<MemoryDiagnostics> {
+        let view = self.memory.as_ref()?;
+        let data: Vec<(usize, &dyn SampleSource)> = tasks[..self.learned]
+            .iter()
+            .filter(|t| !self.stats.diverged.iter().any(|d| d.task == t.index))
+            .map(|t| (t.index, &t.train.samples as &dyn SampleSource))
+            .collect();
+        Some(diagnose(view, &data))
     }
 
     /// The b row, the closed-loop test episode (with its coverage against the first
@@ -316,7 +360,8 @@ impl Checkpoint {
         let mut ctrl = controller_of(world, self.method, &self.policy);
         let episode = world.drive(world.evaluation_spec(), &mut ctrl).expect("evaluation section exists");
         let test = test_record(self.learned, &ctrl, index, &episode);
-        Evaluation { row, test, validation: validate_with(world, &mut ctrl) }
+        let memory = self.memory_diagnostics(tasks);
+        Evaluation { row, test, validation: validate_with(world, &mut ctrl), memory }
     }
 
     /// Append `evaluation` (of this checkpoint) to `result`.
@@ -325,6 +370,11 @@ impl Checkpoint {
         result.closed_loop.push(evaluation.test);
         result.validation.push(evaluation.validation);
         result.memory_size.push(self.memory_size);
+        // A result restored from a save before the diagnostics has none for its first tasks:
+        // it stays without (its entries must match the tasks one to one).
+        if result.memory.len() + 1 == result.memory_size.len() {
+            result.memory.extend(evaluation.memory);
+        }
         result.stats = self.stats.clone();
     }
 }

@@ -37,7 +37,7 @@
 use super::adam::Adam;
 use super::check::{Checked, ensure};
 use super::dataset::{Policy, Sample};
-use super::memory::{EpisodicMemory, Eval, MemoryConfig, SampleSource, Selection, State};
+use super::memory::{EpisodicMemory, MemoryConfig, MemoryOffer, SampleSource, Selection, State};
 use super::mlp::Workspace;
 use super::projection::{agem_project, gem_project};
 use super::strategy::Method;
@@ -48,6 +48,15 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 impl SampleSource for [Sample] {
+    fn n_samples(&self) -> usize {
+        self.len()
+    }
+    fn sample(&self, i: usize) -> (State, f64) {
+        (self[i].state, self[i].action)
+    }
+}
+
+impl SampleSource for Vec<Sample> {
     fn n_samples(&self) -> usize {
         self.len()
     }
@@ -204,7 +213,12 @@ impl Learner {
     pub fn new(method: Method, cfg: &LearnerConfig, seed: u64) -> Self {
         let policy = Policy::from_config(cfg, &mut crate::seed::rng(seed, "policy-init", 0));
         let selection = match method {
-            Method::AgemMe => Some(Selection::Evaluated { eta: cfg.eta, scales: cfg.feature_scales }),
+            Method::AgemMe => Some(Selection::Evaluated {
+                eta: cfg.eta,
+                scales: cfg.feature_scales,
+                full: cfg.memory_full,
+                offer: MemoryOffer { order: cfg.memory_offer, quota: cfg.memory_offer_quota },
+            }),
             m if m.uses_memory() => Some(Selection::Random { per_task: cfg.memory_per_task }),
             _ => None,
         };
@@ -212,7 +226,7 @@ impl Learner {
             let mc = MemoryConfig {
                 capacity: cfg.memory_capacity,
                 selection,
-                eval: Eval::SteeringEffort,
+                eval: cfg.memory_eval,
                 seed: crate::seed::derive(seed, &format!("memory:{}", method.name()), 0),
             };
             EpisodicMemory::new(mc).expect("learner config validated by the scenario")

@@ -191,6 +191,7 @@ impl AppLike for WorkbenchApp {
             runs,
             methods: wb.results().iter().map(MethodSeries::of_result).collect(),
             memory: wb.memory(),
+            memory_diagnostics: wb.memory_diagnostics(),
             episode_states: EpisodeStates {
                 coverage: wb.episode_coverage_of(&states).map(|c| c.p95),
                 points: states.into_iter().zip(trace).map(|(s, r)| (s, r.delta_cmd)).collect(),

@@ -151,6 +151,7 @@ impl DemoData {
             runs: self.runs.clone(),
             methods: self.methods.clone(),
             memory: Some(&self.memory),
+            memory_diagnostics: None,
             episode_states: Default::default(),
         }
     }

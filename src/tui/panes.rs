@@ -6,6 +6,7 @@ use super::render::{Theme, series_glyph};
 use super::state::{SCATTER_AXES, UiState};
 use super::view_model::{EpisodeStates, TaskStatus, ViewModel};
 use crate::episode::TraceRow;
+use crate::learn::memory::diagnostics::{HISTOGRAM_EDGES, MemoryDiagnostics};
 use crate::learn::memory::{Entry, EpisodicMemory};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -402,7 +403,8 @@ pub(crate) fn memory(
         Layout::horizontal([Constraint::Length(MEMORY_TABLE_W.min(inner.width)), Constraint::Min(0)])
             .areas(inner);
     memory_table(frame, table_area, mem, ui, theme);
-    let text = memory_text(mem, ui, table_area.height.saturating_sub(1) as usize, theme);
+    let mut text = memory_text(mem, ui, table_area.height.saturating_sub(1) as usize, theme);
+    text.extend(memory_diagnostics_text(vm.memory_diagnostics, theme));
     let text_h = (text.len() as u16 + 3).min(side.height / 2).max(side.height.min(4));
     let [info, scatter] = Layout::vertical([Constraint::Length(text_h), Constraint::Min(0)]).areas(side);
     frame.render_widget(
@@ -452,6 +454,31 @@ fn memory_text(mem: &EpisodicMemory, ui: &UiState, visible: usize, theme: Theme)
     let comp = mem.composition();
     let list: Vec<String> = comp.iter().map(|(t, c)| format!("T{t}:{c}")).collect();
     lines.push(Line::from(format!("per task ({} tasks): {}", comp.len(), list.join(" "))));
+    lines
+}
+
+/// The memory against its data: the fill point and the |a| histograms, memory beside data
+/// (percent per bin, rad), flagged when the memory holds less steering than the data.
+fn memory_diagnostics_text(d: Option<&MemoryDiagnostics>, theme: Theme) -> Vec<Line<'static>> {
+    let Some(d) = d else { return vec![Line::from("memory vs data: after the next test")] };
+    let mut lines = vec![Line::from(match d.filled_at {
+        Some(t) => format!("full since task {t}"),
+        None => format!("not full ({}/{})", d.size, d.capacity),
+    })];
+    lines.push(Line::styled("|a| rad      mem  data", theme.em(Color::Yellow)));
+    let edges = HISTOGRAM_EDGES;
+    for (b, (m, x)) in d.histogram.iter().zip(&d.data_histogram).enumerate() {
+        let label = match edges.get(b + 1) {
+            Some(hi) => format!("<{hi}"),
+            None => format!(">={}", edges[b]),
+        };
+        let bar = "#".repeat((m * 10.0).round() as usize);
+        lines.push(Line::from(format!("{label:<7}{:>6.0}%{:>5.0}% {bar}", m * 100.0, x * 100.0)));
+    }
+    let ks = d.action_ks_low.map_or("-".to_string(), |k| format!("{k:.2}"));
+    let flag = if d.departs { " LESS STEERING THAN DATA" } else { "" };
+    let style = if d.departs { theme.fg(Color::Red) } else { theme.fg(Color::Reset) };
+    lines.push(Line::styled(format!("KS low {ks}{flag}"), style));
     lines
 }
 

@@ -5,6 +5,7 @@
 use crate::episode::TraceRow;
 use crate::learn::experiment::MethodResult;
 use crate::learn::memory::EpisodicMemory;
+use crate::learn::memory::diagnostics::MemoryDiagnostics;
 use crate::learn::tasks::{RunRecord, Task, TaskStream};
 use crate::road::Road;
 
@@ -193,6 +194,8 @@ pub struct ViewModel<'a> {
     pub methods: Vec<MethodSeries>,
     /// Episodic memory of the selected method (none for methods without memory).
     pub memory: Option<&'a EpisodicMemory>,
+    /// What that memory holds against its data after the last test (none before one).
+    pub memory_diagnostics: Option<&'a MemoryDiagnostics>,
     /// The current episode's states, overlaid on the memory scatter (empty without one).
     pub episode_states: EpisodeStates,
 }

@@ -120,6 +120,19 @@ pub enum Event {
         /// `non-finite loss`, `loss above BOUND` or `non-finite gradient`.
         cause: String,
     },
+    /// After a learned task, a method's episodic memory holds an `|a|` distribution that
+    /// departs from its data's ([`crate::learn::memory::diagnostics`]: KS statistic above
+    /// `DEPARTS_KS`). Reported the first time per method.
+    MemoryDeparts {
+        method: String,
+        /// The task (0-based).
+        task: usize,
+        /// The one-sided KS statistic of `|a|` (memory holding smaller steering than the data).
+        ks: f64,
+        /// Median `|a|` in memory and in the data, rad.
+        memory_median: f64,
+        data_median: f64,
+    },
     /// `evaluate`.
     Evaluate {
         learned: usize,
@@ -198,6 +211,12 @@ impl fmt::Display for Event {
                 f,
                 "learn task {} {method}: diverged at step {step} ({cause}, loss {loss:e}); \
                  kept the last good weights, going on",
+                task + 1
+            ),
+            Event::MemoryDeparts { method, task, ks, memory_median, data_median } => write!(
+                f,
+                "warning: learn task {} {method}: the memory's |a| departs from the data's \
+                 (one-sided KS D = {ks:.2}; median |a| {memory_median:.4} rad in memory, {data_median:.4} rad in the data)",
                 task + 1
             ),
             Event::Evaluate { learned, tasks, methods } => {

@@ -44,6 +44,7 @@ fn cause_name(c: ReplaceCause) -> &'static str {
         ReplaceCause::Similar => "similar",
         ReplaceCause::Capacity => "capacity",
         ReplaceCause::Balance => "balance",
+        ReplaceCause::Coverage => "coverage",
     }
 }
 
@@ -63,6 +64,7 @@ pub fn write_log_csv(w: &mut impl Write, mem: &EpisodicMemory) -> std::io::Resul
                     RejectReason::Dominated { by, .. } => ("rejected", "dominated", None, Some(*by)),
                     RejectReason::Full { highest } => ("rejected", "full", None, *highest),
                     RejectReason::QuotaReached => ("rejected", "quota-reached", None, None),
+                    RejectReason::Crowded { nearest } => ("rejected", "crowded", None, *nearest),
                     RejectReason::NonFinite => ("rejected", "non-finite", None, None),
                 },
             };

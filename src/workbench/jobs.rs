@@ -412,7 +412,17 @@ impl Workbench {
                     self.last_test[i] = Some(test.metrics.clone());
                     // Validation drives (when the scenario has any) run whole, in this slice.
                     let validation = validate(&self.world, l);
-                    push_test(&mut self.results[i], l, t.row, test, validation);
+                    let departed_before = self.results[i].memory.iter().any(|d| d.departs);
+                    push_test(&mut self.results[i], l, &self.stream.tasks, t.row, test, validation);
+                    if let Some(d) = self.results[i].memory.last().filter(|d| d.departs && !departed_before) {
+                        self.events.push(Event::MemoryDeparts {
+                            method: l.method.name().into(),
+                            task: l.learned.saturating_sub(1),
+                            ks: d.action_ks_low.unwrap_or(f64::NAN),
+                            memory_median: d.abs_action.p50,
+                            data_median: d.data_abs_action.p50,
+                        });
+                    }
                     if i + 1 < self.learners.len() {
                         return (
                             Some(Job::Learn {

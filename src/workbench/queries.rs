@@ -11,6 +11,7 @@ use crate::learn::dataset::STATE_DIM;
 use crate::learn::experiment::MethodResult;
 use crate::learn::learner::Learner;
 use crate::learn::memory::EpisodicMemory;
+use crate::learn::memory::diagnostics::MemoryDiagnostics;
 use crate::learn::policy_controller::observed_states;
 use crate::learn::strategy::Method;
 use crate::learn::tasks::{RunRecord, RunSpec, Task};
@@ -166,6 +167,12 @@ impl Workbench {
     /// Episodic memory of the selected method (`None` for methods without one).
     pub fn memory(&self) -> Option<&EpisodicMemory> {
         self.selected_learner().memory.as_ref()
+    }
+    /// The diagnostics of the selected method's memory after its last evaluated task
+    /// ([`crate::learn::memory::diagnostics`]); `None` without memory or before a test.
+    pub fn memory_diagnostics(&self) -> Option<&MemoryDiagnostics> {
+        let method = self.selected_learner().method;
+        self.results().iter().find(|r| r.method == method)?.memory.last()
     }
     pub fn memory_of(&self, method: Method) -> Option<&EpisodicMemory> {
         self.learners.iter().find(|l| l.method == method)?.memory.as_ref()

@@ -67,34 +67,19 @@ use serde::{Deserialize, Serialize};
 use super::check::{Checked, ensure};
 use super::neighbour_grid::NeighbourGrid;
 
+pub mod diagnostics;
+pub mod eval;
+pub mod full;
+pub mod offer;
+
+pub use eval::{Eval, EvalContext, Evaluator, PointEval};
+pub use full::MemoryFull;
+pub use offer::{MemoryOffer, OfferOrder};
+
+use full::{Density, FullContext, FullDecision, Novel, balanced_eviction};
+
 /// A state of driving experience: `[x_ref, y_ref, vx, vy, r]`.
 pub type State = [f64; 5];
-
-/// Scores a sample; lower is better (eq. 9 keeps the argmin).
-pub trait Evaluator {
-    /// EVAL(s, a).
-    fn eval(&self, state: &State, action: f64) -> f64;
-}
-
-/// The built-in, serialisable evaluators.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Eval {
-    /// `EVAL(s, a) = ||a||_2^2 = a^2`: minimal steering effort (paper eq. 11).
-    #[default]
-    SteeringEffort,
-    /// Every sample scores 0: no preference (ties keep the incumbent).
-    Zero,
-}
-
-impl Evaluator for Eval {
-    fn eval(&self, _state: &State, action: f64) -> f64 {
-        match self {
-            Eval::SteeringEffort => action * action,
-            Eval::Zero => 0.0,
-        }
-    }
-}
 
 /// Anything that can hand out the samples of one task by index.
 ///
@@ -185,7 +170,23 @@ pub enum Selection {
         eta: f64,
         /// Standardisation: `s / scales` componentwise (all > 0).
         scales: State,
+        /// What a novel sample does when the memory is full (`learner.memory_full`; absent in
+        /// saves before issue 16, which used `highest-eval`).
+        #[serde(default)]
+        full: MemoryFull,
+        /// Which samples of a task are offered, in what order (`learner.memory_offer`,
+        /// `learner.memory_offer_quota`; absent before issue 16: the stream, all of it).
+        #[serde(default)]
+        offer: MemoryOffer,
     },
+}
+
+impl Selection {
+    /// The evaluated selection with eta and scales, and the rules before issue 16
+    /// (`highest-eval`, the whole task in stream order).
+    pub fn evaluated(eta: f64, scales: State) -> Self {
+        Selection::Evaluated { eta, scales, full: MemoryFull::default(), offer: MemoryOffer::default() }
+    }
 }
 
 /// Configuration of an [`EpisodicMemory`].
@@ -221,8 +222,12 @@ pub enum ReplaceCause {
     Similar,
     /// Novel sample, memory full: it displaced the entry with the highest EVAL.
     Capacity,
-    /// Random memory full: it displaced a random entry of the most-represented task.
+    /// Memory full: it displaced a random entry of the most-represented task (the random
+    /// memory, and the evaluated one under `memory_full = "balanced"`).
     Balance,
+    /// Evaluated memory full (`memory_full = "coverage"`): it lies farther from the memory
+    /// than the closest pair of entries, one of which it displaced.
+    Coverage,
 }
 
 /// Why an offered sample did not enter the memory.
@@ -243,9 +248,16 @@ pub enum RejectReason {
         /// The entry with the highest EVAL.
         highest: Option<EntryRef>,
     },
-    /// Random memory full and the sample's task already holds at least as many entries as any
-    /// other task.
+    /// Memory full (random, or evaluated under `memory_full = "balanced"`) and the sample's
+    /// task already holds at least as many entries as any other task.
     QuotaReached,
+    /// Evaluated memory full (`memory_full = "coverage"`) and the sample lies no farther from
+    /// its nearest entry (`nearest`; `None` when the capacity is 0) than the closest pair of
+    /// entries from each other.
+    Crowded {
+        /// The entry nearest to the sample.
+        nearest: Option<EntryRef>,
+    },
     /// Non-finite state or action.
     NonFinite,
 }
@@ -318,11 +330,27 @@ impl Decision {
                 std::iter::once(by).chain(collapsed).collect()
             }
             Decision::Rejected { reason: RejectReason::Full { highest }, .. } => highest.iter().collect(),
+            Decision::Rejected { reason: RejectReason::Crowded { nearest }, .. } => nearest.iter().collect(),
             Decision::Rejected { .. } => Vec::new(),
         }
     }
 
-    fn n_evicted(&self) -> usize {
+    /// Whether the decision was taken by a full memory's rule (a capacity, balance or coverage
+    /// eviction; a full, quota or crowded rejection).
+    pub fn met_a_full_memory(&self) -> bool {
+        matches!(
+            self,
+            Decision::Replaced {
+                cause: ReplaceCause::Capacity | ReplaceCause::Balance | ReplaceCause::Coverage,
+                ..
+            } | Decision::Rejected {
+                reason: RejectReason::Full { .. } | RejectReason::QuotaReached | RejectReason::Crowded { .. },
+                ..
+            }
+        )
+    }
+
+    pub(crate) fn n_evicted(&self) -> usize {
         match self {
             Decision::Replaced { evicted, .. } => evicted.len(),
             Decision::Rejected { reason: RejectReason::Dominated { collapsed, .. }, .. } => collapsed.len(),
@@ -409,7 +437,7 @@ pub struct EpisodicMemory {
 impl EpisodicMemory {
     /// An empty memory. Validates `eta` and `scales` of an evaluated selection.
     pub fn new(config: MemoryConfig) -> Result<Self, MemoryError> {
-        if let Selection::Evaluated { eta, scales } = config.selection {
+        if let Selection::Evaluated { eta, scales, .. } = config.selection {
             if !(eta.is_finite() && eta >= 0.0) {
                 return Err(MemoryError::BadEta(eta));
             }
@@ -537,8 +565,9 @@ impl EpisodicMemory {
         let available = data.n_samples();
         let decisions = match self.config.selection {
             Selection::Random { per_task } => self.update_random(task, data, per_task, evaluator),
-            Selection::Evaluated { eta, scales } => {
-                self.update_evaluated(task, data, eta, &scales, evaluator, search)
+            Selection::Evaluated { eta, scales, full, offer } => {
+                let rules = EvaluatedRules { eta, scales, full, offer };
+                self.update_evaluated(task, data, &rules, evaluator, search)
             }
         };
         let mut counts = Counts::default();
@@ -588,7 +617,7 @@ impl EpisodicMemory {
             })?;
             let offered = match self.config.selection {
                 Selection::Random { per_task } => per_task.min(u.available),
-                Selection::Evaluated { .. } => u.available,
+                Selection::Evaluated { offer, .. } => offer.count(u.available),
             };
             ensure(u.decisions.len() == offered, || {
                 (
@@ -672,45 +701,31 @@ impl EpisodicMemory {
         let mut cand: Vec<usize> = (0..n).collect();
         partial_shuffle(&mut cand, per_task, &mut self.rng);
         cand.sort_unstable();
+        // Scores are for display only (a random memory decides without them); there is no
+        // similarity test, so a neighbourhood of an evaluator is the sample's exact state.
+        let offered: Vec<(State, f64)> = cand.iter().map(|&i| data.sample(i)).collect();
+        let scores = evaluator.score_task(&offered, &EvalContext { eta: 0.0, scales: [1.0; 5] });
 
         let mut counts = self.task_counts();
         let mut decisions = Vec::with_capacity(cand.len());
-        for &i in &cand {
-            let (state, action) = data.sample(i);
+        for (c, &i) in cand.iter().enumerate() {
+            let (state, action) = offered[c];
             if !finite(&state, action) {
                 decisions.push(Decision::Rejected { task, sample: i, reason: RejectReason::NonFinite });
                 continue;
             }
+            let eval = scores[c];
             if self.entries.len() < self.config.capacity {
-                let eval = evaluator.eval(&state, action);
                 let e = self.make_entry(task, i, state, action, eval);
                 decisions.push(Decision::Inserted { entry: e.reference() });
                 self.entries.push(e);
                 *counts.entry(task).or_insert(0) += 1;
                 continue;
             }
-            // Full: balance. Most-represented other task (ties: lowest id).
-            let own = counts.get(&task).copied().unwrap_or(0);
-            let victim_task = counts.iter().filter(|(t, c)| **t != task && **c > 0).fold(
-                None::<(usize, usize)>,
-                |best, (&t, &c)| match best {
-                    Some((_, bc)) if bc >= c => best,
-                    _ => Some((t, c)),
-                },
-            );
-            match victim_task {
-                Some((vt, vc)) if own < vc => {
-                    let k = self.rng.random_range(0..vc);
-                    let pos = self
-                        .entries
-                        .iter()
-                        .enumerate()
-                        .filter(|(_, e)| e.task == vt)
-                        .nth(k)
-                        .map(|(p, _)| p)
-                        .expect("count matches entries");
+            // Full: balance.
+            match balanced_eviction(&self.entries, &counts, task, &mut self.rng) {
+                Some((pos, vt)) => {
                     let evicted = self.entries.remove(pos).reference();
-                    let eval = evaluator.eval(&state, action);
                     let e = self.make_entry(task, i, state, action, eval);
                     decisions.push(Decision::Replaced {
                         entry: e.reference(),
@@ -721,7 +736,7 @@ impl EpisodicMemory {
                     *counts.get_mut(&vt).expect("victim present") -= 1;
                     *counts.entry(task).or_insert(0) += 1;
                 }
-                _ => {
+                None => {
                     decisions.push(Decision::Rejected { task, sample: i, reason: RejectReason::QuotaReached })
                 }
             }
@@ -733,26 +748,34 @@ impl EpisodicMemory {
         &mut self,
         task: usize,
         data: &S,
-        eta: f64,
-        scales: &State,
+        rules: &EvaluatedRules,
         evaluator: &dyn Evaluator,
         search: NeighbourSearch,
     ) -> Vec<Decision> {
+        let (eta, scales) = (rules.eta, &rules.scales);
         let w = standardising_weights(scales);
         let n = data.n_samples();
-        let offered: Vec<(State, f64)> = (0..n).map(|i| data.sample(i)).collect();
-        let mut grid = (search == NeighbourSearch::Grid).then(|| {
-            let queried = offered.iter().filter(|(s, a)| finite(s, *a)).map(|(s, _)| s);
-            let mut g = NeighbourGrid::new(eta, scales, self.entries.iter().map(|e| &e.state).chain(queried));
-            for e in &self.entries {
-                g.insert(e.id, &e.state);
-            }
-            g
-        });
-        let mut decisions = Vec::with_capacity(n);
+        let order = rules.offer.indices(n, &mut self.rng);
+        let all: Vec<(State, f64)> = (0..n).map(|i| data.sample(i)).collect();
+        let scores = evaluator.score_task(&all, &EvalContext { eta, scales: *scales });
+        let full_rule = rules.full.rule();
+        let mut idx = Indexes {
+            grid: (search == NeighbourSearch::Grid).then(|| {
+                let queried = order.iter().map(|&i| &all[i]).filter(|(s, a)| finite(s, *a)).map(|(s, _)| s);
+                let mut g =
+                    NeighbourGrid::new(eta, scales, self.entries.iter().map(|e| &e.state).chain(queried));
+                for e in &self.entries {
+                    g.insert(e.id, &e.state);
+                }
+                g
+            }),
+            density: None,
+        };
+        let mut decisions = Vec::with_capacity(order.len());
         let mut similar: Vec<usize> = Vec::new();
-        for (i, &(state, action)) in offered.iter().enumerate() {
-            let eval = evaluator.eval(&state, action);
+        for &i in &order {
+            let (state, action) = all[i];
+            let eval = scores.get(i).copied().unwrap_or(f64::NAN);
             if !finite(&state, action) || !eval.is_finite() {
                 decisions.push(Decision::Rejected { task, sample: i, reason: RejectReason::NonFinite });
                 continue;
@@ -760,7 +783,7 @@ impl EpisodicMemory {
             // Eq. 8 / 10: similar entries (standardised squared distance <= eta), ascending.
             similar.clear();
             let within = |s: &State| sq_dist_weighted(&state, s, &w) <= eta;
-            match &grid {
+            match &idx.grid {
                 Some(g) => {
                     g.candidates(&state, |id, s| {
                         if within(s) {
@@ -778,30 +801,33 @@ impl EpisodicMemory {
                 if self.entries.len() < self.config.capacity {
                     let e = self.make_entry(task, i, state, action, eval);
                     decisions.push(Decision::Inserted { entry: e.reference() });
-                    self.push_indexed(e, &mut grid);
+                    self.push_indexed(e, &mut idx);
                     continue;
                 }
-                // Full: displace the highest-EVAL entry (ties: oldest) if strictly better.
-                let worst = self.entries.iter().enumerate().fold(None::<usize>, |best, (p, e)| match best {
-                    Some(b) if self.entries[b].eval >= e.eval => best,
-                    _ => Some(p),
-                });
-                match worst {
-                    Some(p) if eval < self.entries[p].eval => {
-                        let evicted = self.remove_indexed(p, &mut grid);
+                // Full: the configured rule (`learner.memory_full`).
+                if full_rule.needs_density() && idx.density.is_none() {
+                    idx.density = Some(Density::new(&self.entries, &w));
+                }
+                let mut ctx = FullContext {
+                    entries: &self.entries,
+                    rng: &mut self.rng,
+                    density: idx.density.as_ref(),
+                    weights: &w,
+                };
+                match full_rule.decide(&mut ctx, &Novel { task, state, eval }) {
+                    FullDecision::Evict { position, cause } => {
+                        let evicted = self.remove_indexed(position, &mut idx);
                         let e = self.make_entry(task, i, state, action, eval);
                         decisions.push(Decision::Replaced {
                             entry: e.reference(),
-                            cause: ReplaceCause::Capacity,
+                            cause,
                             evicted: vec![evicted],
                         });
-                        self.push_indexed(e, &mut grid);
+                        self.push_indexed(e, &mut idx);
                     }
-                    _ => decisions.push(Decision::Rejected {
-                        task,
-                        sample: i,
-                        reason: RejectReason::Full { highest: worst.map(|p| self.entries[p].reference()) },
-                    }),
+                    FullDecision::Reject(reason) => {
+                        decisions.push(Decision::Rejected { task, sample: i, reason })
+                    }
                 }
                 continue;
             }
@@ -813,17 +839,17 @@ impl EpisodicMemory {
                 .fold(similar[0], |b, p| if self.entries[p].eval < self.entries[b].eval { p } else { b });
             if eval < self.entries[best].eval {
                 // The new sample wins: every similar entry leaves.
-                let evicted = self.remove_positions(&similar, None, &mut grid);
+                let evicted = self.remove_positions(&similar, None, &mut idx);
                 let e = self.make_entry(task, i, state, action, eval);
                 decisions.push(Decision::Replaced {
                     entry: e.reference(),
                     cause: ReplaceCause::Similar,
                     evicted,
                 });
-                self.push_indexed(e, &mut grid);
+                self.push_indexed(e, &mut idx);
             } else {
                 let by = self.entries[best].reference();
-                let collapsed = self.remove_positions(&similar, Some(best), &mut grid);
+                let collapsed = self.remove_positions(&similar, Some(best), &mut idx);
                 decisions.push(Decision::Rejected {
                     task,
                     sample: i,
@@ -834,19 +860,25 @@ impl EpisodicMemory {
         decisions
     }
 
-    /// Append `e` (its id above every other) and record it in `grid`.
-    fn push_indexed(&mut self, e: Entry, grid: &mut Option<NeighbourGrid>) {
-        if let Some(g) = grid {
+    /// Append `e` (its id above every other) and record it in the indexes.
+    fn push_indexed(&mut self, e: Entry, idx: &mut Indexes) {
+        if let Some(g) = &mut idx.grid {
             g.insert(e.id, &e.state);
         }
         self.entries.push(e);
+        if let Some(d) = &mut idx.density {
+            d.pushed(&self.entries);
+        }
     }
 
-    /// Remove the entry at position `p`, also from `grid`.
-    fn remove_indexed(&mut self, p: usize, grid: &mut Option<NeighbourGrid>) -> EntryRef {
+    /// Remove the entry at position `p`, also from the indexes.
+    fn remove_indexed(&mut self, p: usize, idx: &mut Indexes) -> EntryRef {
         let e = self.entries.remove(p);
-        if let Some(g) = grid {
+        if let Some(g) = &mut idx.grid {
             g.remove(e.id, &e.state);
+        }
+        if let Some(d) = &mut idx.density {
+            d.removed(&self.entries, p, e.id);
         }
         e.reference()
     }
@@ -862,30 +894,32 @@ impl EpisodicMemory {
         })
     }
 
-    /// Remove the entries at the ascending `positions`, except `keep` (also from `grid`): one
-    /// shift of the tail per entry for a few, one O(len) pass for more.
+    /// Remove the entries at the ascending `positions`, except `keep` (also from the indexes):
+    /// one shift of the tail per entry for a few (or whenever the density table is kept), one
+    /// O(len) pass for more.
     fn remove_positions(
         &mut self,
         positions: &[usize],
         keep: Option<usize>,
-        grid: &mut Option<NeighbourGrid>,
+        idx: &mut Indexes,
     ) -> Vec<EntryRef> {
         let mut removed = Vec::with_capacity(positions.len());
         let leaving = positions.iter().filter(|&&p| Some(p) != keep).count();
         if leaving == 0 {
             return removed;
         }
-        if leaving <= FEW_REMOVALS {
+        if leaving <= FEW_REMOVALS || idx.density.is_some() {
             // A shift of the tail per removal (the usual case: one similar entry) beats a
             // visit of every entry.
             for &p in positions.iter().rev().filter(|&&p| Some(p) != keep) {
-                removed.push(self.remove_indexed(p, grid));
+                removed.push(self.remove_indexed(p, idx));
             }
             removed.reverse();
             return removed;
         }
         let mut next = 0; // index into positions
         let mut pos = 0; // position of the entry being visited
+        let grid = &mut idx.grid;
         self.entries.retain(|e| {
             let here = pos;
             pos += 1;
@@ -905,10 +939,25 @@ impl EpisodicMemory {
     }
 }
 
+/// The rules of an evaluated update (the fields of [`Selection::Evaluated`]).
+struct EvaluatedRules {
+    eta: f64,
+    scales: State,
+    full: MemoryFull,
+    offer: MemoryOffer,
+}
+
+/// What an evaluated update keeps beside the entries: the grid of eq. 8/10's search and, once
+/// a full rule needs it, the nearest-neighbour table.
+struct Indexes {
+    grid: Option<NeighbourGrid>,
+    density: Option<Density>,
+}
+
 /// Up to this many evictions at once are done by [`Vec::remove`], more by one pass.
 const FEW_REMOVALS: usize = 4;
 
-fn finite(state: &State, action: f64) -> bool {
+pub(crate) fn finite(state: &State, action: f64) -> bool {
     action.is_finite() && state.iter().all(|x| x.is_finite())
 }
 
@@ -930,7 +979,7 @@ pub(crate) fn sq_dist_weighted(a: &State, b: &State, w: &State) -> f64 {
 
 /// Shuffle the first `min(n, len)` positions of `v` uniformly (partial Fisher-Yates) and
 /// truncate to them.
-fn partial_shuffle<R: Rng + ?Sized>(v: &mut Vec<usize>, n: usize, rng: &mut R) {
+pub(crate) fn partial_shuffle<R: Rng + ?Sized>(v: &mut Vec<usize>, n: usize, rng: &mut R) {
     let len = v.len();
     let k = n.min(len);
     for i in 0..k {
@@ -949,7 +998,7 @@ mod tests {
     fn evaluated(capacity: usize, eta: f64) -> EpisodicMemory {
         EpisodicMemory::new(MemoryConfig {
             capacity,
-            selection: Selection::Evaluated { eta, scales: ONES },
+            selection: Selection::evaluated(eta, ONES),
             eval: Eval::SteeringEffort,
             seed: 0,
         })
@@ -999,7 +1048,7 @@ mod tests {
         // is applied.
         let mut m2 = EpisodicMemory::new(MemoryConfig {
             capacity: 10,
-            selection: Selection::Evaluated { eta: 1.0, scales: [2.0, 1.0, 1.0, 1.0, 1.0] },
+            selection: Selection::evaluated(1.0, [2.0, 1.0, 1.0, 1.0, 1.0]),
             eval: Eval::SteeringEffort,
             seed: 0,
         })
@@ -1161,7 +1210,7 @@ mod tests {
         let eta = 0.05;
         let mut m = EpisodicMemory::new(MemoryConfig {
             capacity: 150,
-            selection: Selection::Evaluated { eta, scales },
+            selection: Selection::evaluated(eta, scales),
             eval: Eval::SteeringEffort,
             seed: 0,
         })
@@ -1216,7 +1265,7 @@ mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let eta = [0.0, 1e-9, 1e-4, 1e-3, 0.02, 3.0][eta_pick];
             let scales: State = std::array::from_fn(|_| rng.random_range(0.05..20.0));
-            let config = MemoryConfig { capacity, selection: Selection::Evaluated { eta, scales }, eval: Eval::SteeringEffort, seed };
+            let config = MemoryConfig { capacity, selection: Selection::evaluated(eta, scales), eval: Eval::SteeringEffort, seed };
             let mut grid = EpisodicMemory::new(config).unwrap();
             let mut scan = grid.clone();
             for t in 0..4 {
@@ -1234,7 +1283,7 @@ mod tests {
         let scales = [2.0, 0.5, 10.0, 0.5, 0.5];
         let config = MemoryConfig {
             capacity: 700,
-            selection: Selection::Evaluated { eta: 0.01, scales },
+            selection: Selection::evaluated(0.01, scales),
             eval: Eval::SteeringEffort,
             seed: 0,
         };
@@ -1251,6 +1300,51 @@ mod tests {
         let (first, last) = (grid.counts_for_task(0), grid.counts_for_task(4));
         assert!(first.inserted > 0 && last.replaced > 0 && last.rejected > 0, "{first:?} {last:?}");
         assert_eq!(grid.len(), 700);
+    }
+
+    /// `memory_full = "balanced"` in an evaluated memory: once full, each task's share stays
+    /// within one entry of the others' (every task offers plenty of novel samples), the
+    /// evictions are `Balance` ones, and the log validates.
+    #[test]
+    fn evaluated_balanced_rule_keeps_tasks_level() {
+        let mut m = EpisodicMemory::new(MemoryConfig {
+            capacity: 90,
+            selection: Selection::Evaluated {
+                eta: 1e-6,
+                scales: ONES,
+                full: MemoryFull::Balanced,
+                offer: MemoryOffer { order: OfferOrder::Shuffled, quota: Some(200) },
+            },
+            eval: Eval::SteeringEffort,
+            seed: 3,
+        })
+        .unwrap();
+        for k in 0..5 {
+            let data = synthetic_task(k as u64 + 40, 500);
+            m.offer_task(k, &data);
+            let u = m.last_update().unwrap();
+            assert_eq!(u.counts.offered, 200, "the quota");
+            let counts: Vec<usize> = m.composition().iter().map(|(_, c)| *c).collect();
+            if k >= 2 {
+                assert_eq!(m.len(), 90);
+                let (lo, hi) = (counts.iter().min().unwrap(), counts.iter().max().unwrap());
+                assert!(hi - lo <= 1, "task {k}: {counts:?}");
+                assert!(
+                    u.decisions
+                        .iter()
+                        .any(|d| matches!(d, Decision::Replaced { cause: ReplaceCause::Balance, .. }))
+                );
+                assert!(
+                    !u.decisions
+                        .iter()
+                        .any(|d| matches!(d, Decision::Replaced { cause: ReplaceCause::Capacity, .. }))
+                );
+            }
+        }
+        assert_eq!(m.validate(&[500; 5], &[0, 1, 2, 3, 4], "m"), Ok(()));
+        let mut bad = m.clone();
+        bad.updates[1].decisions.pop();
+        assert_eq!(bad.validate(&[500; 5], &[0, 1, 2, 3, 4], "m").unwrap_err().0, "m.updates[1].decisions");
     }
 
     #[test]
@@ -1362,7 +1456,7 @@ mod tests {
     #[test]
     fn parallel_slices_and_custom_evaluator() {
         struct Abs;
-        impl Evaluator for Abs {
+        impl PointEval for Abs {
             fn eval(&self, _s: &State, a: f64) -> f64 {
                 a.abs()
             }
@@ -1395,7 +1489,7 @@ mod tests {
         let mk = |eta, scales| {
             EpisodicMemory::new(MemoryConfig {
                 capacity: 1,
-                selection: Selection::Evaluated { eta, scales },
+                selection: Selection::evaluated(eta, scales),
                 eval: Eval::Zero,
                 seed: 0,
             })
