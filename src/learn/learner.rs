@@ -2,24 +2,32 @@
 //!
 //! Learning a task is a job of `epochs * ceil(n_train / batch_size)` minibatch steps, advanced
 //! in bounded slices by [`Learner::advance`], so a UI can interleave it with drawing; the
-//! result does not depend on how the work was sliced. Each step (see [`super::strategy`]):
+//! result does not depend on how the work was sliced. Each step (the method's part is its
+//! [`Strategy`], one file per method in [`super::strategies`]):
 //!
-//! 1. draw the next minibatch from the task's shuffled training set (for `joint`: from every
-//!    task seen so far); for `replay` append a random memory batch;
-//! 2. g = d/dtheta of the MSE of eq. 6 on scaled data;
-//! 3. `agem`, `agem-me`: g_ref on a random memory batch; if g . g_ref < 0,
+//! 1. draw the next minibatch from the task's shuffled pool ([`Strategy::pool`]: the task's
+//!    training set; for `joint` every task seen so far);
+//! 2. the loss and the gradient to apply ([`Strategy::gradient`]): g = d/dtheta of the MSE of
+//!    eq. 6 on scaled data, for `replay` on the minibatch joined with a random memory batch;
+//!    `agem`, `agem-me`: g_ref on a random memory batch; if g . g_ref < 0,
 //!    g <- g - (g . g_ref / g_ref . g_ref) g_ref (eq. 4);
 //!    `gem`: z = argmin ||z - g||^2 s.t. z . g_t >= 0 for one gradient per memory task;
 //!    `ewc`: g <- g + lambda F (theta - theta*);
-//! 4. one Adam step.
+//! 3. one Adam step.
 //!
-//! After the last step the memory is updated with the task's training data (random subset of
-//! `memory_per_task`, or memory evaluation with eta for `agem-me`), and EWC stores its
-//! diagonal Fisher and anchor.
+//! After the last step the memory ([`Strategy::memory`]) is updated with the task's training
+//! data (random subset of `memory_per_task`, or memory evaluation with eta for `agem-me`), and
+//! then [`Strategy::after_task`] runs (EWC stores its diagonal Fisher and anchor).
+//!
+//! [`Strategy`]: super::strategies::Strategy
+//! [`Strategy::pool`]: super::strategies::Strategy::pool
+//! [`Strategy::gradient`]: super::strategies::Strategy::gradient
+//! [`Strategy::memory`]: super::strategies::Strategy::memory
+//! [`Strategy::after_task`]: super::strategies::Strategy::after_task
 //!
 //! # Divergence
 //!
-//! Before step 4 the step is checked: it *diverges* when its minibatch loss is not finite or
+//! Before step 3 the step is checked: it *diverges* when its minibatch loss is not finite or
 //! exceeds `learner.divergence_factor` (default 10^6) times the task's reference loss, or when
 //! the gradient about to be applied (after projection or penalty) has a non-finite entry. The
 //! reference loss is max(1, loss of the task's first step); before the first step it is 1 (in
@@ -39,7 +47,7 @@ use super::check::{Checked, ensure};
 use super::dataset::{Policy, Sample};
 use super::memory::{EpisodicMemory, Eval, MemoryConfig, SampleSource, Selection, State};
 use super::mlp::Workspace;
-use super::projection::{agem_project, gem_project};
+use super::strategies::{Context, EwcAnchor, MemoryKind, Pool};
 use super::strategy::Method;
 use super::tasks::Task;
 use crate::scenario::LearnerConfig;
@@ -85,11 +93,6 @@ fn all_finite_impl(v: &[f64]) -> bool {
     }
     lanes.iter().sum::<f64>() + rest == 0.0
 }
-
-/// Ridge added to GEM's dual QP for numerical safety.
-const GEM_RIDGE: f64 = 1e-6;
-/// Training samples used to estimate EWC's diagonal Fisher per task.
-const EWC_FISHER_SAMPLES: usize = 512;
 
 /// Counters of what the strategy did (deterministic; part of saves and reports).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -148,13 +151,6 @@ impl std::fmt::Display for Divergence {
     }
 }
 
-/// EWC state: summed diagonal Fisher and the parameters after the last task.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct EwcAnchor {
-    fisher: Vec<f64>,
-    anchor: Vec<f64>,
-}
-
 /// The job of learning one task.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct TrainJob {
@@ -169,15 +165,29 @@ struct TrainJob {
     first_loss: Option<f64>,
 }
 
-/// Reusable buffers (not saved).
+/// Reusable buffers (not saved); the strategies see them through their [`Context`].
 #[derive(Debug, Clone, Default)]
-struct Scratch {
-    ws: Workspace,
-    samples: Vec<Sample>,
-    inputs: Vec<f64>,
-    targets: Vec<f64>,
-    g: Vec<f64>,
-    g_ref: Vec<f64>,
+pub(crate) struct Scratch {
+    pub(crate) ws: Workspace,
+    /// The step's samples: the minibatch, then whatever a strategy appends.
+    pub(crate) samples: Vec<Sample>,
+    pub(crate) inputs: Vec<f64>,
+    pub(crate) targets: Vec<f64>,
+    /// The gradient to apply.
+    pub(crate) g: Vec<f64>,
+    /// A second gradient (A-GEM's reference, GEM's per-task ones, EWC's per-sample ones).
+    pub(crate) g_ref: Vec<f64>,
+}
+
+/// The configuration of the memory a method keeps (`None` for [`MemoryKind::None`]), seeded
+/// by `seed`: the one place a [`MemoryConfig`] is built.
+fn memory_config(kind: MemoryKind, cfg: &LearnerConfig, seed: u64) -> Option<MemoryConfig> {
+    let selection = match kind {
+        MemoryKind::None => return None,
+        MemoryKind::Random => Selection::Random { per_task: cfg.memory_per_task },
+        MemoryKind::Evaluated => Selection::Evaluated { eta: cfg.eta, scales: cfg.feature_scales },
+    };
+    Some(MemoryConfig { capacity: cfg.memory_capacity, selection, eval: Eval::SteeringEffort, seed })
 }
 
 /// One policy, its optimiser, its memory and its strategy state.
@@ -203,20 +213,9 @@ impl Learner {
     /// alone); minibatch order and memory sampling are seeded per method.
     pub fn new(method: Method, cfg: &LearnerConfig, seed: u64) -> Self {
         let policy = Policy::from_config(cfg, &mut crate::seed::rng(seed, "policy-init", 0));
-        let selection = match method {
-            Method::AgemMe => Some(Selection::Evaluated { eta: cfg.eta, scales: cfg.feature_scales }),
-            m if m.uses_memory() => Some(Selection::Random { per_task: cfg.memory_per_task }),
-            _ => None,
-        };
-        let memory = selection.map(|selection| {
-            let mc = MemoryConfig {
-                capacity: cfg.memory_capacity,
-                selection,
-                eval: Eval::SteeringEffort,
-                seed: crate::seed::derive(seed, &format!("memory:{}", method.name()), 0),
-            };
-            EpisodicMemory::new(mc).expect("learner config validated by the scenario")
-        });
+        let memory_seed = crate::seed::derive(seed, &format!("memory:{}", method.name()), 0);
+        let memory = memory_config(method.strategy().memory(), cfg, memory_seed)
+            .map(|mc| EpisodicMemory::new(mc).expect("learner config validated by the scenario"));
         let n = policy.mlp.n_params();
         Learner {
             method,
@@ -277,21 +276,27 @@ impl Learner {
                 return Err((at("memory"), format!("{what} (method `{}`)", self.method.name())));
             }
         }
-        let want_ewc = self.method == Method::Ewc && !self.offered_tasks().is_empty();
+        let want_ewc = self.method.strategy().keeps_state(self.offered_tasks().len());
         ensure(self.ewc.is_some() == want_ewc, || {
             (at("ewc"), format!("EWC state {}expected here", if want_ewc { "" } else { "not " }))
         })?;
         if let Some(e) = &self.ewc {
-            for (name, v) in [("fisher", &e.fisher), ("anchor", &e.anchor)] {
-                ensure(v.len() == n, || {
-                    (
-                        at(&format!("ewc.{name}")),
-                        format!("{} values for a network of {n} parameters", v.len()),
-                    )
-                })?;
-            }
+            e.check_against(n, &at("ewc"))?;
         }
         Ok(())
+    }
+
+    /// What of the learner the strategy's hooks see.
+    fn context(&mut self) -> Context<'_> {
+        Context {
+            cfg: &self.cfg,
+            policy: &self.policy,
+            memory: self.memory.as_ref(),
+            rng: &mut self.rng,
+            stats: &mut self.stats,
+            ewc: &mut self.ewc,
+            scratch: &mut self.scratch,
+        }
     }
 
     /// The learned tasks whose learning ended normally (not at a diverging step), in order:
@@ -318,7 +323,10 @@ impl Learner {
     /// Start learning `tasks[index]` (tasks before it, except those whose learning diverged,
     /// are available to `joint`).
     pub fn begin_task(&mut self, tasks: &[Task], index: usize) {
-        let first = if self.method == Method::Joint { 0 } else { index };
+        let first = match self.method.strategy().pool() {
+            Pool::CurrentTask => index,
+            Pool::TasksSoFar => 0,
+        };
         let diverged = |t: &Task| t.index != index && self.diverged_on(t.index);
         let mut pool: Vec<(u32, u32)> = tasks[first..=index]
             .iter()
@@ -377,73 +385,10 @@ impl Learner {
         self.stats.samples += b as u64;
     }
 
-    /// Append memory entries at `positions` to `scratch.samples`.
-    fn push_memory_samples(&mut self, positions: &[usize]) {
-        let mem = self.memory.as_ref().expect("memory method");
-        for &p in positions {
-            let e = mem.entry(p);
-            self.scratch.samples.push(Sample { state: e.state, action: e.action });
-        }
-    }
-
-    /// Loss and gradient (into `out`) of the MSE on `scratch.samples`, scaled units.
-    fn gradient_of_scratch(&mut self, out_is_ref: bool) -> f64 {
-        let sc = &mut self.scratch;
-        self.policy.scaling.pack_all(&sc.samples, &mut sc.inputs, &mut sc.targets);
-        let n = self.policy.mlp.n_params();
-        let out = if out_is_ref { &mut sc.g_ref } else { &mut sc.g };
-        out.resize(n, 0.0);
-        self.policy.mlp.loss_and_grad_with(&mut sc.ws, &sc.inputs, &sc.targets, out)
-    }
-
-    /// Loss of the first `n_first` samples of `scratch.samples`, their gradient into `g` and
-    /// the gradient of the rest into `g_ref` (bit for bit two [`Self::gradient_of_scratch`]).
-    fn gradient_pair_of_scratch(&mut self, n_first: usize) -> f64 {
-        let sc = &mut self.scratch;
-        self.policy.scaling.pack_all(&sc.samples, &mut sc.inputs, &mut sc.targets);
-        let n = self.policy.mlp.n_params();
-        sc.g.resize(n, 0.0);
-        sc.g_ref.resize(n, 0.0);
-        let mlp = &self.policy.mlp;
-        mlp.loss_and_grad_pair_with(&mut sc.ws, &sc.inputs, &sc.targets, n_first, &mut sc.g, &mut sc.g_ref).0
-    }
-
     /// One step; `Some` (and nothing applied) when it diverges.
     fn train_step(&mut self, tasks: &[Task]) -> Option<Divergence> {
         self.next_batch(tasks);
-        let mem_len = self.memory.as_ref().map_or(0, |m| m.len());
-        if self.method == Method::Replay && mem_len > 0 {
-            let pos = self.memory.as_ref().unwrap().sample_batch(self.cfg.memory_batch, &mut self.rng);
-            self.push_memory_samples(&pos);
-        }
-        let agem = matches!(self.method, Method::Agem | Method::AgemMe) && mem_len > 0;
-        let loss = if agem {
-            // g and g_ref in one pass: the task batch followed by a random memory batch.
-            let n_task = self.scratch.samples.len();
-            let pos = self.memory.as_ref().unwrap().sample_batch(self.cfg.memory_batch, &mut self.rng);
-            self.push_memory_samples(&pos);
-            let loss = self.gradient_pair_of_scratch(n_task);
-            if agem_project(&mut self.scratch.g, &self.scratch.g_ref) {
-                self.stats.projections += 1;
-            }
-            loss
-        } else {
-            self.gradient_of_scratch(false)
-        };
-        match self.method {
-            Method::Gem if mem_len > 0 => self.gem_step(),
-            Method::Ewc => {
-                if let Some(e) = &self.ewc {
-                    let theta = self.policy.mlp.params();
-                    let lambda = self.cfg.ewc_lambda;
-                    for (((g, f), a), t) in self.scratch.g.iter_mut().zip(&e.fisher).zip(&e.anchor).zip(theta)
-                    {
-                        *g += lambda * f * (t - a);
-                    }
-                }
-            }
-            _ => {}
-        }
+        let loss = self.method.strategy().gradient(&mut self.context());
         if let Some(d) = self.divergence(loss) {
             return Some(d);
         }
@@ -472,26 +417,6 @@ impl Learner {
         Some(Divergence { task: job.task, step, loss, cause })
     }
 
-    /// GEM: one gradient per memory task on `max(memory_batch / n_tasks, 8)` of its entries.
-    fn gem_step(&mut self) {
-        let mem_tasks = self.memory.as_ref().unwrap().tasks();
-        let per_task = (self.cfg.memory_batch / mem_tasks.len().max(1)).max(8);
-        let mut grads = Vec::with_capacity(mem_tasks.len());
-        for t in mem_tasks {
-            let pos = self.memory.as_ref().unwrap().sample_task_batch(t, per_task, &mut self.rng);
-            self.scratch.samples.clear();
-            self.push_memory_samples(&pos);
-            self.gradient_of_scratch(true);
-            grads.push(self.scratch.g_ref.clone());
-        }
-        if let Ok(z) = gem_project(&self.scratch.g, &grads, self.cfg.gem_margin, GEM_RIDGE) {
-            if z != self.scratch.g {
-                self.stats.projections += 1;
-            }
-            self.scratch.g = z;
-        }
-    }
-
     /// End of a task whose learning diverged: it counts as learned, nothing else changes.
     fn abandon_task(&mut self) {
         if self.job.take().is_some() {
@@ -499,49 +424,15 @@ impl Learner {
         }
     }
 
-    /// End of a task: memory update, EWC Fisher and anchor.
+    /// End of a task: memory update, then the strategy's `after_task` (EWC's Fisher, anchor).
     fn finish_task(&mut self, tasks: &[Task]) {
         let Some(job) = self.job.take() else { return };
         let task = &tasks[job.task];
         if let Some(mem) = &mut self.memory {
             mem.offer_task(task.index, task.train.samples.as_slice());
         }
-        if self.method == Method::Ewc {
-            self.accumulate_fisher(task);
-        }
+        self.method.strategy().after_task(&mut self.context(), task);
         self.learned += 1;
-    }
-
-    /// Diagonal empirical Fisher F_i = mean_n (d l_n / d theta_i)^2 over evenly spaced training
-    /// samples, l_n the squared error of sample n (scaled units); summed over tasks.
-    fn accumulate_fisher(&mut self, task: &Task) {
-        let n = self.policy.mlp.n_params();
-        let data = &task.train.samples;
-        let stride = (data.len() / EWC_FISHER_SAMPLES).max(1);
-        let mut fisher = vec![0.0; n];
-        let mut count = 0usize;
-        for s in data.iter().step_by(stride) {
-            self.scratch.samples.clear();
-            self.scratch.samples.push(*s);
-            self.gradient_of_scratch(true);
-            for (f, g) in fisher.iter_mut().zip(&self.scratch.g_ref) {
-                *f += g * g;
-            }
-            count += 1;
-        }
-        for f in &mut fisher {
-            *f /= count.max(1) as f64;
-        }
-        let anchor = self.policy.mlp.params().to_vec();
-        match &mut self.ewc {
-            Some(e) => {
-                for (a, f) in e.fisher.iter_mut().zip(&fisher) {
-                    *a += f;
-                }
-                e.anchor = anchor;
-            }
-            None => self.ewc = Some(EwcAnchor { fisher, anchor }),
-        }
     }
 }
 

@@ -17,6 +17,7 @@ pub mod real;
 pub mod relabel;
 pub mod run_comparison;
 pub mod stats;
+pub mod strategies;
 pub mod strategy;
 pub mod summary;
 pub mod task_files;

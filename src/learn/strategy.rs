@@ -1,4 +1,6 @@
-//! Continual-learning strategies, selectable by name.
+//! Continual-learning methods, selectable by name: [`Method`], what saves, scenario files and
+//! `results.json` name; what each does is its [`Strategy`], one file per method in
+//! [`super::strategies`] (which also says how to add one).
 //!
 //! | name      | paper    | update rule per minibatch step |
 //! |-----------|----------|--------------------------------|
@@ -10,6 +12,7 @@
 //! | `ewc`     |          | g + lambda F (theta - theta*) (diagonal Fisher, summed over tasks) |
 //! | `joint`   |          | g on batches drawn from all tasks seen so far (same step budget) |
 
+use super::strategies::{MemoryKind, Strategy, strategy};
 use serde::{Deserialize, Serialize};
 
 /// A continual-learning method.
@@ -36,30 +39,19 @@ impl Method {
         Method::Joint,
     ];
 
+    /// The method's strategy (the registry [`strategy`]).
+    pub fn strategy(self) -> &'static dyn Strategy {
+        strategy(self)
+    }
+
     /// The name users type (`naive`, `agem`, `agem-me`, `gem`, `replay`, `ewc`, `joint`).
     pub fn name(self) -> &'static str {
-        match self {
-            Method::Naive => "naive",
-            Method::Agem => "agem",
-            Method::AgemMe => "agem-me",
-            Method::Gem => "gem",
-            Method::Replay => "replay",
-            Method::Ewc => "ewc",
-            Method::Joint => "joint",
-        }
+        self.strategy().info().name
     }
 
     /// The paper's label where it has one.
     pub fn paper_label(self) -> &'static str {
-        match self {
-            Method::Naive => "Non-LL",
-            Method::Agem => "LL-no-ME",
-            Method::AgemMe => "LL-ME",
-            Method::Gem => "GEM",
-            Method::Replay => "Replay",
-            Method::Ewc => "EWC",
-            Method::Joint => "Joint",
-        }
+        self.strategy().info().paper_label
     }
 
     /// Parse a user-typed name.
@@ -88,7 +80,7 @@ impl Method {
 
     /// Does this method keep an episodic memory?
     pub fn uses_memory(self) -> bool {
-        matches!(self, Method::Agem | Method::AgemMe | Method::Gem | Method::Replay)
+        self.strategy().memory() != MemoryKind::None
     }
 
     /// A rough training cost relative to naive (gradient passes per step, plus the evaluated
@@ -96,12 +88,7 @@ impl Method {
     /// order in which methods start uses it (longest first, so the cores finish together);
     /// no result depends on it.
     pub fn relative_cost(self) -> u32 {
-        match self {
-            Method::Naive | Method::Joint | Method::Ewc => 2,
-            Method::Agem | Method::Replay => 4,
-            Method::AgemMe => 5,
-            Method::Gem => 8,
-        }
+        self.strategy().info().relative_cost
     }
 
     /// Positions of `methods` in the order to start them: most costly first, ties in the
