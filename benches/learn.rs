@@ -9,15 +9,15 @@ use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use lpt::learn::adam::Adam;
-use lpt::learn::coverage::CoverageIndex;
 use lpt::learn::dataset::{FeatureScaling, MiniBatch, Policy, Sample};
-use lpt::learn::experiment::Checkpoint;
 use lpt::learn::learner::Learner;
 use lpt::learn::memory::NeighbourSearch;
 use lpt::learn::mlp::{Mlp, Precision, Workspace};
 use lpt::learn::strategy::Method;
 use lpt::learn::tasks::collect_first;
 use lpt::scenario::Scenario;
+use lpt::study::coverage::CoverageIndex;
+use lpt::study::experiment::Checkpoint;
 use lpt::world::World;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -13,11 +13,11 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use lpt::episode::EpisodeMetrics;
-use lpt::learn::experiment::MethodResult;
 use lpt::learn::learner::Learner;
 use lpt::learn::strategy::Method;
 use lpt::learn::tasks::TaskStream;
 use lpt::scenario::Scenario;
+use lpt::study::experiment::MethodResult;
 use lpt::workbench::{Command, EpisodeSnapshot, MethodEvaluation, Snapshot, Workbench, save};
 use lpt::world::World;
 use std::hint::black_box;

@@ -13,6 +13,7 @@ pub mod report;
 pub mod road;
 pub mod scenario;
 pub mod seed;
+pub mod study;
 pub mod tui;
 pub mod vehicle;
 pub mod workbench;

@@ -3,11 +3,11 @@
 //! the logged runs as configured.
 
 use lpt::control::{Controller, Observation, SteerDecision};
-use lpt::learn::experiment::{results_json, run_method};
 use lpt::learn::strategy::Method;
 use lpt::learn::task_files::{read_stream, write_stream};
 use lpt::learn::tasks::{collect, episode_samples, plan, run_episode_spec};
 use lpt::scenario::{ExcitationConfig, Scenario};
+use lpt::study::experiment::{results_json, run_method};
 use lpt::world::World;
 
 /// The quick scenario with the given excitation.

@@ -1,10 +1,10 @@
 //! The continual learner end to end on `scenarios/quick.toml` (issue 3).
 
-use lpt::learn::experiment::{results_json, run_method};
 use lpt::learn::strategy::Method;
 use lpt::learn::task_files::{read_stream, write_stream};
 use lpt::learn::tasks::collect;
 use lpt::scenario::Scenario;
+use lpt::study::experiment::{results_json, run_method};
 use lpt::world::World;
 
 fn quick() -> World {

@@ -1,8 +1,8 @@
 //! The workbench: headless scripts end to end, saves (load and continue bit for bit, refusal of
 //! damaged files), slicing independence, the memory export.
 
-use lpt::learn::experiment::run_method;
 use lpt::scenario::{QUICK_TOML, Scenario};
+use lpt::study::experiment::run_method;
 use lpt::workbench::{Command, Count, Event, Workbench, WorkbenchError, save};
 use lpt::world::World;
 use std::collections::BTreeMap;

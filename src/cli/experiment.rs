@@ -4,12 +4,12 @@
 //! `lpt reproduce`.
 
 use crate::episode::EpisodeMetrics;
-use crate::learn::experiment::{MethodResult, MethodTiming, results_json, run_method_observed};
 use crate::learn::strategy::Method;
 use crate::learn::task_files::read_stream;
 use crate::learn::tasks::{TaskStream, collect};
-use crate::learn::trace::{self, ControllerTrace};
 use crate::scenario::Scenario;
+use crate::study::experiment::{MethodResult, MethodTiming, results_json, run_method_observed};
+use crate::study::trace::{self, ControllerTrace};
 use crate::workbench::save::write_atomic;
 use crate::world::World;
 use anyhow::Context;
@@ -32,7 +32,7 @@ pub struct ExperimentArgs {
     pub tasks: Option<PathBuf>,
     /// Write `trace_task_K.csv`: the evaluation episode of PP, MPC and every policy after task K
     /// (1-based, clamped to the number of tasks).
-    #[arg(long, value_name = "K", default_value_t = crate::learn::summary::LATE_TASK)]
+    #[arg(long, value_name = "K", default_value_t = crate::study::summary::LATE_TASK)]
     pub trace_task: usize,
     /// Output folder.
     #[arg(long)]

@@ -4,9 +4,9 @@
 
 use super::experiment::{Plan, Progress, draw_target, methods_of, run_experiment};
 use crate::learn::strategy::Method;
-use crate::learn::summary::{LATE_TASK, SeedInput, SeedResults, parse_timing, summarise};
-use crate::learn::trace;
 use crate::scenario::Scenario;
+use crate::study::summary::{LATE_TASK, SeedInput, SeedResults, parse_timing, summarise};
+use crate::study::trace;
 use crate::workbench::save::write_atomic;
 use crate::world::World;
 use anyhow::{Context, bail};

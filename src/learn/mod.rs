@@ -3,9 +3,7 @@
 
 pub mod adam;
 pub mod check;
-pub mod coverage;
 pub mod dataset;
-pub mod experiment;
 pub mod learner;
 pub mod memory;
 pub mod metrics;
@@ -15,11 +13,7 @@ pub mod policy_controller;
 pub mod projection;
 pub mod real;
 pub mod relabel;
-pub mod run_comparison;
-pub mod stats;
 pub mod strategies;
 pub mod strategy;
-pub mod summary;
 pub mod task_files;
 pub mod tasks;
-pub mod trace;

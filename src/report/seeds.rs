@@ -4,9 +4,9 @@
 //! on one seed (Fig. 5). Each series carries a legend entry with its method's name.
 
 use super::{COLORS, b_axes, log_range, task_label};
-use crate::learn::stats::median;
-use crate::learn::summary::SeedInput;
-use crate::learn::trace::ControllerTrace;
+use crate::study::stats::median;
+use crate::study::summary::SeedInput;
+use crate::study::trace::ControllerTrace;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -247,7 +247,7 @@ pub fn fig5(
     let s_lo = points().map(|p| p.s).fold(f64::INFINITY, f64::min);
     let s_hi = points().map(|p| p.s).fold(f64::NEG_INFINITY, f64::max);
     let (s_lo, s_hi) = if s_lo < s_hi { (s_lo, s_hi) } else { (0.0, 1.0) };
-    type Field = fn(&crate::learn::trace::TracePoint) -> f64;
+    type Field = fn(&crate::study::trace::TracePoint) -> f64;
     let fields: [(&str, Field); 3] =
         [("e_y [m]", |p| p.e_y), ("e_psi [rad]", |p| p.e_psi), ("delta_cmd [rad]", |p| p.delta_cmd)];
     for (i, ((label, f), area)) in fields.iter().zip(&panels).enumerate() {

@@ -260,8 +260,8 @@ fn degenerate_data_renders() {
 
 #[test]
 fn real_quick_scenario_after_learning_renders() {
-    use crate::learn::experiment::run_method;
     use crate::learn::strategy::Method;
+    use crate::study::experiment::run_method;
     let world = crate::world::World::new(crate::scenario::Scenario::quick()).unwrap();
     let stream = crate::learn::tasks::collect_first(&world, 3);
     let (result, learner, _) = run_method(&world, &stream.tasks, Method::AgemMe, 1, &|_| {});

@@ -3,10 +3,10 @@
 //! workbench for every frame; the render functions never see the workbench itself.
 
 use crate::episode::TraceRow;
-use crate::learn::experiment::MethodResult;
 use crate::learn::memory::EpisodicMemory;
 use crate::learn::tasks::{RunRecord, Task, TaskStream};
 use crate::road::Road;
+use crate::study::experiment::MethodResult;
 
 /// Pose of the vehicle (and its arc length along the road).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -136,7 +136,7 @@ pub struct EpisodeStates {
     /// Per control step: `[x_ref, y_ref, vx, vy, r]` (physical units, as the memory holds
     /// them) and the steering command (rad).
     pub points: Vec<([f64; 5], f64)>,
-    /// Coverage p95 ([`crate::learn::coverage`]) when a learned policy drives the episode.
+    /// Coverage p95 ([`crate::study::coverage`]) when a learned policy drives the episode.
     pub coverage: Option<f64>,
     /// A learned policy drives the episode (else a baseline).
     pub policy: bool,

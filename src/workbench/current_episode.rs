@@ -6,8 +6,8 @@ use super::{Result, Workbench, invalid};
 use crate::control::Controller;
 use crate::episode::{Episode, EpisodeSpec};
 use crate::learn::dataset::Policy;
-use crate::learn::experiment::policy_controller;
 use crate::learn::strategy::Method;
+use crate::study::experiment::policy_controller;
 
 /// The episode being driven, with its controller.
 pub(super) struct CurrentEpisode {

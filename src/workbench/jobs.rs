@@ -28,10 +28,10 @@
 use super::collect_pool::{CollectPool, CollectRun, Outcome};
 use super::{Count, Event, MethodEvaluation, Result, Workbench, invalid};
 use crate::episode::{Episode, EpisodeMetrics};
-use crate::learn::experiment::{closed_loop_record, policy_controller, push_test, test_row, validate};
 use crate::learn::metrics;
 use crate::learn::policy_controller::PolicyController;
 use crate::learn::tasks::{RunSpec, episode_samples};
+use crate::study::experiment::{closed_loop_record, policy_controller, push_test, test_row, validate};
 use std::time::Instant;
 
 /// A closed-loop test of one learner's policy in progress.

@@ -22,7 +22,7 @@
 //! refused as [`WorkbenchError::Busy`].
 //!
 //! `learn N` learns the next N tasks with every method; after each task every method is
-//! evaluated exactly as `lpt experiment` does ([`crate::learn::experiment::record`]): the b row
+//! evaluated exactly as `lpt experiment` does ([`crate::study::experiment::record`]): the b row
 //! (test MSE on every collected task) and the closed-loop test episode of the scenario with its
 //! coverage.
 //!
@@ -73,13 +73,13 @@ pub use save::{EpisodeSnapshot, Snapshot};
 pub use script::{Script, ScriptFailure};
 
 use crate::episode::{EpisodeMetrics, EpisodeSpec};
-use crate::learn::coverage::CoverageIndex;
 use crate::learn::dataset::FeatureScaling;
-use crate::learn::experiment::MethodResult;
 use crate::learn::learner::Learner;
 use crate::learn::strategy::Method;
 use crate::learn::tasks::{RunSpec, TaskStream, plan};
 use crate::scenario::Scenario;
+use crate::study::coverage::CoverageIndex;
+use crate::study::experiment::MethodResult;
 use crate::world::World;
 use current_episode::CurrentEpisode;
 use jobs::Job;

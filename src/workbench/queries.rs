@@ -6,9 +6,7 @@
 use super::jobs::{Collecting, Job, LearnPhase};
 use super::{Event, MethodEvaluation, Overlay, Workbench};
 use crate::episode::{Episode, EpisodeMetrics, TraceRow};
-use crate::learn::coverage::Coverage;
 use crate::learn::dataset::STATE_DIM;
-use crate::learn::experiment::MethodResult;
 use crate::learn::learner::Learner;
 use crate::learn::memory::EpisodicMemory;
 use crate::learn::policy_controller::observed_states;
@@ -16,6 +14,8 @@ use crate::learn::strategy::Method;
 use crate::learn::tasks::{RunRecord, RunSpec, Task};
 use crate::road::Road;
 use crate::scenario::Scenario;
+use crate::study::coverage::Coverage;
+use crate::study::experiment::MethodResult;
 use crate::world::World;
 use std::sync::Arc;
 
@@ -195,7 +195,7 @@ impl Workbench {
     pub fn episode_states(&self) -> Vec<[f64; STATE_DIM]> {
         observed_states(&self.world.road, self.world.scenario.tasks.lookahead, self.episode_trace())
     }
-    /// Coverage of the current episode (see [`crate::learn::coverage`]) against the training
+    /// Coverage of the current episode (see [`crate::study::coverage`]) against the training
     /// states of the tasks learned so far, when a learned policy drives it; `None` for a
     /// baseline, without an episode, a learned task or a step.
     pub fn episode_coverage(&self) -> Option<Coverage> {

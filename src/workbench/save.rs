@@ -46,12 +46,12 @@
 use super::event::MethodEvaluation;
 use crate::episode::{EpisodeMetrics, EpisodeSpec};
 use crate::learn::dataset::Policy;
-use crate::learn::experiment::MethodResult;
 use crate::learn::learner::Learner;
 use crate::learn::real::Precision;
 use crate::learn::strategy::Method;
 use crate::learn::tasks::TaskStream;
 use crate::scenario::Scenario;
+use crate::study::experiment::MethodResult;
 use flate2::{Compression, Decompress, FlushDecompress, Status};
 use serde::{Deserialize, Serialize};
 use std::io::Write;

@@ -82,7 +82,7 @@ impl Workbench {
     /// plan ([`TaskStream::check_against`](crate::learn::tasks::TaskStream::check_against)),
     /// no more tasks learned than collected, each learner one this workbench's could have
     /// become ([`Learner::check_restored`](crate::learn::learner::Learner::check_restored)) with
-    /// its results ([`MethodResult::check_against`](crate::learn::experiment::MethodResult::check_against)),
+    /// its results ([`MethodResult::check_against`](crate::study::experiment::MethodResult::check_against)),
     /// the selected method and controller among this scenario's, the episode's controller and
     /// policy.
     fn check_snapshot(&self, s: &Snapshot) -> Checked {

@@ -13,7 +13,7 @@
 //! be the scaled training states of the tasks learned so far (tasks 0..=k, their `train`
 //! datasets; division is per component). An episode of N control steps gives the policy's
 //! observed states `s_1 .. s_N`, each `[x_ref, y_ref, vx, vy, r]` exactly as the network is fed
-//! ([`observed_state`](super::policy_controller::observed_state)). At each step
+//! ([`observed_state`](crate::learn::policy_controller::observed_state)). At each step
 //!
 //! ```text
 //! d_t = min_{y in D_k} || s_t / sigma - y ||_2        (Euclidean, scaled state space)
@@ -49,10 +49,10 @@
 //! growing the index takes about 60 ms and a query about 1.4 us, so the 53 tests of a method
 //! (about 85k steps) add about 0.15 s of one core.
 
-use super::dataset::{Dataset, FeatureScaling, STATE_DIM};
-use super::policy_controller::observed_states;
-use super::tasks::Task;
 use crate::episode::{TraceRow, percentile};
+use crate::learn::dataset::{Dataset, FeatureScaling, STATE_DIM};
+use crate::learn::policy_controller::observed_states;
+use crate::learn::tasks::Task;
 use crate::road::Road;
 
 /// Most points in a k-d tree leaf.

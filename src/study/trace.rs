@@ -3,10 +3,10 @@
 //! (`controller,t,s,e_y,e_psi,delta_cmd`, one row per control step) and read back for plotting.
 
 use super::experiment::policy_controller;
-use super::learner::Learner;
-use super::strategy::Method;
-use super::tasks::Task;
 use crate::control::Controller;
+use crate::learn::learner::Learner;
+use crate::learn::strategy::Method;
+use crate::learn::tasks::Task;
 use crate::world::{BASELINES, World};
 use std::fmt::Write as _;
 

@@ -3,15 +3,15 @@
 //! test episode with the policy, measuring its coverage ([`super::coverage`]) against the
 //! training states of tasks 0..=k. Also the `results.json` document of `lpt experiment`.
 
-use super::check::{Checked, ensure};
 use super::coverage::CoverageIndex;
-use super::dataset::Policy;
-use super::learner::{Learner, LearnerStats};
-use super::metrics::MetricsMatrix;
-use super::policy_controller::PolicyController;
-use super::strategy::Method;
-use super::tasks::Task;
 use crate::episode::{Episode, EpisodeMetrics};
+use crate::learn::check::{Checked, ensure};
+use crate::learn::dataset::Policy;
+use crate::learn::learner::{Learner, LearnerStats};
+use crate::learn::metrics::MetricsMatrix;
+use crate::learn::policy_controller::PolicyController;
+use crate::learn::strategy::Method;
+use crate::learn::tasks::Task;
 use crate::world::World;
 use serde::{Deserialize, Serialize};
 
