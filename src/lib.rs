@@ -1,7 +1,7 @@
 //! `lpt`: a life-long path-tracking workbench.
 //!
-//! Domain modules ([`scenario`], [`road`], [`vehicle`], [`control`], [`episode`], [`learn`])
-//! know nothing of the terminal; the command-line interface lives in [`cli`], the terminal UI's
+//! Domain modules ([`scenario`], [`road`], [`vehicle`], [`control`], [`episode`], [`learn`],
+//! [`study`]) know nothing of the terminal; the command-line interface lives in [`cli`], the terminal UI's
 //! rendering, keymap and event loop in [`tui`].
 
 pub mod cli;

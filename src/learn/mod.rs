@@ -1,5 +1,9 @@
-//! The continual learner: policy network, optimiser, episodic memory, gradient projections,
-//! strategies and the paper's metrics.
+//! The continual learner, and only it: the tasks it learns from (relabelled runs, their
+//! files), the policy network and its arithmetic, the optimiser, the episodic memory, the
+//! gradient projections, the strategies (one file per method in [`strategies`], named by
+//! [`strategy::Method`]), the [`learner`] that runs them task after task, the paper's metrics
+//! and the policy as a controller. The study around the learner (the experiment protocol,
+//! `results.json`, summaries over seeds) is [`crate::study`].
 
 pub mod adam;
 pub mod check;

@@ -1,6 +1,8 @@
-//! The study around the learner: the experiment protocol and its `results.json`, coverage of
-//! the test episode by the training states, the controllers' traces, summaries over seeds and
-//! their statistics, and the comparison of two runs paired by seed.
+//! The study around the learner ([`crate::learn`]): the experiment protocol, which has every
+//! method learn the task stream and evaluates it after each task, and its `results.json`
+//! ([`experiment`]); the coverage of the test episode by the training states ([`coverage`]);
+//! the controllers' traces ([`trace`]); summaries over seeds ([`summary`]) with their
+//! statistics ([`stats`]); and the comparison of two runs paired by seed ([`run_comparison`]).
 
 pub mod coverage;
 pub mod experiment;
