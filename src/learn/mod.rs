@@ -1,11 +1,13 @@
-//! The continual learner: policy network, optimiser, episodic memory, gradient projections,
-//! strategies and the paper's metrics.
+//! The continual learner, and only it: the tasks it learns from (relabelled runs, their
+//! files), the policy network and its arithmetic, the optimiser, the episodic memory, the
+//! gradient projections, the strategies (one file per method in [`strategies`], named by
+//! [`strategy::Method`]), the [`learner`] that runs them task after task, the paper's metrics
+//! and the policy as a controller. The study around the learner (the experiment protocol,
+//! `results.json`, summaries over seeds) is [`crate::study`].
 
 pub mod adam;
 pub mod check;
-pub mod coverage;
 pub mod dataset;
-pub mod experiment;
 pub mod learner;
 pub mod memory;
 pub mod metrics;
@@ -15,10 +17,7 @@ pub mod policy_controller;
 pub mod projection;
 pub mod real;
 pub mod relabel;
-pub mod run_comparison;
-pub mod stats;
+pub mod strategies;
 pub mod strategy;
-pub mod summary;
 pub mod task_files;
 pub mod tasks;
-pub mod trace;
