@@ -130,6 +130,22 @@ fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
         .unwrap();
     assert!(m.status.success(), "{}", text(&m.stderr));
     assert!(std::fs::read_to_string(dir.join("me.log.csv")).unwrap().lines().count() > 1000);
+    // Its diagnostics after each of the four tests: sizes that follow the memory, histograms
+    // that sum to one.
+    let diag: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("me.diagnostics.json")).unwrap()).unwrap();
+    let diag = diag.as_array().unwrap();
+    assert_eq!(diag.len(), 4);
+    let last = &diag[3];
+    assert_eq!(
+        last["size"].as_u64().unwrap() as usize,
+        std::fs::read_to_string(dir.join("me.csv")).unwrap().lines().count() - 1
+    );
+    for h in ["histogram", "data_histogram"] {
+        let sum: f64 = last[h].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).sum();
+        assert!((sum - 1.0).abs() < 1e-9, "{h}: {sum}");
+    }
+    assert!(text(&m.stdout).contains("diagnostics of 4 tests"), "{}", text(&m.stdout));
     let none = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
         .args(["memory", "saves/straight.json", "--csv", "n.csv"])
         .current_dir(&dir)

@@ -89,7 +89,7 @@ pub enum Command {
 pub enum ScenarioAction {
     /// Validate a scenario file and print a summary.
     Check {
-        /// Scenario file (or the built-in name `paper` / `paper-strict` / `quick`).
+        /// Scenario file (or the built-in name `paper` / `paper-strict` / `paper-highest-eval` / `quick`).
         file: String,
     },
 }
@@ -184,7 +184,7 @@ pub fn load_world(name: Option<&str>) -> anyhow::Result<crate::world::World> {
 /// The `--scenario F` and `--seed N` options every simulating subcommand takes.
 #[derive(clap::Args, Debug, Default)]
 pub struct ScenarioChoice {
-    /// Scenario file (or built-in `paper` / `paper-strict` / `quick`); default: `paper`.
+    /// Scenario file (or built-in `paper` / `paper-strict` / `paper-highest-eval` / `quick`); default: `paper`.
     #[arg(long)]
     pub scenario: Option<String>,
     /// Override the scenario's seed.

@@ -36,20 +36,24 @@
 //!     entries are evicted in favour of the winner (listed in `collapsed`).
 //!   - eq. 11: `EVAL(s, a) = ||a||_2^2` ([`Eval::SteeringEffort`], minimal steering effort).
 //!
-//!   Rules where the paper is silent: ties in EVAL keep the incumbent (the new sample must be
-//!   *strictly* better to win; among old entries the oldest, lowest id, wins). A novel sample
-//!   that arrives when the memory is full replaces the entry with the highest EVAL (ties: the
-//!   oldest) if its own EVAL is strictly lower ([`ReplaceCause::Capacity`]); otherwise it is
-//!   rejected ([`RejectReason::Full`]). A consequence of these rules: any two entries inserted
-//!   by evaluated updates are always more than `eta` apart.
+//!   Rules where the paper is silent, each a setting of [`Selection::Evaluated`]: ties in EVAL
+//!   keep the incumbent (the new sample must be *strictly* better to win; among old entries
+//!   the oldest, lowest id, wins). Which samples of a task are offered and in what order is
+//!   [`MemoryOffer`] ([`offer`]: the data order by default, or shuffled, optionally a quota). What
+//!   a novel sample does when the memory is full is [`MemoryFull`] ([`full`]: evict the
+//!   highest-EVAL entry, keep tasks balanced, or keep the memory spread over the state space).
+//!   EVAL is [`Eval`] ([`eval`]). A consequence of eq. 8-10: any two entries inserted by
+//!   evaluated updates are always more than `eta` apart. [`diagnostics`] compares what a memory
+//!   holds with its data.
 //!
 //! Every offered sample gets exactly one [`Decision`]; an [`Update`] groups the decisions of one
 //! task with its [`Counts`], so `inserted + replaced + rejected == offered`. Samples with a
 //! non-finite state or action are rejected ([`RejectReason::NonFinite`]).
 //!
 //! EVAL is pluggable: [`Eval`] is the serialisable choice stored in the configuration, and any
-//! [`Evaluator`] can be passed to [`EpisodicMemory::offer_task_with`] (entries keep the score they
-//! were given when they entered; mixing evaluators in one memory is the caller's decision).
+//! [`Evaluator`] (it scores a whole task's samples at once) can be passed to
+//! [`EpisodicMemory::offer_task_with`] (entries keep the score they were given when they
+//! entered; mixing evaluators in one memory is the caller's decision).
 //!
 //! Cost of an evaluated update: finding the similar entries of each offered sample is one
 //! linear scan of the memory ([`NeighbourSearch::Scan`], O(samples x entries), about 4 million
