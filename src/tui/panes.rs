@@ -472,7 +472,8 @@ fn memory_diagnostics_text(d: Option<&MemoryDiagnostics>, theme: Theme) -> Vec<L
             Some(hi) => format!("<{hi}"),
             None => format!(">={}", edges[b]),
         };
-        let bar = "#".repeat((m * 10.0).round() as usize);
+        // A save's numbers may be anything: the bar stays within 0-10 characters.
+        let bar = "#".repeat((m.clamp(0.0, 1.0) * 10.0).round() as usize);
         lines.push(Line::from(format!("{label:<7}{:>6.0}%{:>5.0}% {bar}", m * 100.0, x * 100.0)));
     }
     let ks = d.action_ks_low.map_or("-".to_string(), |k| format!("{k:.2}"));
