@@ -14,27 +14,7 @@ seeds=${2:-101,102,103,104,105,106,107,108,109,110}
 lpt=${LPT:-target/release/lpt}
 here=$(cd "$(dirname "$0")/.." && pwd)
 
-validation='
-[[evaluation.validation]]
-section = "S2"
-speed = 11.25
-profile = "sine:1:50"
-
-[[evaluation.validation]]
-section = "S3"
-speed = 8.25
-profile = "sine:1:50"
-
-[[evaluation.validation]]
-section = "S3"
-speed = 12.75
-profile = "ramp:-1.5"
-
-[[evaluation.validation]]
-section = "S2"
-speed = 5.25
-profile = "constant"
-'
+validation=$(cat "$here/scripts/validation_drives.toml")
 
 # name | methods | memory_full | memory_offer | memory_eval
 candidates=(

@@ -15,27 +15,7 @@ seeds=${*:-101 102 103}
 lpt=${LPT:-target/release/lpt}
 here=$(cd "$(dirname "$0")/.." && pwd)
 
-validation='
-[[evaluation.validation]]
-section = "S2"
-speed = 11.25
-profile = "sine:1:50"
-
-[[evaluation.validation]]
-section = "S3"
-speed = 8.25
-profile = "sine:1:50"
-
-[[evaluation.validation]]
-section = "S3"
-speed = 12.75
-profile = "ramp:-1.5"
-
-[[evaluation.validation]]
-section = "S2"
-speed = 5.25
-profile = "constant"
-'
+validation=$(cat "$here/scripts/validation_drives.toml")
 
 # name | initial_offset | [tasks.excitation] body
 settings=(
