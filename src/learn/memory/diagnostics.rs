@@ -241,10 +241,7 @@ pub fn diagnose(view: &MemoryView, data: &[(usize, &dyn SampleSource)]) -> Memor
     let (label_bias, label_shrink) =
         if view.eta > 0.0 && !entries.is_empty() { label_bias(view, data, &w) } else { (None, None) };
 
-    let mut per_task = std::collections::BTreeMap::new();
-    for e in entries {
-        *per_task.entry(e.task).or_insert(0usize) += 1;
-    }
+    let per_task = super::task_counts(entries);
     MemoryDiagnostics {
         size: entries.len(),
         capacity: view.capacity,

@@ -681,11 +681,7 @@ impl EpisodicMemory {
     }
 
     fn task_counts(&self) -> BTreeMap<usize, usize> {
-        let mut m = BTreeMap::new();
-        for e in &self.entries {
-            *m.entry(e.task).or_insert(0) += 1;
-        }
-        m
+        task_counts(&self.entries)
     }
 
     fn make_entry(&mut self, task: usize, sample: usize, state: State, action: f64, eval: f64) -> Entry {
@@ -960,6 +956,15 @@ struct Indexes {
 
 /// Up to this many evictions at once are done by [`Vec::remove`], more by one pass.
 const FEW_REMOVALS: usize = 4;
+
+/// Entries per task, ascending by task.
+pub(crate) fn task_counts(entries: &[Entry]) -> BTreeMap<usize, usize> {
+    let mut m = BTreeMap::new();
+    for e in entries {
+        *m.entry(e.task).or_insert(0) += 1;
+    }
+    m
+}
 
 pub(crate) fn finite(state: &State, action: f64) -> bool {
     action.is_finite() && state.iter().all(|x| x.is_finite())

@@ -55,11 +55,7 @@ pub struct FullContext<'a> {
 impl FullContext<'_> {
     /// Entries per task, ascending by task.
     pub fn task_counts(&self) -> BTreeMap<usize, usize> {
-        let mut m = BTreeMap::new();
-        for e in self.entries {
-            *m.entry(e.task).or_insert(0) += 1;
-        }
-        m
+        super::task_counts(self.entries)
     }
 }
 
