@@ -30,12 +30,43 @@ pub const QUICK_TOML: &str = include_str!("../scenarios/quick.toml");
 pub const HIGHEST_EVAL_RULES: &str =
     "memory_full = \"highest-eval\"\nmemory_offer = \"stream\"\nmemory_eval = \"steering-effort\"\n";
 
-/// The built-in `paper-highest-eval`: `paper` with the evaluated memory's rules of every result
-/// before issue 16 ([`HIGHEST_EVAL_RULES`]), so that verdict stays reproducible. `[learner]`
-/// is the last table of `paper.toml`, so the keys appended land in it.
-pub fn paper_highest_eval_toml() -> String {
-    let body = PAPER_TOML.replacen("name = \"paper\"", "name = \"paper-highest-eval\"", 1);
-    format!("{body}{HIGHEST_EVAL_RULES}")
+/// The names of the built-in scenarios, in [`built_in`]'s order.
+pub const BUILT_IN_NAMES: [&str; 5] =
+    ["paper", "paper-strict", "paper-highest-eval", "paper-strict-highest-eval", "quick"];
+
+/// A built-in scenario by name: its TOML and where it comes from (for error messages).
+/// `paper-highest-eval` and `paper-strict-highest-eval` are `paper` and `paper-strict` with the
+/// evaluated memory's rules of every result before issue 16 ([`HIGHEST_EVAL_RULES`]), so that
+/// verdict stays reproducible.
+pub fn built_in(name: &str) -> Option<(std::borrow::Cow<'static, str>, &'static str)> {
+    Some(match name {
+        "paper" => (PAPER_TOML.into(), "scenarios/paper.toml (built in)"),
+        "paper-strict" => (PAPER_STRICT_TOML.into(), "scenarios/paper-strict.toml (built in)"),
+        "quick" => (QUICK_TOML.into(), "scenarios/quick.toml (built in)"),
+        "paper-highest-eval" => (
+            with_highest_eval_rules(PAPER_TOML, "paper", name).into(),
+            "scenarios/paper.toml + the memory rules before issue 16 (built in)",
+        ),
+        "paper-strict-highest-eval" => (
+            with_highest_eval_rules(PAPER_STRICT_TOML, "paper-strict", name).into(),
+            "scenarios/paper-strict.toml + the memory rules before issue 16 (built in)",
+        ),
+        _ => return None,
+    })
+}
+
+/// `toml` (a scenario named `name`) renamed `new_name`, with its evaluated-memory rules
+/// replaced by [`HIGHEST_EVAL_RULES`]. `[learner]` must be its last table (as in every shipped
+/// scenario), so the keys appended land in it.
+pub fn with_highest_eval_rules(toml: &str, name: &str, new_name: &str) -> String {
+    let renamed = toml.replacen(&format!("name = \"{name}\""), &format!("name = \"{new_name}\""), 1);
+    let is_rule = |line: &str| {
+        let key = line.split('=').next().unwrap_or("").trim();
+        matches!(key, "memory_full" | "memory_offer" | "memory_eval")
+    };
+    let mut out: String = renamed.lines().filter(|l| !is_rule(l)).flat_map(|l| [l, "\n"]).collect();
+    out.push_str(HIGHEST_EVAL_RULES);
+    out
 }
 
 /// Reference speeds a scenario or a script may ask for, m/s (inclusive bounds): slow enough
@@ -339,22 +370,24 @@ pub struct LearnerConfig {
     pub eta: f64,
     /// The evaluated memory (`agem-me`): what a novel sample does when the memory is full,
     /// `"highest-eval"`, `"balanced"` or `"coverage"` ([`crate::learn::memory::full`]).
-    /// Optional; not serialised at `highest-eval`, the rule before the setting existed.
-    #[serde(default, skip_serializing_if = "is_default")]
+    /// Optional, default [`DEFAULT_MEMORY_FULL`] (chosen by validation, README "The evaluated
+    /// memory's rules"); always serialised, so results of different rules never share a
+    /// scenario hash.
+    #[serde(default = "default_memory_full")]
     pub memory_full: MemoryFull,
     /// The evaluated memory: the order a task's samples are offered in, `"stream"` (data
-    /// order) or `"shuffled"` (seeded) ([`crate::learn::memory::offer`]). Optional; not
-    /// serialised at `stream`.
-    #[serde(default, skip_serializing_if = "is_default")]
+    /// order) or `"shuffled"` (seeded) ([`crate::learn::memory::offer`]). Optional, default
+    /// [`DEFAULT_MEMORY_OFFER`]; always serialised.
+    #[serde(default = "default_memory_offer")]
     pub memory_offer: OfferOrder,
     /// The evaluated memory: at most this many samples of a task are offered (a seeded
     /// subset); absent: all of them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub memory_offer_quota: Option<usize>,
     /// The evaluated memory's EVAL of eq. 9: `"steering-effort"` (eq. 11, a^2), `"zero"` or
-    /// `"label-deviation"` ([`crate::learn::memory::eval`]). Optional; not serialised at
-    /// `steering-effort`.
-    #[serde(default, skip_serializing_if = "is_default")]
+    /// `"label-deviation"` ([`crate::learn::memory::eval`]). Optional, default
+    /// [`DEFAULT_MEMORY_EVAL`]; always serialised.
+    #[serde(default = "default_memory_eval")]
     pub memory_eval: Eval,
     /// EWC penalty weight lambda.
     pub ewc_lambda: f64,
@@ -388,10 +421,25 @@ pub const DEFAULT_DIVERGENCE_FACTOR: f64 = 1e6;
 /// The default `learner.precision`.
 pub const DEFAULT_PRECISION: Precision = Precision::F32;
 
-/// `v` is its type's default (the settings that are not serialised at their default keep the
-/// scenario hash of scenarios written before them).
-fn is_default<T: Default + PartialEq>(v: &T) -> bool {
-    *v == T::default()
+/// The default `learner.memory_full`, chosen by the pre-registered validation of issue 16
+/// (`benches/results/memory-rules/`). The types' own `Default` is the rule before issue 16,
+/// what a save written before the setting existed holds.
+pub const DEFAULT_MEMORY_FULL: MemoryFull = MemoryFull::Coverage;
+/// The default `learner.memory_offer` (validated with [`DEFAULT_MEMORY_FULL`]).
+pub const DEFAULT_MEMORY_OFFER: OfferOrder = OfferOrder::Shuffled;
+/// The default `learner.memory_eval` (validated with [`DEFAULT_MEMORY_FULL`]).
+pub const DEFAULT_MEMORY_EVAL: Eval = Eval::LabelDeviation;
+
+fn default_memory_full() -> MemoryFull {
+    DEFAULT_MEMORY_FULL
+}
+
+fn default_memory_offer() -> OfferOrder {
+    DEFAULT_MEMORY_OFFER
+}
+
+fn default_memory_eval() -> Eval {
+    DEFAULT_MEMORY_EVAL
 }
 
 fn default_precision() -> Precision {
@@ -909,45 +957,62 @@ mod tests {
 
     /// An element of an inline array is located at its first character, across lines,
     /// nested arrays, comments and strings with commas.
-    /// The built-in `paper-highest-eval` is `paper` but for its name and the evaluated
-    /// memory's rules before issue 16; a bad value of each new setting is refused by name.
+    /// The built-in `paper-highest-eval` (and its strict twin) is `paper` but for its name and
+    /// the evaluated memory's rules before issue 16; `paper` states the defaults; a scenario
+    /// without the keys gets the defaults; a bad value of each setting is refused by name.
     #[test]
     fn paper_highest_eval_and_the_memory_settings() {
-        let old = Scenario::from_toml_str(&paper_highest_eval_toml(), "p.toml").unwrap();
-        assert_eq!(old.name, "paper-highest-eval");
-        let l = &old.learner;
+        for (base, old_name) in
+            [("paper", "paper-highest-eval"), ("paper-strict", "paper-strict-highest-eval")]
+        {
+            let (toml, _) = built_in(old_name).unwrap();
+            let old = Scenario::from_toml_str(&toml, "p.toml").unwrap();
+            assert_eq!(old.name, old_name);
+            let l = &old.learner;
+            assert_eq!(
+                (l.memory_full, l.memory_offer, l.memory_eval),
+                (MemoryFull::HighestEval, OfferOrder::Stream, Eval::SteeringEffort)
+            );
+            assert_eq!(l.memory_offer_quota, None);
+            let new = Scenario::from_toml_str(&built_in(base).unwrap().0, "p.toml").unwrap();
+            assert_eq!(
+                (new.learner.memory_full, new.learner.memory_offer, new.learner.memory_eval),
+                (DEFAULT_MEMORY_FULL, DEFAULT_MEMORY_OFFER, DEFAULT_MEMORY_EVAL)
+            );
+            assert_eq!(
+                LearnerConfig {
+                    memory_full: new.learner.memory_full,
+                    memory_offer: new.learner.memory_offer,
+                    memory_eval: new.learner.memory_eval,
+                    ..l.clone()
+                },
+                new.learner
+            );
+            assert_eq!(Scenario { name: new.name.clone(), learner: new.learner.clone(), ..old }, new);
+        }
         assert_eq!(
-            (l.memory_full, l.memory_offer, l.memory_eval),
-            (MemoryFull::HighestEval, OfferOrder::Stream, Eval::SteeringEffort)
+            (DEFAULT_MEMORY_FULL, DEFAULT_MEMORY_OFFER, DEFAULT_MEMORY_EVAL),
+            (MemoryFull::Coverage, OfferOrder::Shuffled, Eval::LabelDeviation)
         );
-        assert_eq!(l.memory_offer_quota, None);
-        let paper = Scenario::paper();
-        assert_eq!(
-            LearnerConfig {
-                memory_full: paper.learner.memory_full,
-                memory_offer: paper.learner.memory_offer,
-                memory_eval: paper.learner.memory_eval,
-                ..l.clone()
-            },
-            paper.learner
-        );
+        // Without the keys: the defaults.
+        let bare = with_highest_eval_rules(PAPER_TOML, "paper", "bare").replace(HIGHEST_EVAL_RULES, "");
+        assert!(!bare.contains("memory_full") && !bare.contains("memory_eval"));
+        let s = Scenario::from_toml_str(&bare, "p.toml").unwrap();
+        assert_eq!(Scenario::paper().learner, s.learner);
+        let no_rules = with_highest_eval_rules(PAPER_TOML, "paper", "paper").replace(HIGHEST_EVAL_RULES, "");
         for (key, bad) in [
             ("memory_full", "\"newest\""),
             ("memory_offer", "\"random\""),
             ("memory_eval", "\"a4\""),
             ("memory_offer_quota", "0"),
         ] {
-            let text = PAPER_TOML.replacen("[learner]\n", &format!("[learner]\n{key} = {bad}\n"), 1);
+            let text = format!("{no_rules}{key} = {bad}\n");
             let e = Scenario::from_toml_str(&text, "p.toml").unwrap_err().to_string();
             assert!(e.contains(&format!("learner.{key}")), "{key}: {e}");
         }
-        let text = PAPER_TOML.replacen(
-            "[learner]\n",
-            "[learner]\nmemory_offer_quota = 300\nmemory_full = \"coverage\"\n",
-            1,
-        );
+        let text = format!("{no_rules}memory_offer_quota = 300\nmemory_full = \"balanced\"\n");
         let s = Scenario::from_toml_str(&text, "p.toml").unwrap();
-        assert_eq!((s.learner.memory_offer_quota, s.learner.memory_full), (Some(300), MemoryFull::Coverage));
+        assert_eq!((s.learner.memory_offer_quota, s.learner.memory_full), (Some(300), MemoryFull::Balanced));
     }
 
     #[test]

@@ -126,6 +126,10 @@ fn malformed_scenarios_exit_nonzero_with_line_and_field() {
 fn missing_file_is_a_clean_error() {
     let out = lpt(&["scenario", "check", "/nonexistent/x.toml"]);
     assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/x.toml") && err.contains("cannot read"), "{err}");
+    let out = lpt(&["scenario", "check", "nonexistent"]);
+    assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no such scenario file"));
 }
 
@@ -241,4 +245,56 @@ fn a_full_stdout_is_an_error_not_a_panic() {
         assert!(stderr.contains("error: cannot write to standard output"), "{args:?}: {stderr}");
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
+}
+
+/// Run `lpt` in `dir`.
+fn lpt_in(dir: &std::path::Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lpt")).current_dir(dir).args(args).output().expect("run lpt")
+}
+
+/// A folder named like a built-in scenario does not shadow it; a name with `/` or `.toml`
+/// is a path (and a missing one says so).
+#[test]
+fn a_folder_never_shadows_a_built_in_scenario() {
+    let dir = tmp("shadow");
+    std::fs::create_dir_all(dir.join("quick")).unwrap();
+    let out = lpt_in(&dir, &["scenario", "check", "quick"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = lpt_in(&dir, &["scenario", "check", "./quick"]);
+    assert_eq!(out.status.code(), Some(1));
+    let out = lpt_in(&dir, &["scenario", "check", "nothere.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nothere.toml"));
+}
+
+/// `lpt run --json` reports a failed `assert` as a JSON event (and stderr), exit 1; a save
+/// into a folder that does not exist is refused by name; `lpt tui --load` of a save of
+/// another scenario than `--scenario` is refused before any terminal is needed.
+#[test]
+fn failures_are_events_and_saves_name_their_folder() {
+    let dir = tmp("json-assert");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("a.lpt"), "assert learned == 1\n").unwrap();
+    let out = lpt_in(&dir, &["run", "--scenario", "quick", "--json", "a.lpt"]);
+    assert_eq!(out.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(last["event"], "failed", "{stdout}");
+    assert!(last["message"].as_str().unwrap().starts_with("a.lpt:1: "), "{last}");
+    std::fs::write(dir.join("s.lpt"), "save no/such/dir/x\n").unwrap();
+    let out = lpt_in(&dir, &["run", "--scenario", "quick", "s.lpt"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the folder no/such/dir does not exist"));
+    assert!(!dir.join("no").exists());
+    std::fs::write(dir.join("ok.lpt"), "save q\n").unwrap();
+    let out = lpt_in(&dir, &["run", "--scenario", "quick", "ok.lpt"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(dir.join("saves/q.lptsave").is_file(), "bare names go to saves/NAME.lptsave");
+    let out = lpt_in(&dir, &["tui", "--scenario", "paper", "--load", "q"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("holds scenario `quick`") && err.contains("--scenario"), "{err}");
+    // The same scenario passes the check (and then needs a terminal).
+    let out = lpt_in(&dir, &["tui", "--scenario", "quick", "--load", "q"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("needs a terminal"));
 }

@@ -51,7 +51,8 @@ fn assert_contains(golden: &serde_json::Value, new: &serde_json::Value, path: &s
 
 /// `tests/golden/quick_strict_results.json` is `lpt experiment --scenario quick` written by the
 /// build before excitation existed (commit 159340f). With excitation off, clarabel solving
-/// every MPC step and f64 passes (as then), every number is the same.
+/// every MPC step, f64 passes and the evaluated memory's old rules (as then), every number is
+/// the same.
 #[test]
 fn excitation_off_reproduces_the_earlier_results_bit_for_bit() {
     let mut s = Scenario::quick();
@@ -59,6 +60,10 @@ fn excitation_off_reproduces_the_earlier_results_bit_for_bit() {
     // learner.precision (every pass in f64).
     s.mpc.closed_form_shortcut = false;
     s.learner.precision = lpt::learn::real::Precision::F64;
+    // And the evaluated memory's rules before issue 16.
+    s.learner.memory_full = lpt::learn::memory::MemoryFull::HighestEval;
+    s.learner.memory_offer = lpt::learn::memory::OfferOrder::Stream;
+    s.learner.memory_eval = lpt::learn::memory::Eval::SteeringEffort;
     let w = World::new(s).unwrap();
     let stream = collect(&w, true);
     let results: Vec<_> = [Method::Naive, Method::Agem, Method::AgemMe]

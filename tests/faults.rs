@@ -263,7 +263,10 @@ fn the_tui_draws_nan_metrics_and_traces() {
     let draw = |vm: &ViewModel| {
         for (w, h) in [(80, 24), (160, 48)] {
             let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
-            t.draw(|f| render(f, f.area(), vm, &UiState::default())).unwrap();
+            t.draw(|f| {
+                render(f, f.area(), vm, &UiState::default());
+            })
+            .unwrap();
             let text = lpt::tui::render::buffer_text(t.backend().buffer());
             assert!(text.contains("Tasks") && text.contains("Trace"), "{text}");
         }

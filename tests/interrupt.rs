@@ -54,8 +54,8 @@ fn ctrl_c_stops_the_collection_after_a_run_and_exits_130() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(saves, ["before.json"]);
-    let before = Workbench::load_file(&dir.join("saves/before.json")).unwrap();
+    assert_eq!(saves, ["before.lptsave"]);
+    let before = Workbench::load_file(&dir.join("saves/before.lptsave")).unwrap();
     assert!(before.runs().is_empty());
     let _ = std::fs::remove_dir_all(&dir);
 }

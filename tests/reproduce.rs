@@ -340,7 +340,11 @@ fn compare_pairs_two_runs_by_seed() {
     assert_ne!(doc["a"]["scenario_hash"], doc["b"]["scenario_hash"], "the precision is in the hash");
     assert_eq!(doc["seeds"], serde_json::json!([1, 2]));
     let metrics = doc["metrics"].as_array().unwrap();
-    assert_eq!(metrics.len(), 3 * 6, "three methods, six metrics (no validation drives in quick)");
+    assert_eq!(
+        metrics.len(),
+        3 * 6 + 2 * 3,
+        "three methods, six metrics (no validation drives in quick), three memory metrics for the two memory methods"
+    );
     let mut differing = 0;
     for m in metrics {
         let (method, metric) = (m["method"].as_str().unwrap(), m["metric"].as_str().unwrap());
@@ -348,6 +352,8 @@ fn compare_pairs_two_runs_by_seed() {
             let v = &s["per_method"][method];
             let v = if metric == "completion_rate_after_20" {
                 &v["completion_after_20"]["rate"]
+            } else if let Some(m) = metric.strip_prefix("memory_") {
+                &v["memory_after_last_task"][m]
             } else {
                 &v[metric]
             };
@@ -369,7 +375,7 @@ fn compare_pairs_two_runs_by_seed() {
     let itself = String::from_utf8(ok(&["compare", s(shared), s(shared)]).stdout).unwrap();
     let rows: Vec<&str> =
         itself.lines().filter(|l| l.starts_with("| naive") || l.starts_with("| agem")).collect();
-    assert_eq!(rows.len(), 18, "{itself}");
+    assert_eq!(rows.len(), 24, "{itself}");
     assert!(rows.iter().all(|r| r.ends_with("| 0 | - |")), "{itself}");
 
     let (only_1, only_2) = (tmp("compare-1"), tmp("compare-2"));

@@ -70,7 +70,7 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 #[test]
 fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
     let dir = tmpdir("e2e");
-    // The shipped script: collect, learn, evaluate, assert, save (to saves/quick.json).
+    // The shipped script: collect, learn, evaluate, assert, save (to saves/quick.lptsave).
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
         .args(["run", "--scenario", QUICK, QUICK_SCRIPT])
         .current_dir(&dir)
@@ -81,7 +81,7 @@ fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
     let evaluate: Vec<&str> = stdout.lines().filter(|l| l.starts_with("evaluate")).collect();
     assert_eq!(evaluate.len(), 1, "{stdout}");
     assert!(evaluate[0].contains("agem-me B="), "{}", evaluate[0]);
-    assert!(dir.join("saves/quick.json").is_file());
+    assert!(dir.join("saves/quick.lptsave").is_file());
 
     // Interrupted: stop after two tasks, save; load in a new process and finish.
     let a = lpt_run(&dir, "collect all\nlearn 2\nsave mid\n", &[]);
@@ -95,8 +95,8 @@ fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
     // Uninterrupted.
     let c = lpt_run(&dir, "collect all\nlearn 2\nlearn all\nevaluate\nsave straight\n", &[]);
     assert!(c.status.success(), "{}", text(&c.stderr));
-    let resumed = std::fs::read(dir.join("saves/resumed.json")).unwrap();
-    let straight = std::fs::read(dir.join("saves/straight.json")).unwrap();
+    let resumed = std::fs::read(dir.join("saves/resumed.lptsave")).unwrap();
+    let straight = std::fs::read(dir.join("saves/straight.lptsave")).unwrap();
     assert!(resumed == straight, "load-and-continue differs from the uninterrupted run");
     // The evaluate lines agree too.
     let ev = |o: &Output| {
@@ -107,7 +107,7 @@ fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
     // `lpt memory` on the save.
     let csv = dir.join("mem.csv");
     let m = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
-        .args(["memory", "saves/straight.json", "--method", "agem", "--csv", csv.to_str().unwrap()])
+        .args(["memory", "saves/straight.lptsave", "--method", "agem", "--csv", csv.to_str().unwrap()])
         .current_dir(&dir)
         .output()
         .unwrap();
@@ -124,7 +124,7 @@ fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
     assert!(rows.iter().all(|r| r.split(',').count() == 13 && r.contains(",inserted,")), "{}", rows[0]);
     // agem-me (the save's selected method is the first, naive, which has no memory).
     let m = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
-        .args(["memory", "saves/straight.json", "--method", "agem-me", "--csv", "me.csv"])
+        .args(["memory", "saves/straight.lptsave", "--method", "agem-me", "--csv", "me.csv"])
         .current_dir(&dir)
         .output()
         .unwrap();
@@ -147,7 +147,7 @@ fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
     }
     assert!(text(&m.stdout).contains("diagnostics of 4 tests"), "{}", text(&m.stdout));
     let none = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
-        .args(["memory", "saves/straight.json", "--csv", "n.csv"])
+        .args(["memory", "saves/straight.lptsave", "--csv", "n.csv"])
         .current_dir(&dir)
         .output()
         .unwrap();
@@ -243,9 +243,9 @@ fn damaged_saves_are_refused_and_nothing_changes() {
     let mut flipped = bytes.clone();
     let mid = nl + 1 + payload.len() / 2;
     flipped[mid] ^= 0x01;
-    let header_v4 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 3 ", " 4 ", 1);
-    let mut v4 = header_v4.into_bytes();
-    v4.extend_from_slice(&bytes[nl..]);
+    let header_v5 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 4 ", " 5 ", 1);
+    let mut v5 = header_v5.into_bytes();
+    v5.extend_from_slice(&bytes[nl..]);
     // A save as lpt wrote it before compact saves: version 1, a JSON payload.
     let json = br#"{"scenario":{},"learned":1}"#;
     let mut v1 = format!("lpt-workbench-save 1 {} {:016x}\n", json.len(), save::fnv1a64(json)).into_bytes();
@@ -260,7 +260,7 @@ fn damaged_saves_are_refused_and_nothing_changes() {
         ("cut-header.json", bytes[..10].to_vec(), "not an lpt workbench save"),
         ("empty.json", Vec::new(), "empty file"),
         ("flipped.json", flipped, "checksum"),
-        ("v4.json", v4, "version 4 is not supported"),
+        ("v5.json", v5, "version 5 is not supported"),
         ("v1.json", v1, "a version-1 save, written by an older lpt"),
         ("lying.json", save::to_bytes(&lying).unwrap(), "inconsistent"),
         ("cut-stream.json", cut, "truncated compressed payload"),
@@ -346,7 +346,7 @@ fn script_errors_exit_non_zero_with_the_line_number() {
 
     let out = lpt_run(&dir, "load missing\n", &[]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(text(&out.stderr).contains(".lpt:1: load refused: saves/missing.json: cannot read"));
+    assert!(text(&out.stderr).contains(".lpt:1: load refused: saves/missing.lptsave: cannot read"));
 }
 
 #[test]
@@ -378,7 +378,7 @@ fn paper_script_holds() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", text(&out.stderr));
-    assert!(dir.join("saves/paper.json").is_file());
+    assert!(dir.join("saves/paper.lptsave").is_file());
 }
 
 /// Drive the commands of `lines` to idle with `advance(budget)` slices.

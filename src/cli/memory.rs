@@ -22,7 +22,7 @@ pub struct MemoryArgs {
 }
 
 pub fn run(a: MemoryArgs) -> anyhow::Result<()> {
-    let path = save::resolve(&a.save);
+    let path = save::resolve_for_load(&a.save);
     // Loaded as `load` does, so an inconsistent save is refused here too.
     let wb = Workbench::load_file(&path).map_err(anyhow::Error::msg)?;
     let method = match &a.method {

@@ -42,7 +42,7 @@ mod sim;
 pub mod track;
 mod tui;
 
-use crate::scenario::{PAPER_STRICT_TOML, PAPER_TOML, QUICK_TOML, Scenario};
+use crate::scenario::Scenario;
 use clap::{Parser, Subcommand};
 use std::path::Path;
 
@@ -89,7 +89,7 @@ pub enum Command {
 pub enum ScenarioAction {
     /// Validate a scenario file and print a summary.
     Check {
-        /// Scenario file (or the built-in name `paper` / `paper-strict` / `paper-highest-eval` / `quick`).
+        /// Scenario file (or a built-in name: `paper`, `paper-strict`, `paper-highest-eval`, `paper-strict-highest-eval`, `quick`).
         file: String,
     },
 }
@@ -153,25 +153,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 /// Load a scenario: a file path, or the built-in names `paper` (the default), `paper-strict`,
-/// `paper-highest-eval` (`paper` with the evaluated memory's rules before issue 16) and `quick`.
+/// `paper-highest-eval` and `paper-strict-highest-eval` (`paper` and `paper-strict` with the
+/// evaluated memory's rules before issue 16) and `quick` ([`crate::scenario::built_in`]).
+///
+/// `name` is a path when it names a file, contains a `/` or ends in `.toml`; otherwise it is
+/// a built-in name, so a folder called `paper` never shadows the built-in scenario.
 pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
     let name = name.unwrap_or("paper");
     let path = Path::new(name);
-    if path.exists() {
+    if path.is_file()
+        || name.contains('/')
+        || name.contains(std::path::MAIN_SEPARATOR)
+        || name.ends_with(".toml")
+    {
         return Ok(Scenario::load(path)?);
     }
-    match name {
-        "paper" => Ok(Scenario::from_toml_str(PAPER_TOML, "scenarios/paper.toml (built in)")?),
-        "paper-strict" => {
-            Ok(Scenario::from_toml_str(PAPER_STRICT_TOML, "scenarios/paper-strict.toml (built in)")?)
-        }
-        "quick" => Ok(Scenario::from_toml_str(QUICK_TOML, "scenarios/quick.toml (built in)")?),
-        "paper-highest-eval" => Ok(Scenario::from_toml_str(
-            &crate::scenario::paper_highest_eval_toml(),
-            "scenarios/paper.toml + the rules before issue 16 (built in)",
-        )?),
-        _ => anyhow::bail!(
-            "{name}: no such scenario file (built-in names: paper, paper-strict, paper-highest-eval, quick)"
+    match crate::scenario::built_in(name) {
+        Some((toml, origin)) => Ok(Scenario::from_toml_str(&toml, origin)?),
+        None => anyhow::bail!(
+            "{name}: no such scenario file (built-in names: {})",
+            crate::scenario::BUILT_IN_NAMES.join(", ")
         ),
     }
 }
@@ -184,7 +185,7 @@ pub fn load_world(name: Option<&str>) -> anyhow::Result<crate::world::World> {
 /// The `--scenario F` and `--seed N` options every simulating subcommand takes.
 #[derive(clap::Args, Debug, Default)]
 pub struct ScenarioChoice {
-    /// Scenario file (or built-in `paper` / `paper-strict` / `paper-highest-eval` / `quick`); default: `paper`.
+    /// Scenario file (or a built-in name, see `lpt scenario check --help`); default: `paper`.
     #[arg(long)]
     pub scenario: Option<String>,
     /// Override the scenario's seed.

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct ReproduceArgs {
-    /// Scenario file (or built-in `paper` / `paper-strict` / `paper-highest-eval` / `quick`); default: paper. With --merge it is only
+    /// Scenario file (or a built-in name, see `lpt scenario check --help`); default: paper. With --merge it is only
     /// used to recompute a missing Fig. 5 trace (when its hash matches the folders').
     #[arg(long)]
     pub scenario: Option<String>,

@@ -60,6 +60,16 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         }
         out.flush().map_err(|e| e.to_string())
     });
+    // With --json the failure is an event too (`{"event":"failed","message":"SCRIPT:LINE: ..."}`),
+    // so a reader of the stream sees why it ended; stderr still says it.
+    if a.json
+        && let Err(f @ (ScriptFailure::Command { .. } | ScriptFailure::Interrupted { .. })) = &result
+    {
+        let event = crate::workbench::Event::Failed { message: f.to_string() };
+        let mut out = stdout.lock();
+        let _ = writeln!(out, "{}", serde_json::to_string(&event)?);
+        let _ = out.flush();
+    }
     match result {
         Ok(()) => Ok(()),
         Err(f @ ScriptFailure::Interrupted { .. }) => Err(Interrupted(f).into()),

@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 type Reader = fn(&MethodSummary) -> Option<&Metric>;
 
 /// The metrics compared, in order.
-const METRICS: [(&str, Reader); 8] = [
+const METRICS: [(&str, Reader); 11] = [
     ("final_B", |m| Some(&m.final_b)),
     ("mean_bwt", |m| Some(&m.mean_bwt)),
     ("final_forgetting", |m| Some(&m.final_forgetting)),
@@ -20,6 +20,9 @@ const METRICS: [(&str, Reader); 8] = [
     ("max_abs_ey_after_39", |m| Some(&m.max_abs_ey_after_39)),
     ("validation_completion_after_20", |m| m.validation_completion_after_20.as_ref()),
     ("validation_median_max_abs_ey_after_20", |m| m.validation_median_max_abs_ey_after_20.as_ref()),
+    ("memory_abs_action_p90", |m| m.memory_after_last_task.as_ref().map(|x| &x.abs_action_p90)),
+    ("memory_coverage_p95", |m| m.memory_after_last_task.as_ref().map(|x| &x.coverage_p95)),
+    ("memory_action_ks_low", |m| m.memory_after_last_task.as_ref().map(|x| &x.action_ks_low)),
 ];
 
 /// One metric of one method in runs A and B.

@@ -53,6 +53,28 @@ pub struct MethodRecord {
     /// Per task, the scenario's validation drives (absent without any).
     #[serde(default)]
     pub validation: Vec<Vec<ValidationEntry>>,
+    /// Per task, what the episodic memory holds against its data (absent without a memory).
+    #[serde(default)]
+    pub memory: Vec<MemoryRecord>,
+}
+
+/// The part of `results.json`'s `methods.NAME.memory[k]` that the summary reads
+/// ([`crate::learn::memory::diagnostics::MemoryDiagnostics`]; other keys are ignored).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct MemoryRecord {
+    pub filled_at: Option<usize>,
+    pub abs_action: QuantileRecord,
+    pub data_abs_action: QuantileRecord,
+    pub coverage_p95: Option<f64>,
+    pub label_shrink: Option<f64>,
+    pub action_ks_low: Option<f64>,
+}
+
+/// Quantiles as `results.json` holds them (`null` where a memory was empty).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct QuantileRecord {
+    pub p90: Option<f64>,
+    pub max: Option<f64>,
 }
 
 /// A baseline's metrics on the evaluation episode.
@@ -166,6 +188,8 @@ pub struct SeedMetrics {
     pub late_validation_rate: Option<f64>,
     /// Median max |e_y| of those that completed (m).
     pub late_validation_median_max_abs_ey: Option<f64>,
+    /// The memory after the last task (`None` without a memory).
+    pub memory: Option<MemoryRecord>,
 }
 
 /// [`SeedMetrics`] of one method record over `tasks` tasks (see the module doc for the rules).
@@ -202,6 +226,7 @@ pub fn seed_metrics(m: &MethodRecord, tasks: usize) -> SeedMetrics {
         late_median_coverage: median(&coverage),
         late_validation_rate: (!drives.is_empty()).then(|| drives_completed as f64 / drives.len() as f64),
         late_validation_median_max_abs_ey: median(&drives_done),
+        memory: last.and_then(|k| m.memory.get(k)).cloned(),
     }
 }
 
@@ -254,6 +279,27 @@ pub struct MethodSummary {
     /// Only when the closed-loop entries carry `coverage`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub median_coverage_after_20: Option<Metric>,
+    /// Only for a method with an episodic memory: what it holds after the last task.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub memory_after_last_task: Option<MemorySummary>,
+}
+
+/// What a method's memory holds after the last task, over seeds
+/// ([`crate::learn::memory::diagnostics`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MemorySummary {
+    /// 1-based task after which the memory was first full (`null`: never full).
+    pub filled_at_task: Metric,
+    /// 90th percentile and maximum of |a| in memory, and the 90th percentile in the data (rad).
+    pub abs_action_p90: Metric,
+    pub abs_action_max: Metric,
+    pub data_abs_action_p90: Metric,
+    /// The data's distance to its nearest entry, 95th percentile (feature scales).
+    pub coverage_p95: Metric,
+    /// Stored label minus its neighbourhood's mean label, in |a| (rad; < 0: shrunk).
+    pub label_shrink: Metric,
+    /// One-sided Kolmogorov-Smirnov statistic of |a| (memory holding less steering).
+    pub action_ks_low: Metric,
 }
 
 /// A baseline over seeds.
@@ -368,6 +414,20 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
                 validation_completion_after_20: has_validation.then(|| metric(m, |r| r.late_validation_rate)),
                 validation_median_max_abs_ey_after_20: has_validation
                     .then(|| metric(m, |r| r.late_validation_median_max_abs_ey)),
+                memory_after_last_task: rows.iter().any(|r| r.memory.is_some()).then(|| {
+                    let mem = |f: fn(&MemoryRecord) -> Option<f64>| {
+                        Metric::new(rows.iter().map(|r| r.memory.as_ref().and_then(f)).collect())
+                    };
+                    MemorySummary {
+                        filled_at_task: mem(|r| r.filled_at.map(|t| t as f64 + 1.0)),
+                        abs_action_p90: mem(|r| r.abs_action.p90),
+                        abs_action_max: mem(|r| r.abs_action.max),
+                        data_abs_action_p90: mem(|r| r.data_abs_action.p90),
+                        coverage_p95: mem(|r| r.coverage_p95),
+                        label_shrink: mem(|r| r.label_shrink),
+                        action_ks_low: mem(|r| r.action_ks_low),
+                    }
+                }),
             },
         );
     }
@@ -536,6 +596,25 @@ impl Summary {
                 m.validation_median_max_abs_ey_after_20.as_ref().map_or("-".into(), |c| cell(c, Style::Fixed))
             });
         }
+        if self.per_method.values().any(|m| m.memory_after_last_task.is_some()) {
+            let mem_row = |s: &mut String, label: &str, f: fn(&MemorySummary) -> &Metric, style: Style| {
+                row(s, label, &|_, m| {
+                    m.memory_after_last_task.as_ref().map_or("-".into(), |x| cell(f(x), style))
+                })
+            };
+            mem_row(&mut s, "memory: first full after task", |x| &x.filled_at_task, Style::Fixed);
+            mem_row(&mut s, "memory: abs(a) p90 [rad] (last task)", |x| &x.abs_action_p90, Style::Fixed);
+            mem_row(&mut s, "data: abs(a) p90 [rad]", |x| &x.data_abs_action_p90, Style::Fixed);
+            mem_row(&mut s, "memory: abs(a) max [rad]", |x| &x.abs_action_max, Style::Fixed);
+            mem_row(
+                &mut s,
+                "memory: data's distance to the nearest entry, p95",
+                |x| &x.coverage_p95,
+                Style::Fixed,
+            );
+            mem_row(&mut s, "memory: label shrink [rad]", |x| &x.label_shrink, Style::Sci);
+            mem_row(&mut s, "memory: one-sided KS of abs(a)", |x| &x.action_ks_low, Style::Fixed);
+        }
         let spm = &self.timing.samples_per_second;
         row(&mut s, "training samples/s (wall clock)", &|name, _| cell(&spm[name], Style::Kilo));
         // Why values after task 39 are missing: one line, shortened when it is the same reason
@@ -628,6 +707,7 @@ mod tests {
             forgetting: (0..t).map(|k| (k > 0).then_some(scale)).collect(),
             closed_loop: (0..t).map(|k| entry(k, !fail_at.contains(&k), 0.1 * (k + 1) as f64)).collect(),
             validation: Vec::new(),
+            memory: Vec::new(),
         }
     }
 
@@ -695,6 +775,38 @@ mod tests {
         assert_eq!(m.late_validation_rate, Some(0.75));
         assert_eq!(m.late_validation_median_max_abs_ey, Some(0.2));
         assert_eq!(seed_metrics(&record(4, 1.0, &[]), 4).late_validation_rate, None);
+    }
+
+    /// The memory row is the last task's record, read from `results.json` as written (a
+    /// quantile of an empty memory is `null`); filled_at becomes 1-based.
+    #[test]
+    fn the_memory_after_the_last_task_is_summarised() {
+        let rec = |filled: Option<usize>, p90: Option<f64>| MemoryRecord {
+            filled_at: filled,
+            abs_action: QuantileRecord { p90, max: p90.map(|x| 2.0 * x) },
+            data_abs_action: QuantileRecord { p90: Some(0.1), max: Some(0.5) },
+            coverage_p95: Some(0.07),
+            label_shrink: Some(-0.009),
+            action_ks_low: Some(0.8),
+        };
+        let json = r#"{"filled_at":null,"abs_action":{"p10":null,"p50":null,"p90":null,"max":null},
+            "data_abs_action":{"p10":0,"p50":0,"p90":0.1,"max":0.5},"coverage_p95":0.07,
+            "label_shrink":-0.009,"action_ks_low":0.8,"size":0}"#;
+        assert_eq!(serde_json::from_str::<MemoryRecord>(json).unwrap(), rec(None, None));
+        let mut seeds = vec![seed(1, 4, 1.0), seed(2, 4, 1.0)];
+        for (s, last) in seeds.iter_mut().zip([rec(Some(1), Some(0.02)), rec(None, Some(0.04))]) {
+            let agem = s.results.methods.get_mut("agem").unwrap();
+            agem.memory = vec![rec(None, Some(9.0)), rec(None, Some(9.0)), rec(None, Some(9.0)), last];
+        }
+        let s = summarise(&seeds, &["naive".to_string(), "agem".to_string()]).unwrap();
+        assert_eq!(s.per_method["naive"].memory_after_last_task, None);
+        let m = s.per_method["agem"].memory_after_last_task.as_ref().unwrap();
+        assert_eq!(m.filled_at_task.per_seed, vec![Some(2.0), None]);
+        assert_eq!(m.abs_action_p90.per_seed, vec![Some(0.02), Some(0.04)]);
+        assert_eq!(m.abs_action_max.per_seed, vec![Some(0.04), Some(0.08)]);
+        assert_eq!(m.action_ks_low.stats.unwrap().mean, 0.8);
+        let md = s.to_markdown();
+        assert!(md.contains("| memory: abs(a) p90 [rad] (last task) | - | 0.030 ± 0.014"), "{md}");
     }
 
     #[test]

@@ -4,13 +4,21 @@
 
 use super::command_log::{CommandLog, Progress};
 use super::keymap::Action;
+use super::report::{self, EpisodeLabel};
+use super::results::ResultRow;
 use super::terminal::AppLike;
 use super::view_model::{EpisodeStates, Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel};
-use crate::workbench::{Command, Count, RunStatus, Workbench};
-use std::time::Duration;
+use crate::workbench::{Command, Count, Event, RunStatus, Workbench};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
 
 /// Control steps the episode advances per frame while playing (about 3x real time at 30 fps).
 pub const PLAY_STEPS_PER_FRAME: usize = 5;
+/// `s` for a count other than one.
+fn plural(n: usize) -> &'static str {
+    if n == 1 { "" } else { "s" }
+}
+
 /// Save name used by the Save key, relative to `saves/`.
 pub const TUI_SAVE: &str = "tui";
 
@@ -23,18 +31,39 @@ pub struct WorkbenchApp {
     save_name: String,
     last_save: String,
     log: CommandLog,
+    /// Commands given while a job ran that it would refuse (keys, the `:` line), applied in
+    /// order when it ends; `esc` stops the job and drops them. Nothing waits for a job inside
+    /// a frame, so the loop always answers.
+    queue: VecDeque<Command>,
+    /// Tasks learned when the workbench was last saved or loaded (or created).
+    saved_learned: usize,
+    /// `q` was pressed with unsaved learning: the next `q` (or `y`) quits.
+    quit_armed: bool,
+    /// When the running job started (for its elapsed time and estimate), and the first of
+    /// the workbench's events it emitted (for the line that reports it when it ends).
+    job_started: Option<Instant>,
+    job_events_from: usize,
+    /// `evaluate` runs finished (the Results overlay opens on a new one).
+    evaluations: usize,
 }
 
 impl WorkbenchApp {
     pub fn new(mut wb: Workbench) -> Self {
         wb.set_overlays(true);
+        let saved_learned = wb.learned();
         WorkbenchApp {
             wb,
             playing: false,
-            message: "press ? for help".into(),
+            message: "start: n collects a task, l learns it, c picks a controller, r drives; ? help".into(),
             save_name: TUI_SAVE.into(),
             last_save: TUI_SAVE.into(),
             log: CommandLog::default(),
+            queue: VecDeque::new(),
+            saved_learned,
+            quit_armed: false,
+            job_started: None,
+            job_events_from: 0,
+            evaluations: 0,
         }
     }
 
@@ -57,7 +86,9 @@ impl WorkbenchApp {
     fn play(&mut self) {
         if self.playing && !self.wb.busy() {
             match self.wb.episode() {
-                Some(e) if !e.is_done() => self.apply(Command::Tick(PLAY_STEPS_PER_FRAME)),
+                Some(e) if !e.is_done() => {
+                    self.apply(Command::Tick(PLAY_STEPS_PER_FRAME));
+                }
                 _ => self.playing = false,
             }
         }
@@ -68,7 +99,87 @@ impl WorkbenchApp {
     pub fn tick_units(&mut self, units: usize) {
         self.play();
         self.wb.advance(units);
+        self.after_work();
+    }
+
+    /// After a slice of work: settle the command log, then apply the queued commands the
+    /// workbench now accepts (up to the first that starts a job).
+    fn after_work(&mut self) {
         self.log.settle(&self.wb);
+        if !self.wb.busy()
+            && let Some(started) = self.job_started.take()
+        {
+            self.report_since(self.job_events_from, Some(started.elapsed()));
+        }
+        while !self.wb.busy() {
+            let Some(cmd) = self.queue.pop_front() else { break };
+            if !self.apply(cmd) && !self.queue.is_empty() {
+                let n = self.queue.len();
+                self.queue.clear();
+                self.message.push_str(&format!(" (dropped {n} queued command{})", plural(n)));
+            }
+        }
+    }
+
+    /// Apply `cmd` now, or queue it behind the running job when the job would refuse it.
+    pub fn submit(&mut self, cmd: Command) {
+        if self.wb.busy() && !Workbench::accepts_while_busy(&cmd) {
+            self.queue.push_back(cmd);
+            self.say_queued();
+        } else {
+            self.apply(cmd);
+        }
+    }
+
+    /// Set the message to what the events since `from` say (see [`report`]), if anything.
+    fn report_since(&mut self, from: usize, elapsed: Option<Duration>) {
+        let events = self.wb.events();
+        let events = &events[from.min(events.len())..];
+        self.evaluations += events.iter().filter(|e| matches!(e, Event::Evaluate { .. })).count();
+        let episode = self.wb.episode().map(|e| EpisodeLabel {
+            controller: self.wb.episode_controller().unwrap_or_default().to_string(),
+            section: e.spec.section.clone(),
+            speed: e.spec.speed,
+        });
+        if let Some(line) = report::summarise(events, elapsed, episode.as_ref()) {
+            self.message = line;
+        }
+    }
+
+    /// The message that lists the queue.
+    fn say_queued(&mut self) {
+        let words: Vec<String> = self.queue.iter().map(Command::to_string).collect();
+        self.message = format!("queued after the running job: {} (esc drops)", words.join(", "));
+    }
+
+    /// The commands waiting for the running job.
+    pub fn queued(&self) -> impl ExactSizeIterator<Item = &Command> {
+        self.queue.iter()
+    }
+
+    /// `esc`: stop the running job and drop the queue (or say there is nothing to stop).
+    fn stop(&mut self) {
+        let dropped = std::mem::take(&mut self.queue).len();
+        let what = self.wb.activity().map(|a| a.label);
+        if let Some(what) = what {
+            self.apply(Command::Stop);
+            self.message = if self.wb.busy() {
+                format!("stopping: {what} (learning ends after the current task)")
+            } else {
+                format!("stopped: {what}")
+            };
+        } else {
+            self.message = "nothing running to stop".into();
+        }
+        if dropped > 0 {
+            self.message.push_str(&format!("; dropped {dropped} queued command{}", plural(dropped)));
+        }
+    }
+
+    /// Tasks learned since the last save or load (what quitting would lose), counting a
+    /// `learn` still running as unsaved.
+    pub fn unsaved_learning(&self) -> bool {
+        self.wb.learned() != self.saved_learned || self.wb.is_learning()
     }
 
     /// The commands an action stands for (none for view actions and Quit). Step and run start
@@ -113,23 +224,43 @@ impl WorkbenchApp {
     }
 
     /// Apply a command, reporting the outcome in the status message and keeping it in the
-    /// command log when accepted; a save or load also becomes the file the Load key opens.
-    pub fn apply(&mut self, cmd: Command) {
-        if let Command::Load(name) | Command::Save(name) = &cmd {
-            self.last_save = name.clone();
-        }
-        if matches!(cmd, Command::Learn(_)) && self.wb.tasks().is_empty() {
-            self.message = "learn: nothing collected yet: press n to collect a task first".into();
-            return;
+    /// command log when accepted (returns whether it was). A successful save or load becomes
+    /// the file the Load key opens, and what quitting no longer loses.
+    pub fn apply(&mut self, cmd: Command) -> bool {
+        if matches!(cmd, Command::Learn(_) | Command::Evaluate) && self.wb.tasks().is_empty() {
+            self.message = format!("{}: nothing collected yet: press n to collect a task first", cmd.word());
+            return false;
         }
         let (before, was_busy) = (Progress::of(&self.wb), self.wb.busy());
-        self.message = match self.wb.apply(cmd.clone()) {
+        let from = self.wb.events().len();
+        match self.wb.apply(cmd.clone()) {
             Ok(()) => {
                 self.log.record(&cmd, &self.wb, before, was_busy);
-                format!("{}: ok", cmd.word())
+                if let Command::Load(name) | Command::Save(name) = &cmd {
+                    self.last_save = name.clone();
+                    self.saved_learned = self.wb.learned();
+                }
+                self.message = match &cmd {
+                    Command::Method(m) => {
+                        format!("method {m}: the Memory pane and the next policy episode use it")
+                    }
+                    Command::Controller(c) => format!("controller {c}: the next episode uses it"),
+                    _ => format!("{cmd}: ok"),
+                };
+                if self.wb.busy() && !was_busy {
+                    self.job_started = Some(Instant::now());
+                    self.job_events_from = from;
+                    self.message = format!("{cmd}: running (esc stops)");
+                } else {
+                    self.report_since(from, None);
+                }
+                true
             }
-            Err(e) => cmd.error_message(&e),
-        };
+            Err(e) => {
+                self.message = cmd.error_message(&e);
+                false
+            }
+        }
     }
 }
 
@@ -166,13 +297,25 @@ impl AppLike for WorkbenchApp {
             scenario: wb.scenario().name.clone(),
             method: wb.selected_method().name().to_string(),
             controller: wb.episode_controller().unwrap_or(wb.controller()).to_string(),
+            selected_controller: wb.controller().to_string(),
+            episode_where: wb.episode().map(|e| format!("{}@{}", e.spec.section, e.spec.speed)),
             tasks_learned: learned,
             tasks_total: tasks.len(),
             sim_time: wb.sim_time(),
             playing: self.playing,
-            job: wb.activity().map(|a| Job {
-                progress: (a.total > 0).then(|| a.done as f64 / a.total as f64),
-                label: a.label,
+            job: wb.activity().map(|a| {
+                let progress = (a.total > 0).then(|| a.done as f64 / a.total as f64);
+                let elapsed = self.job_started.map(|t| t.elapsed().as_secs_f64());
+                // The estimate once there is something to estimate from.
+                let remaining = match (progress, elapsed) {
+                    (Some(p), Some(e)) if p >= 0.02 && e >= 1.0 => Some((e * (1.0 - p) / p).round() as u64),
+                    _ => None,
+                };
+                Job {
+                    elapsed_s: elapsed.map(|e| e as u64),
+                    remaining_s: remaining,
+                    ..Job::new(a.label, progress)
+                }
             }),
             message: self.message.clone(),
             road: Some(wb.road()),
@@ -192,6 +335,25 @@ impl AppLike for WorkbenchApp {
             methods: wb.results().iter().map(MethodSeries::of_result).collect(),
             memory: wb.memory(),
             memory_diagnostics: wb.memory_diagnostics(),
+            results: wb
+                .results()
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let k = r.b.len().checked_sub(1);
+                    ResultRow {
+                        method: r.method.name().to_string(),
+                        learned: r.b.len(),
+                        b: k.map(|k| r.b.average_mse(k)),
+                        bwt: k.and_then(|k| r.b.backward_transfer(k)),
+                        forgetting: k.and_then(|k| r.b.forgetting(k)),
+                        b_row: r.b.rows().last().cloned().unwrap_or_default(),
+                        test: wb
+                            .last_test(i)
+                            .map(|m| (m.completed, m.failure.clone(), m.max_abs_ey, m.mean_abs_ey)),
+                    }
+                })
+                .collect(),
             episode_states: EpisodeStates {
                 coverage: wb.episode_coverage_of(&states).map(|c| c.p95),
                 points: states.into_iter().zip(trace).map(|(s, r)| (s, r.delta_cmd)).collect(),
@@ -202,8 +364,19 @@ impl AppLike for WorkbenchApp {
     }
 
     fn on_action(&mut self, action: Action) -> bool {
+        let armed = std::mem::take(&mut self.quit_armed);
         match action {
-            Action::Quit => return true,
+            Action::Quit if armed || !self.unsaved_learning() => return true,
+            Action::Quit => {
+                self.quit_armed = true;
+                let n = self.wb.learned().abs_diff(self.saved_learned);
+                self.message = format!(
+                    "unsaved learning ({n} task{} since the last save{}): q or y quits, S saves first",
+                    plural(n),
+                    if self.wb.is_learning() { ", one running" } else { "" }
+                );
+            }
+            Action::Stop => self.stop(),
             Action::PlayPause => {
                 self.playing = !self.playing;
                 if self.playing && self.wb.episode().is_none_or(|e| e.is_done()) {
@@ -212,21 +385,42 @@ impl AppLike for WorkbenchApp {
                 }
             }
             a => {
+                // A command that must wait for the previous one's job (a tick after the episode
+                // it starts) or for a running job is queued, never waited for here.
                 for cmd in self.commands_for(a) {
-                    // A command that must wait for the previous one's job (tick after episode).
-                    if self.wb.busy() && matches!(cmd, Command::Tick(_) | Command::Run) {
-                        while !self.wb.advance(1 << 12) {}
+                    if self.queue.is_empty() {
+                        self.submit(cmd);
+                    } else {
+                        self.queue.push_back(cmd);
+                        self.say_queued();
                     }
-                    self.apply(cmd);
                 }
             }
         }
         false
     }
 
+    fn quit_armed(&self) -> bool {
+        self.quit_armed
+    }
+
+    fn evaluations(&self) -> usize {
+        self.evaluations
+    }
+
+    fn completion_words(&self) -> Vec<String> {
+        let mut words: Vec<String> =
+            Command::WORDS.iter().filter(|w| **w != "#").map(|w| w.to_string()).collect();
+        words.extend(["all", "help", "quit"].map(String::from));
+        words.extend(self.wb.controller_names());
+        words.extend(self.wb.road().sections().iter().map(|s| s.name.clone()));
+        words
+    }
+
     fn on_command_line(&mut self, line: &str) {
+        self.quit_armed = false;
         match Command::parse(line) {
-            Ok(Some(cmd)) => self.apply(cmd),
+            Ok(Some(cmd)) => self.submit(cmd),
             Ok(None) => {}
             Err(e) => self.message = format!("`{line}`: {e}"),
         }
@@ -235,7 +429,7 @@ impl AppLike for WorkbenchApp {
     fn on_tick(&mut self, budget: Duration) {
         self.play();
         self.wb.advance_for(budget);
-        self.log.settle(&self.wb);
+        self.after_work();
     }
 }
 
@@ -254,11 +448,19 @@ mod tests {
     #[test]
     fn key_presses_and_a_script_reach_identical_state() {
         let mut app = WorkbenchApp::new(fresh());
-        for key in ['n', 'n', 'l', 'm', 'e', 'c'] {
+        let said = [
+            "collect 1: running",
+            "collect 1: running",
+            "learn 1: running",
+            "method agem:",
+            "evaluate: running",
+            "controller naive:",
+        ];
+        for (key, said) in ['n', 'n', 'l', 'm', 'e', 'c'].into_iter().zip(said) {
             let action = action_for(&KeyEvent::new(KeyCode::Char(key), KeyModifiers::NONE))
                 .unwrap_or_else(|| panic!("key {key} is bound"));
             assert!(!app.on_action(action));
-            assert!(app.message.ends_with(": ok"), "key {key}: {}", app.message);
+            assert!(app.message.starts_with(said), "key {key}: {}", app.message);
             app.wb.run_until_idle().unwrap();
         }
         let mut scripted = fresh();
@@ -279,12 +481,18 @@ mod tests {
         assert_eq!(vm.runs.len(), app.wb.plan().len());
         assert_eq!(vm.tasks_total, 1);
         assert!(vm.road.is_some() && vm.trace.is_empty());
-        // Step starts the evaluation episode with the selected controller and ticks it once.
+        // Step starts the evaluation episode with the selected controller and ticks it once
+        // (the tick queued behind the episode's start).
+        let settle = |app: &mut WorkbenchApp| {
+            while app.wb.busy() || app.queued().len() > 0 {
+                app.tick_units(1 << 14);
+            }
+        };
         app.on_action(Action::Step);
-        app.wb.run_until_idle().unwrap();
+        settle(&mut app);
         assert_eq!(app.view_model().trace.len(), 1);
         app.on_action(Action::Step);
-        app.wb.run_until_idle().unwrap();
+        settle(&mut app);
         let vm = app.view_model();
         assert_eq!(vm.trace.len(), 2);
         assert_eq!(vm.section_range, Some([0.0, 320.0]));
@@ -321,5 +529,114 @@ mod command_line_tests {
         assert_eq!(app.wb.runs().len(), 1, "collect 1 ran");
         assert!(app.message.contains("`bogu`") && app.message.contains("unknown command"), "{}", app.message);
         assert!(ui.command_line.is_none());
+    }
+}
+
+#[cfg(test)]
+mod queue_tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::tui::UiState;
+    use crate::tui::terminal::{LoopConfig, ScriptedEvents, run_app_with};
+    use crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers};
+    use ratatui::Terminal;
+    use ratatui::backend::TestBackend;
+
+    fn key(c: char) -> Option<Event> {
+        Some(Event::Key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE)))
+    }
+
+    /// A workbench with two tasks collected, learning them with a budget of 1 ms per frame
+    /// (the job outlives the test's frames).
+    fn learning_app() -> WorkbenchApp {
+        let mut wb = Workbench::from_scenario(Scenario::quick()).unwrap();
+        wb.execute(Command::Collect(Count::N(2))).unwrap();
+        let mut app = WorkbenchApp::new(wb);
+        app.on_action(Action::LearnAll);
+        assert!(app.wb.is_learning());
+        app
+    }
+
+    /// While `learn` runs, `r` and `s` are queued (not waited for), `q` is answered in the next
+    /// frame (it asks, as learning is unsaved), and `y` quits: the job is still running.
+    #[test]
+    fn keys_during_a_long_job_never_wait_for_it() {
+        let mut app = learning_app();
+        let cfg = LoopConfig { frame: Duration::ZERO, tick_budget: Duration::from_millis(1) };
+        let mut events = ScriptedEvents::new([key('r'), key('s'), None, key('q'), key('y'), key('n')]);
+        let mut terminal = Terminal::new(TestBackend::new(100, 30)).unwrap();
+        run_app_with(&mut terminal, &mut app, &mut UiState::default(), &mut events, cfg).unwrap();
+        assert_eq!(events.polls, 5, "the loop ended on `y`, right after `q`");
+        assert!(app.wb.is_learning(), "no key waited for the job");
+        // `r` and `s` each start the evaluation episode first (there is none yet).
+        let queued: Vec<String> = app.queued().map(Command::to_string).collect();
+        assert_eq!(queued, ["episode S1 10", "run", "episode S1 10", "tick 1"]);
+        assert!(app.message.starts_with("unsaved learning"), "{}", app.message);
+    }
+
+    /// The queue runs in order once the job ends; `esc` stops the job and drops it.
+    #[test]
+    fn the_queue_runs_after_the_job_and_esc_drops_it() {
+        let mut app = learning_app();
+        app.on_action(Action::RunToEnd);
+        assert_eq!(app.queued().len(), 2);
+        assert!(app.message.contains("queued after the running job: episode S1 10, run"), "{}", app.message);
+        while app.wb.busy() || app.queued().len() > 0 {
+            app.tick_units(1 << 14);
+        }
+        assert_eq!(app.wb.learned(), 2);
+        assert!(app.wb.episode().is_some_and(|e| e.is_done()), "the queued run drove the episode");
+        let mut app = learning_app();
+        app.on_action(Action::Step);
+        app.on_action(Action::Stop);
+        assert_eq!(app.queued().len(), 0);
+        assert!(
+            app.message.contains("stopping: learning") && app.message.contains("dropped 2"),
+            "{}",
+            app.message
+        );
+        while app.wb.busy() {
+            app.tick_units(1 << 14);
+        }
+        assert_eq!(app.wb.learned(), 1, "the task being learned was finished, the next not begun");
+        assert!(app.wb.episode().is_none(), "the dropped commands did not run");
+        app.on_action(Action::Stop);
+        assert_eq!(app.message, "nothing running to stop");
+    }
+
+    /// `q` quits at once when nothing is unsaved; after learning it asks once, and any other
+    /// action in between cancels the question; a save makes it quit at once again.
+    #[test]
+    fn quitting_with_unsaved_learning_asks_once() {
+        let mut app = WorkbenchApp::new(Workbench::from_scenario(Scenario::quick()).unwrap());
+        assert!(app.on_action(Action::Quit));
+        let mut app = learning_app();
+        while app.wb.busy() {
+            app.tick_units(1 << 14);
+        }
+        assert!(!app.on_action(Action::Quit) && app.quit_armed());
+        assert!(!app.on_action(Action::CycleMethod) && !app.quit_armed());
+        assert!(!app.on_action(Action::Quit));
+        assert!(app.on_action(Action::Quit));
+        let dir = std::env::temp_dir().join(format!("lpt-quit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        app.apply(Command::Save(dir.join("q.lptsave").display().to_string()));
+        assert!(app.on_action(Action::Quit), "{}", app.message);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// `e` and `l` with nothing collected say what to do instead of running; a refused `load`
+    /// does not become what the Load key opens next.
+    #[test]
+    fn refusals_say_why_and_keep_the_last_save() {
+        let mut app = WorkbenchApp::new(Workbench::from_scenario(Scenario::quick()).unwrap());
+        app.on_action(Action::Evaluate);
+        assert!(!app.wb.busy());
+        assert!(app.message.starts_with("evaluate: nothing collected yet: press n"), "{}", app.message);
+        app.on_action(Action::Learn);
+        assert!(app.message.starts_with("learn: nothing collected yet"), "{}", app.message);
+        app.on_command_line("load /no/such/save.lptsave");
+        assert!(app.message.contains("load"), "{}", app.message);
+        assert_eq!(app.commands_for(Action::Load), vec![Command::Load(TUI_SAVE.into())]);
     }
 }

@@ -133,11 +133,17 @@ impl DemoData {
             scenario: self.scenario.clone(),
             method: "agem-me".into(),
             controller: "mpc".into(),
+            selected_controller: "mpc".into(),
+            episode_where: Some("S1@10".into()),
             tasks_learned: self.learned,
             tasks_total: self.runs.iter().filter(|r| r.task.is_some()).count(),
             sim_time: half.last().map_or(0.0, |r| r.t),
             playing: true,
-            job: Some(Job { label: format!("learning task {}", self.learned), progress: Some(0.45) }),
+            job: Some(Job {
+                elapsed_s: Some(21),
+                remaining_s: Some(26),
+                ..Job::new(format!("learning task {}", self.learned), Some(0.45))
+            }),
             message: "collected task 3".into(),
             road: Some(&self.road),
             section_range: Some(self.section_range),
@@ -153,6 +159,7 @@ impl DemoData {
             memory: Some(&self.memory),
             memory_diagnostics: None,
             episode_states: Default::default(),
+            results: Vec::new(),
         }
     }
 }

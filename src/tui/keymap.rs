@@ -33,15 +33,17 @@ pub enum Action {
     Save,
     /// Load the last save.
     Load,
-    /// Quit (the event loop always ends on it).
+    /// Quit (asks once when learning is unsaved: the application decides).
     Quit,
+    /// Stop the running job and drop the queued commands; closes the help when it is shown.
+    Stop,
     // --- view actions (handled by UiState) ---
     /// Open the command line: type any script command (`episode S2 12 pp`, `save run1`, ...).
     CommandLine,
     /// Toggle the help overlay.
     Help,
-    /// Close the help overlay.
-    Dismiss,
+    /// Toggle the Results overlay (B, BWT, F, b row, closed-loop test per method).
+    ToggleResults,
     /// Toggle the zoom window around the vehicle (Trace, Steering, Road).
     ToggleZoom,
     /// Narrow the zoom window.
@@ -55,13 +57,17 @@ pub enum Action {
     /// Show pane `n` (0-based index into [`crate::tui::Pane::ALL`]).
     ShowPane(u8),
     /// Scroll the memory table up one row.
-    ScrollMemoryUp,
+    ScrollUp,
     /// Scroll the memory table down one row.
-    ScrollMemoryDown,
+    ScrollDown,
     /// Scroll the memory table up one page.
-    PageMemoryUp,
+    PageUp,
     /// Scroll the memory table down one page.
-    PageMemoryDown,
+    PageDown,
+    /// Scroll to the first row.
+    Home,
+    /// Scroll to the last row.
+    End,
     /// Next state axis on the scatter's x axis.
     CycleScatterX,
     /// Next state axis on the scatter's y axis.
@@ -74,7 +80,7 @@ impl Action {
         use Action::*;
         matches!(
             self,
-            Help | Dismiss
+            Help | ToggleResults
                 | CommandLine
                 | ToggleZoom
                 | ZoomIn
@@ -82,10 +88,12 @@ impl Action {
                 | NextPane
                 | PrevPane
                 | ShowPane(_)
-                | ScrollMemoryUp
-                | ScrollMemoryDown
-                | PageMemoryUp
-                | PageMemoryDown
+                | ScrollUp
+                | ScrollDown
+                | PageUp
+                | PageDown
+                | Home
+                | End
                 | CycleScatterX
                 | CycleScatterY
         )
@@ -184,7 +192,8 @@ pub static KEYMAP: &[Binding] = &[
     b(Key::ch('n'), Action::NextTask, "collect next task", Some("collect")),
     b(Key::ch('l'), Action::Learn, "learn next task", Some("learn")),
     b(Key::ch('L'), Action::LearnAll, "learn all remaining tasks", Some("all")),
-    b(Key::ch('e'), Action::Evaluate, "evaluate (b row, B, BWT)", None),
+    b(Key::ch('e'), Action::Evaluate, "evaluate (b row, B, BWT)", Some("eval")),
+    b(Key::ch('v'), Action::ToggleResults, "results: B, BWT, F, test", Some("results")),
     b(Key::ch('m'), Action::CycleMethod, "cycle method", Some("method")),
     b(Key::ch('c'), Action::CycleController, "cycle controller", Some("ctrl")),
     b(Key::ch(':'), Action::CommandLine, "type a script command", None),
@@ -200,16 +209,18 @@ pub static KEYMAP: &[Binding] = &[
     b(Key::ch('3'), Action::ShowPane(2), "show Steering pane", None),
     b(Key::ch('4'), Action::ShowPane(3), "show Memory pane", None),
     b(Key::ch('5'), Action::ShowPane(4), "show Tasks pane", None),
-    b(Key::ch('k'), Action::ScrollMemoryUp, "memory: scroll up", None),
-    b(Key::plain(KeyCode::Up), Action::ScrollMemoryUp, "memory: scroll up", None),
-    b(Key::ch('j'), Action::ScrollMemoryDown, "memory: scroll down", None),
-    b(Key::plain(KeyCode::Down), Action::ScrollMemoryDown, "memory: scroll down", None),
-    b(Key::plain(KeyCode::PageUp), Action::PageMemoryUp, "memory: page up", None),
-    b(Key::plain(KeyCode::PageDown), Action::PageMemoryDown, "memory: page down", None),
+    b(Key::ch('k'), Action::ScrollUp, "scroll up (Memory, Tasks)", None),
+    b(Key::plain(KeyCode::Up), Action::ScrollUp, "scroll up", None),
+    b(Key::ch('j'), Action::ScrollDown, "scroll down", None),
+    b(Key::plain(KeyCode::Down), Action::ScrollDown, "scroll down", None),
+    b(Key::plain(KeyCode::PageUp), Action::PageUp, "page up", None),
+    b(Key::plain(KeyCode::PageDown), Action::PageDown, "page down", None),
+    b(Key::plain(KeyCode::Home), Action::Home, "first row", None),
+    b(Key::plain(KeyCode::End), Action::End, "last row", None),
     b(Key::ch('x'), Action::CycleScatterX, "scatter: next x axis", None),
     b(Key::ch('y'), Action::CycleScatterY, "scatter: next y axis", None),
     b(Key::ch('?'), Action::Help, "toggle this help", Some("help")),
-    b(Key::plain(KeyCode::Esc), Action::Dismiss, "close help", None),
+    b(Key::plain(KeyCode::Esc), Action::Stop, "stop job / close help", Some("stop")),
     b(Key::ch('q'), Action::Quit, "quit", Some("quit")),
     b(Key::ctrl('c'), Action::Quit, "quit", None),
 ];
@@ -283,13 +294,13 @@ mod tests {
             (KeyCode::Char('z'), KeyModifiers::NONE, Action::ToggleZoom),
             (KeyCode::Tab, KeyModifiers::NONE, Action::NextPane),
             (KeyCode::BackTab, KeyModifiers::SHIFT, Action::PrevPane),
-            (KeyCode::Down, KeyModifiers::NONE, Action::ScrollMemoryDown),
-            (KeyCode::Char('k'), KeyModifiers::NONE, Action::ScrollMemoryUp),
-            (KeyCode::PageDown, KeyModifiers::NONE, Action::PageMemoryDown),
+            (KeyCode::Down, KeyModifiers::NONE, Action::ScrollDown),
+            (KeyCode::Char('k'), KeyModifiers::NONE, Action::ScrollUp),
+            (KeyCode::PageDown, KeyModifiers::NONE, Action::PageDown),
             (KeyCode::Char('x'), KeyModifiers::NONE, Action::CycleScatterX),
             (KeyCode::Char('y'), KeyModifiers::NONE, Action::CycleScatterY),
             (KeyCode::Char('4'), KeyModifiers::NONE, Action::ShowPane(3)),
-            (KeyCode::Esc, KeyModifiers::NONE, Action::Dismiss),
+            (KeyCode::Esc, KeyModifiers::NONE, Action::Stop),
         ];
         for (code, mods, want) in cases {
             assert_eq!(action_for(&press(code, mods)), Some(want), "{code:?} {mods:?}");

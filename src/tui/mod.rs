@@ -6,7 +6,7 @@
 //! [`ViewModel`], turn non-view [`Action`]s into workbench commands, advance work per frame)
 //! and calls [`run_app`].
 //!
-//! Charts: `B_k` is drawn on a log10 axis (labels `1e-3.0` = 10^-3 rad^2), since the curves
+//! Charts: `B_k` is drawn on a log10 axis (labels `1e-3`, `3e-3` in rad^2), since the curves
 //! of different methods differ by orders of magnitude; closed-loop max |e_y| is linear.
 //! Trace and Steering share the s window: the episode's section, or +-`zoom_half_width` m
 //! around the vehicle in zoom mode (`z`, `+`, `-`); steering is the commanded angle in degrees.
@@ -15,8 +15,11 @@ pub mod app;
 pub mod command_log;
 pub mod demo;
 pub mod keymap;
+pub mod line_editor;
 mod panes;
 pub mod render;
+pub mod report;
+pub mod results;
 pub mod state;
 pub mod terminal;
 pub mod view_model;

@@ -4,7 +4,7 @@
 
 use super::render::{Theme, series_glyph};
 use super::state::{SCATTER_AXES, UiState};
-use super::view_model::{EpisodeStates, TaskStatus, ViewModel};
+use super::view_model::{EpisodeStates, TaskStatus, ViewModel, follow_first};
 use crate::episode::TraceRow;
 use crate::learn::memory::diagnostics::{HISTOGRAM_EDGES, MemoryDiagnostics};
 use crate::learn::memory::{Entry, EpisodicMemory};
@@ -378,7 +378,10 @@ const EPISODE_COLOR: Color = Color::White;
 
 /// Width of the memory table (border included).
 const MEMORY_TABLE_W: u16 = 58;
+/// Rows the Memory pane's scatter keeps below its text (when the pane has them).
+const MEMORY_SCATTER_MIN_H: u16 = 6;
 
+/// The Memory pane; returns the rows its table shows (none without a memory).
 pub(crate) fn memory(
     frame: &mut Frame,
     area: Rect,
@@ -386,14 +389,14 @@ pub(crate) fn memory(
     ui: &UiState,
     theme: Theme,
     focused: bool,
-) {
+) -> Option<usize> {
     let Some(mem) = vm.memory else {
         let block = theme.pane_block(Line::from(" Memory "), focused);
         let inner = block.inner(area);
         frame.render_widget(block, area);
         let m = if vm.method.is_empty() { "-" } else { &vm.method };
-        note(frame, inner, &format!("no episodic memory (method {m})"), theme);
-        return;
+        note(frame, inner, &format!("no episodic memory (method {m}): m cycles the methods"), theme);
+        return None;
     };
     let title = format!(" Memory ({}) {}/{} ", vm.method, mem.len(), mem.capacity());
     let block = theme.pane_block(Line::from(title), focused);
@@ -404,26 +407,35 @@ pub(crate) fn memory(
             .areas(inner);
     memory_table(frame, table_area, mem, ui, theme);
     let mut text = memory_text(mem, ui, table_area.height.saturating_sub(1) as usize, theme);
-    text.extend(memory_diagnostics_text(vm.memory_diagnostics, theme));
-    let text_h = (text.len() as u16 + 3).min(side.height / 2).max(side.height.min(4));
+    // The text gets the rows it wraps to; the scatter keeps at least MEMORY_SCATTER_MIN_H, and
+    // the histograms become one line each when the table of bins would crowd the scatter.
+    let width = side.width.saturating_sub(1) as usize; // after the left border
+    let rows_of =
+        |t: &[Line]| -> usize { t.iter().map(|l| wrapped_lines(&l.to_string(), width).max(1)).sum() };
+    let table = memory_diagnostics_text(vm.memory_diagnostics, theme, false);
+    let compact = rows_of(&text) + rows_of(&table) + MEMORY_SCATTER_MIN_H as usize + 4 > side.height as usize;
+    text.extend(if compact { memory_diagnostics_text(vm.memory_diagnostics, theme, true) } else { table });
+    let rows = rows_of(&text);
+    let text_h = (rows as u16).min(side.height.saturating_sub(MEMORY_SCATTER_MIN_H)).max(side.height.min(4));
     let [info, scatter] = Layout::vertical([Constraint::Length(text_h), Constraint::Min(0)]).areas(side);
     frame.render_widget(
         Paragraph::new(text).wrap(Wrap { trim: true }).block(Block::new().borders(Borders::LEFT)),
         info,
     );
     memory_scatter(frame, scatter, mem, &vm.episode_states, ui, theme);
+    Some(table_area.height.saturating_sub(1) as usize)
 }
 
 fn memory_table(frame: &mut Frame, area: Rect, mem: &EpisodicMemory, ui: &UiState, theme: Theme) {
     let visible = area.height.saturating_sub(1) as usize;
     let n = mem.len();
     let first = ui.memory_scroll.min(n.saturating_sub(visible));
-    let header = Row::new(["task", "x_ref", "y_ref", "vx", "vy", "r", "action", "EVAL"])
+    let header = Row::new(["task", "x_ref", "y_ref", "vx", "vy", "r", "a rad", "EVAL"])
         .style(theme.em(Color::Yellow).add_modifier(Modifier::BOLD));
     let rows: Vec<Row> = mem.entries()[first..(first + visible).min(n)]
         .iter()
         .map(|e| {
-            let mut cells = vec![format!("{:>4}", e.task)];
+            let mut cells = vec![format!("{:>4}", e.task + 1)];
             cells.extend(e.state.iter().map(|v| format!("{v:>6.2}")));
             cells.push(format!("{:>7.4}", e.action));
             cells.push(format!("{:>8.2e}", e.eval));
@@ -443,31 +455,56 @@ fn memory_text(mem: &EpisodicMemory, ui: &UiState, visible: usize, theme: Theme)
         (first + visible).min(n)
     ))];
     match mem.last_update() {
-        Some(u) => {
-            lines.push(Line::from(format!("last update: task {}", u.task)));
-            lines.push(Line::styled(format!("+{} inserted", u.counts.inserted), theme.fg(Color::Green)));
-            lines.push(Line::styled(format!("~{} replaced", u.counts.replaced), theme.fg(Color::Yellow)));
-            lines.push(Line::styled(format!("x{} rejected", u.counts.rejected), theme.fg(Color::Red)));
-        }
+        Some(u) => lines.push(Line::from(vec![
+            Span::raw(format!("task {}: ", u.task + 1)),
+            Span::styled(format!("+{} inserted ", u.counts.inserted), theme.fg(Color::Green)),
+            Span::styled(format!("~{} replaced ", u.counts.replaced), theme.fg(Color::Yellow)),
+            Span::styled(format!("x{} rejected", u.counts.rejected), theme.fg(Color::Red)),
+        ])),
         None => lines.push(Line::from("no update yet")),
     }
+    // Every task's count while they fit a few lines; the range when there are many.
     let comp = mem.composition();
-    let list: Vec<String> = comp.iter().map(|(t, c)| format!("T{t}:{c}")).collect();
-    lines.push(Line::from(format!("per task ({} tasks): {}", comp.len(), list.join(" "))));
+    let line = match (comp.iter().map(|c| c.1).min(), comp.iter().map(|c| c.1).max()) {
+        (Some(lo), Some(hi)) if comp.len() > 8 && lo == hi => {
+            format!("per task: {} tasks x {lo}", comp.len())
+        }
+        (Some(lo), Some(hi)) if comp.len() > 8 => {
+            format!("per task ({} tasks): {lo}-{hi} entries", comp.len())
+        }
+        _ => {
+            let list: Vec<String> = comp.iter().map(|(t, c)| format!("T{}:{c}", t + 1)).collect();
+            format!("per task ({} tasks): {}", comp.len(), list.join(" "))
+        }
+    };
+    lines.push(Line::from(line));
     lines
 }
 
 /// The memory against its data: the fill point and the |a| histograms, memory beside data
 /// (percent per bin, rad), flagged when the memory holds less steering than the data.
-fn memory_diagnostics_text(d: Option<&MemoryDiagnostics>, theme: Theme) -> Vec<Line<'static>> {
+/// `compact`: each histogram as one line of bars (a level per bin, the bins' edges below).
+fn memory_diagnostics_text(d: Option<&MemoryDiagnostics>, theme: Theme, compact: bool) -> Vec<Line<'static>> {
     let Some(d) = d else { return vec![Line::from("memory vs data: after the next test")] };
     let mut lines = vec![Line::from(match d.filled_at {
-        Some(t) => format!("full since task {t}"),
+        Some(t) => format!("full since task {}", t + 1),
         None => format!("not full ({}/{})", d.size, d.capacity),
     })];
-    lines.push(Line::styled("|a| rad      mem  data", theme.em(Color::Yellow)));
     let edges = HISTOGRAM_EDGES;
-    for (b, (m, x)) in d.histogram.iter().zip(&d.data_histogram).enumerate() {
+    if compact {
+        let bars = |h: &[f64]| -> String {
+            h.iter().map(|f| super::results::LEVELS[(f.clamp(0.0, 1.0) * 7.0).round() as usize]).collect()
+        };
+        lines.push(Line::from(format!("|a| mem  {}", bars(&d.histogram))));
+        lines.push(Line::from(format!("|a| data {}", bars(&d.data_histogram))));
+        lines.push(Line::styled(
+            format!("bins {}..{}+ rad", edges[0], edges[edges.len() - 1]),
+            theme.fg(Color::Gray),
+        ));
+    } else {
+        lines.push(Line::styled("|a| rad      mem  data", theme.em(Color::Yellow)));
+    }
+    for (b, (m, x)) in d.histogram.iter().zip(&d.data_histogram).enumerate().filter(|_| !compact) {
         let label = match edges.get(b + 1) {
             Some(hi) => format!("<{hi}"),
             None => format!(">={}", edges[b]),
@@ -547,7 +584,8 @@ fn memory_scatter(
         let g = if theme.mono { format!("{EPISODE_GLYPH}=") } else { "• ".into() };
         let legend = format!("{g}{}", episode_legend(ep, ax < 6 && ay < 6));
         let w = area.width.saturating_sub(1).max(1) as usize;
-        let h = (wrapped_lines(&legend, w) as u16).min(area.height / 3);
+        // The legend gets its rows while the plot keeps three.
+        let h = (wrapped_lines(&legend, w) as u16).min(area.height.saturating_sub(3));
         let [plot, leg] = Layout::vertical([Constraint::Min(0), Constraint::Length(h)]).areas(area);
         frame.render_widget(
             Paragraph::new(Line::styled(legend, theme.em(EPISODE_COLOR)))
@@ -581,6 +619,27 @@ fn memory_scatter(
         }
     }
     groups.sort_by_key(|(t, _)| *t);
+    // Below the plot: the x axis's ticks, then the task key (colour, or glyph in mono).
+    let area = if area.height >= 8 {
+        let [plot, ticks, key] =
+            Layout::vertical([Constraint::Min(0), Constraint::Length(1), Constraint::Length(1)]).areas(area);
+        let (lo, hi) = (tick(xb[0]), tick(xb[1]));
+        let gap = (ticks.width as usize).saturating_sub(1 + lo.chars().count() + hi.chars().count());
+        frame.render_widget(Paragraph::new(format!(" {lo}{:gap$}{hi}", "")), ticks);
+        let mut spans = vec![Span::raw(" tasks ")];
+        for (t, _) in &groups {
+            let mark = if theme.mono {
+                format!("{}=T{} ", series_glyph(*t), t + 1)
+            } else {
+                format!("■T{} ", t + 1)
+            };
+            spans.push(Span::styled(mark, theme.fg(theme.series(*t))));
+        }
+        frame.render_widget(Paragraph::new(Line::from(spans)), key);
+        plot
+    } else {
+        area
+    };
     let canvas =
         Canvas::default().block(block).x_bounds(xb).y_bounds(yb).marker(Marker::Braille).paint(move |ctx| {
             for (t, pts) in &groups {
@@ -590,15 +649,44 @@ fn memory_scatter(
             // The episode on top, in its own colour (its own glyph in mono).
             ctx.marker(theme.marker(Marker::Braille, EPISODE_GLYPH));
             ctx.draw(&Points::new(&visited, theme.c(EPISODE_COLOR)));
-            ctx.print(xb[0], yb[1], Span::raw(format!("y<{:.2}", yb[1])));
-            ctx.print(xb[0], yb[0], Span::raw(format!("x>{:.2}", xb[0])));
+            // The y axis's ticks, top and bottom.
+            ctx.print(xb[0], yb[1], Span::raw(tick(yb[1])));
+            ctx.print(xb[0], yb[0], Span::raw(tick(yb[0])));
         });
     frame.render_widget(canvas, area);
 }
 
+/// A tick label: 3 significant digits, an exponent for very small or large values.
+fn tick(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || (1e-2..1e4).contains(&a) {
+        format!(
+            "{:.*}",
+            if a >= 100.0 {
+                0
+            } else if a >= 10.0 {
+                1
+            } else {
+                2 + usize::from(a < 1.0)
+            },
+            v
+        )
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
 // ----------------------------------------------------------------------------------- Tasks
 
-pub(crate) fn tasks(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme, focused: bool) {
+/// The Tasks pane; returns the rows its table shows.
+pub(crate) fn tasks(
+    frame: &mut Frame,
+    area: Rect,
+    vm: &ViewModel,
+    ui: &UiState,
+    theme: Theme,
+    focused: bool,
+) -> usize {
     let kept =
         vm.runs.iter().filter(|r| !matches!(r.status, TaskStatus::Dropped(_) | TaskStatus::Planned)).count();
     let title = format!(
@@ -623,7 +711,7 @@ pub(crate) fn tasks(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme,
         let [b, e] = Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(c);
         (t, b, e, l)
     };
-    tasks_table(frame, table_area, vm, theme);
+    let rows = tasks_table(frame, table_area, vm, ui, theme);
     // Method legend shared by both charts.
     let mut spans = vec![Span::raw(" methods: ")];
     for (i, m) in vm.methods.iter().enumerate() {
@@ -658,7 +746,7 @@ pub(crate) fn tasks(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme,
     let yb = if lo <= hi { bounds(lo.floor(), hi.ceil()) } else { [-4.0, -2.0] };
     let y_labels: Vec<Span> = [yb[0], 0.5 * (yb[0] + yb[1]), yb[1]]
         .iter()
-        .map(|e| Span::raw(if e.fract() == 0.0 { format!("1e{e:.0}") } else { format!("1e{e:.1}") }))
+        .map(|e| Span::raw(format!("{:.0e}", 10f64.powf(*e))))
         .collect();
     method_chart(frame, chart_b, " B_k [rad^2] (log10) ", &b_series, xb, yb, y_labels, theme);
     // Closed-loop max |e_y|.
@@ -677,6 +765,7 @@ pub(crate) fn tasks(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme,
     let emax = e_series.iter().flatten().map(|p| p.1).fold(0.0, f64::max);
     let eb = bounds(0.0, (emax * 1.1).max(0.1));
     method_chart(frame, chart_e, " closed-loop max|e_y| [m] ", &e_series, xb, eb, labels(eb, 2), theme);
+    rows
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -708,18 +797,44 @@ fn method_chart(
     frame.render_widget(chart, area);
 }
 
-fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme) {
+/// The Tasks table (scrolled by `ui.tasks_scroll`, else following the current run); returns
+/// the rows it shows. Runs and tasks are numbered from 1; B_k and max |e_y| are the selected
+/// method's, named in the header.
+fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, theme: Theme) -> usize {
     let visible = area.height.saturating_sub(1) as usize;
     let sel = vm.selected_method().map(|i| &vm.methods[i]);
-    // Keep the next task to learn (else the first planned run) in view.
     let current = vm
         .runs
         .iter()
         .position(|r| r.status == TaskStatus::Kept)
         .or_else(|| vm.runs.iter().position(|r| r.status == TaskStatus::Planned))
         .unwrap_or(vm.runs.len().saturating_sub(1));
-    let first = current.saturating_sub(visible / 2).min(vm.runs.len().saturating_sub(visible));
-    let header = Row::new(["run", "task", "label", "status", "train", "test", "B_k", "max|ey|"])
+    let first = match ui.tasks_scroll {
+        Some(f) => f.min(vm.runs.len().saturating_sub(visible)),
+        None => follow_first(&vm.runs, visible),
+    };
+    let who = if vm.method.is_empty() { "" } else { vm.method.as_str() };
+    let b_w = (4 + who.chars().count() as u16).max(7);
+    // Columns: (header, width); train and test go first when the pane is narrow, so no
+    // number is cut.
+    let mut columns: Vec<(String, Constraint)> = vec![
+        ("run".into(), Constraint::Length(3)),
+        ("task".into(), Constraint::Length(4)),
+        ("label".into(), Constraint::Min(12)),
+        ("status".into(), Constraint::Length(7)),
+        ("train".into(), Constraint::Length(5)),
+        ("test".into(), Constraint::Length(4)),
+        (format!("B_k {who}"), Constraint::Length(b_w)),
+        ("max|ey| m".into(), Constraint::Length(9)),
+    ];
+    let full_width = 3 + 4 + 12 + 7 + 5 + 4 + b_w + 9 + 7;
+    let keep: Vec<bool> =
+        (0..columns.len()).map(|i| area.width >= full_width || !(4..=5).contains(&i)).collect();
+    let mut k = keep.iter();
+    columns.retain(|_| *k.next().unwrap_or(&true));
+    let others = if area.width >= full_width { full_width - 12 } else { full_width - 12 - 5 - 4 - 2 };
+    let label_w = (area.width.saturating_sub(others) as usize).max(12);
+    let header = Row::new(columns.iter().map(|c| c.0.clone()).collect::<Vec<_>>())
         .style(theme.em(Color::Yellow).add_modifier(Modifier::BOLD));
     let rows: Vec<Row> = vm
         .runs
@@ -741,6 +856,8 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme) {
                 TaskStatus::Dropped(why) if !why.is_empty() => format!("{} ({why})", r.label),
                 _ => r.label.clone(),
             };
+            // Shortened after a whole word to the room the label column gets.
+            let label = super::render::wrap_words(&label, label_w, 1).pop().unwrap_or_default();
             let color = match r.status {
                 TaskStatus::Learned => Color::Green,
                 TaskStatus::Kept => Color::Cyan,
@@ -751,34 +868,27 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, theme: Theme) {
             if i == current {
                 style = style.add_modifier(Modifier::BOLD | Modifier::REVERSED);
             }
-            Row::new(vec![
-                format!("{:>3}", r.run),
-                k.map_or(format!("{:>3}", "-"), |k| format!("{k:>3}")),
+            let cells = [
+                format!("{:>3}", r.run + 1),
+                k.map_or(format!("{:>3}", "-"), |k| format!("{:>3}", k + 1)),
                 label,
                 r.status.word().to_string(),
                 format!("{:>5}", r.train),
                 format!("{:>4}", r.test),
                 bk,
                 ey,
-            ])
-            .style(style)
+            ];
+            Row::new(cells.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(c, _)| c).collect::<Vec<_>>())
+                .style(style)
         })
         .collect();
-    let widths = [
-        Constraint::Length(3),
-        Constraint::Length(4),
-        Constraint::Min(12),
-        Constraint::Length(7),
-        Constraint::Length(5),
-        Constraint::Length(4),
-        Constraint::Length(8),
-        Constraint::Length(7),
-    ];
+    let widths: Vec<Constraint> = columns.iter().map(|c| c.1).collect();
     if vm.runs.is_empty() {
         frame.render_widget(Table::new(Vec::<Row>::new(), widths).header(header), area);
         let r = Rect { y: area.y.saturating_add(1), height: area.height.saturating_sub(1), ..area };
         note(frame, r, "no tasks collected yet (n collects)", theme);
-        return;
+        return visible;
     }
     frame.render_widget(Table::new(rows, widths).header(header).column_spacing(1), area);
+    visible
 }

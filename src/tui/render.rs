@@ -126,21 +126,29 @@ pub fn buffer_text(buf: &ratatui::buffer::Buffer) -> String {
     s
 }
 
+/// What a frame drew that the scroll keys need: the rows of the tables shown.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Rendered {
+    pub memory_rows: Option<usize>,
+    pub tasks_rows: Option<usize>,
+}
+
 /// Render the whole UI into `area` of `frame`. Never panics, whatever the size.
-pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) {
+pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) -> Rendered {
+    let mut rendered = Rendered::default();
     let theme = Theme { mono: ui.no_color };
     let status_bar = StatusBar::new(vm, area.width, theme);
     let status_height = Constraint::Length(status_bar.height());
     match LayoutKind::of(area) {
         LayoutKind::TooSmall => {
             render_too_small(frame, area);
-            return;
+            return rendered;
         }
         LayoutKind::Compact => {
             let [tabs, main, status] =
                 Layout::vertical([Constraint::Length(1), Constraint::Min(0), status_height]).areas(area);
             render_tabs(frame, tabs, ui, theme);
-            render_pane(frame, main, ui.pane, vm, ui, theme, false);
+            render_pane(frame, main, ui.pane, vm, ui, theme, false, &mut rendered);
             status_bar.render(frame, status, ui, theme);
         }
         LayoutKind::Full => {
@@ -160,16 +168,21 @@ pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) {
                 (Pane::Memory, memory),
                 (Pane::Tasks, tasks),
             ] {
-                render_pane(frame, r, pane, vm, ui, theme, ui.pane == pane);
+                render_pane(frame, r, pane, vm, ui, theme, ui.pane == pane, &mut rendered);
             }
             status_bar.render(frame, status, ui, theme);
         }
     }
-    if ui.show_help {
-        render_help(frame, area, theme);
+    if ui.show_results {
+        super::results::render_results(frame, area, &vm.results, theme);
     }
+    if ui.show_help {
+        render_help(frame, area, ui.help_scroll, theme);
+    }
+    rendered
 }
 
+#[expect(clippy::too_many_arguments, reason = "the frame, the pane, its data and its view state")]
 fn render_pane(
     frame: &mut Frame,
     area: Rect,
@@ -178,13 +191,14 @@ fn render_pane(
     ui: &UiState,
     theme: Theme,
     focused: bool,
+    rendered: &mut Rendered,
 ) {
     match pane {
         Pane::Road => panes::road(frame, area, vm, ui, theme, focused),
         Pane::Trace => panes::trace(frame, area, vm, ui, theme, focused),
         Pane::Steering => panes::steering(frame, area, vm, ui, theme, focused),
-        Pane::Memory => panes::memory(frame, area, vm, ui, theme, focused),
-        Pane::Tasks => panes::tasks(frame, area, vm, theme, focused),
+        Pane::Memory => rendered.memory_rows = panes::memory(frame, area, vm, ui, theme, focused),
+        Pane::Tasks => rendered.tasks_rows = Some(panes::tasks(frame, area, vm, ui, theme, focused)),
     }
 }
 
@@ -262,11 +276,21 @@ impl StatusBar {
         frame.render_widget(Paragraph::new(self.fields).style(bar_style), line1);
         let rows_text: Vec<Line> = self.message_rows.into_iter().map(Line::from).collect();
         frame.render_widget(Paragraph::new(rows_text), rows);
-        if let Some(line) = &ui.command_line {
+        if let Some(editor) = &ui.command_line {
+            let text: Vec<char> = editor.text().chars().collect();
+            let at = editor.cursor().min(text.len());
+            let under: String = text.get(at).map_or(" ".into(), |c| c.to_string());
+            let hint = if editor.candidates.is_empty() {
+                "   (enter runs, esc cancels, tab completes, up/down: history)".to_string()
+            } else {
+                format!("   tab: {}", editor.candidates.join(" | "))
+            };
             let prompt = Line::from(vec![
                 Span::styled(" :", theme.em(Color::Yellow).add_modifier(Modifier::BOLD)),
-                Span::raw(format!("{line}_")),
-                Span::styled("   (enter runs, esc cancels)", theme.fg(Color::Gray)),
+                Span::raw(text[..at].iter().collect::<String>()),
+                Span::styled(under, Style::new().add_modifier(Modifier::REVERSED)),
+                Span::raw(text.get(at + 1..).map_or(String::new(), |t| t.iter().collect())),
+                Span::styled(hint, theme.fg(Color::Gray)),
             ]);
             frame.render_widget(Paragraph::new(prompt), line2);
             return;
@@ -286,6 +310,8 @@ enum Keep {
     Always,
     /// The running job: shortened (after a whole word) before it is left out.
     Job,
+    /// The job's bar and times: kept, joined to the job's label by one blank.
+    JobTail,
     /// Left out first, the last first.
     Optional,
 }
@@ -295,40 +321,66 @@ fn status_fields(vm: &ViewModel, width: u16, theme: Theme) -> Vec<(Span<'static>
     let dash = |s: &str| if s.is_empty() { "-".to_string() } else { s.to_string() };
     // Narrow frames: short labels, and a running job before the time so it stays visible.
     let short = width < FULL_WIDTH;
+    // The job's label gives way (shortened after a whole word) before its bar and times do.
     let job = vm.job.as_ref().map(|job| {
-        let mut s = job.label.clone();
-        if let Some(p) = job.progress {
-            s.push(' ');
-            s.push_str(&progress_bar(p, 10));
+        let mut fields = vec![(Span::styled(job.label.clone(), theme.em(Color::Yellow)), Keep::Job)];
+        let mut bar = job.progress.map(|p| progress_bar(p, if short { 5 } else { 10 })).unwrap_or_default();
+        if let Some(e) = job.elapsed_s {
+            bar.push_str(&format!(" {}", clock(e)));
         }
-        (Span::styled(s, theme.em(Color::Yellow)), Keep::Job)
+        if let Some(r) = job.remaining_s {
+            bar.push_str(&format!(" ~{} left", clock(r)));
+        }
+        if !bar.is_empty() {
+            fields.push((Span::styled(bar.trim_start().to_string(), theme.em(Color::Yellow)), Keep::JobTail));
+        }
+        fields
     });
+    // The selected controller (what the next episode uses), and the episode's when it differs.
+    let next = if vm.selected_controller.is_empty() { &vm.controller } else { &vm.selected_controller };
+    let at = vm.episode_where.as_deref().map_or(String::new(), |w| format!(" on {w}"));
+    let ctrl = match vm.controller.as_str() {
+        c if c.is_empty() || c == next => format!("{}{at}", dash(next)),
+        c => format!("{} (episode: {c}{at})", dash(next)),
+    };
     let mut fields =
         vec![(Span::styled(format!(" {}", dash(&vm.scenario)), theme.em(Color::Cyan)), Keep::Always)];
     if short {
-        fields.push((Span::raw(format!("{} | {}", dash(&vm.method), dash(&vm.controller))), Keep::Always));
+        fields.push((Span::raw(format!("{} | {ctrl}", dash(&vm.method))), Keep::Always));
         fields.push((Span::raw(format!("task {}/{}", vm.tasks_learned, vm.tasks_total)), Keep::Always));
-        fields.extend(job.clone());
+        fields.extend(job.clone().into_iter().flatten());
     } else {
         fields.push((Span::raw(format!("method {}", dash(&vm.method))), Keep::Always));
-        fields.push((Span::raw(format!("ctrl {}", dash(&vm.controller))), Keep::Always));
+        fields.push((Span::raw(format!("ctrl {ctrl}")), Keep::Always));
         fields.push((Span::raw(format!("task {} of {}", vm.tasks_learned, vm.tasks_total)), Keep::Always));
     }
     fields.push((Span::raw(format!("t {:.2} s", vm.sim_time)), Keep::Optional));
     let play = if vm.playing { theme.em(Color::Green) } else { Style::new() };
     fields.push((Span::styled(if vm.playing { "playing" } else { "paused" }, play), Keep::Optional));
     if !short {
-        fields.extend(job);
+        fields.extend(job.into_iter().flatten());
     }
     fields
+}
+
+/// Seconds as `42s`, `3:07` or `1:02:03`.
+fn clock(s: u64) -> String {
+    match s {
+        0..60 => format!("{s}s"),
+        60..3600 => format!("{}:{:02}", s / 60, s % 60),
+        _ => format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60),
+    }
 }
 
 /// The fields joined by `sep`, fitted to `width` columns: the optional ones left out from the
 /// last, then the job's label shortened after a whole word (or left out when too little room
 /// is left), then fields left out from the end. No field is cut inside a word.
 fn fit_fields(mut fields: Vec<(Span<'static>, Keep)>, width: usize, sep: &Span<'static>) -> Line<'static> {
+    // The separator before field i: one blank between the job's label and its tail.
+    let joined = |f: &[(Span, Keep)], i: usize| f[i].1 == Keep::JobTail && f[i - 1].1 == Keep::Job;
     let total = |f: &[(Span, Keep)]| {
-        f.iter().map(|(s, _)| s.width()).sum::<usize>() + sep.width() * f.len().saturating_sub(1)
+        let seps: usize = (1..f.len()).map(|i| if joined(f, i) { 1 } else { sep.width() }).sum();
+        f.iter().map(|(s, _)| s.width()).sum::<usize>() + seps
     };
     while total(&fields) > width {
         let Some(i) = fields.iter().rposition(|(_, k)| *k == Keep::Optional) else { break };
@@ -349,11 +401,11 @@ fn fit_fields(mut fields: Vec<(Span<'static>, Keep)>, width: usize, sep: &Span<'
         fields.pop();
     }
     let mut spans = Vec::with_capacity(2 * fields.len());
-    for (i, (span, _)) in fields.into_iter().enumerate() {
+    for i in 0..fields.len() {
         if i > 0 {
-            spans.push(sep.clone());
+            spans.push(if joined(&fields, i) { Span::raw(" ") } else { sep.clone() });
         }
-        spans.push(span);
+        spans.push(fields[i].0.clone());
     }
     Line::from(spans)
 }
@@ -409,19 +461,36 @@ pub fn wrap_words(text: &str, width: usize, max_rows: usize) -> Vec<String> {
     rows
 }
 
-/// The help overlay: every [`KEYMAP`] binding, in as many columns as the frame needs.
-fn render_help(frame: &mut Frame, area: Rect, theme: Theme) {
+/// The workflow the help opens with: from nothing to a learned policy driving S1.
+pub const WORKFLOW: [&str; 5] = [
+    "1 n collects a task (MPC drives a run of the stream; L or l then learns)",
+    "2 l learns the next task with every method (L: all); esc stops any job",
+    "3 m picks a method, c a controller: pp, mpc or a method's learned policy",
+    "4 space or r drives the test section with it; the status line gives the result",
+    "5 e evaluates (B, BWT, F, closed loop) and v shows the results; S saves",
+];
+
+/// The `:` vocabulary in the help.
+pub const COMMAND_LINE_HELP: &str = ": collect N|all, learn N|all, evaluate, method M, controller C, episode S V [C], \
+                                     tick N, run, stop, save F, load F, assert EXPR, help, q";
+
+/// The help overlay: the workflow, every [`KEYMAP`] binding (in as many columns as fit),
+/// then the `:` vocabulary; scrolled by `help_scroll` when taller than the frame. Modal:
+/// behind it only `?`, `esc`, the scroll keys and quit act.
+fn render_help(frame: &mut Frame, area: Rect, help_scroll: usize, theme: Theme) {
     const KEY_W: usize = 6;
-    let col_w = KEY_W + 2 + HELP_MAX;
+    let col_w = KEY_W + 2 + HELP_MAX + 3;
     let n = KEYMAP.len();
-    let max_rows = area.height.saturating_sub(4).max(1) as usize;
-    let cols = n.div_ceil(max_rows).max(1);
+    let cols = ((area.width as usize).saturating_sub(3) / col_w).clamp(1, 3);
     let rows = n.div_ceil(cols);
-    let width = ((col_w + 3) * cols + 1).min(area.width as usize) as u16;
-    let height = ((rows + 2) as u16).min(area.height);
-    let r =
-        Rect { x: area.x + (area.width - width) / 2, y: area.y + (area.height - height) / 2, width, height };
-    let mut lines = Vec::with_capacity(rows);
+    let width = (col_w * cols + 3).max(82).min(area.width as usize) as u16;
+    let inner_w = width.saturating_sub(2) as usize;
+    let mut lines: Vec<Line> = WORKFLOW
+        .iter()
+        .flat_map(|w| wrap_words(w, inner_w.saturating_sub(1).max(1), 2))
+        .map(|w| Line::from(format!(" {w}")))
+        .collect();
+    lines.push(Line::styled(" keys", theme.em(Color::Yellow)));
     for row in 0..rows {
         let mut spans = Vec::new();
         for col in 0..cols {
@@ -432,12 +501,23 @@ fn render_help(frame: &mut Frame, area: Rect, theme: Theme) {
         }
         lines.push(Line::from(spans));
     }
-    let block = Block::bordered()
-        .border_type(BorderType::Double)
-        .title(" Help: keys (? or esc closes) ")
-        .border_style(theme.fg(Color::Yellow));
+    lines.push(Line::styled(" the command line (:)", theme.em(Color::Yellow)));
+    let words = wrap_words(COMMAND_LINE_HELP, inner_w.saturating_sub(1).max(1), 4);
+    lines.extend(words.into_iter().map(|w| Line::from(format!(" {w}"))));
+    let visible = (area.height as usize).saturating_sub(2);
+    let scroll = help_scroll.min(lines.len().saturating_sub(visible));
+    let height = ((lines.len() + 2) as u16).min(area.height);
+    let r =
+        Rect { x: area.x + (area.width - width) / 2, y: area.y + (area.height - height) / 2, width, height };
+    let title = if lines.len() > visible {
+        " Help (j/k, PgUp/PgDn scroll; ? or esc closes) "
+    } else {
+        " Help: the workflow, keys, commands (? or esc closes) "
+    };
+    let block =
+        Block::bordered().border_type(BorderType::Double).title(title).border_style(theme.fg(Color::Yellow));
     frame.render_widget(Clear, r);
-    frame.render_widget(Paragraph::new(lines).block(block), r);
+    frame.render_widget(Paragraph::new(lines).scroll((scroll as u16, 0)).block(block), r);
 }
 
 #[cfg(test)]
@@ -486,31 +566,49 @@ mod tests {
             scenario: "quick".into(),
             method: "agem-me".into(),
             controller: "mpc".into(),
-            job: Some(crate::tui::Job { label: "learning task 12/40 agem-me".into(), progress: Some(0.5) }),
+            job: Some(crate::tui::Job::new("learning task 12/40 agem-me", Some(0.5))),
             ..ViewModel::default()
         };
         let theme = Theme { mono: true };
         let sep = Span::raw(" | ");
         let line = |w: usize| fit_fields(status_fields(&vm, w as u16, theme), w, &sep).to_string();
         assert_eq!(
+            line(120),
+            " quick | method agem-me | ctrl mpc | task 0 of 0 | t 0.00 s | paused | learning task 12/40 agem-me \
+             [#####-----]  50%"
+        );
+        assert_eq!(
             line(119),
-            " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [#####-----]  50% | t 0.00 s | paused"
+            " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [###--]  50% | t 0.00 s | paused"
         );
-        assert_eq!(
-            line(81),
-            " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [#####-----]  50%"
-        );
-        // Shortened at blanks: a doubled blank goes first.
-        assert_eq!(
-            line(80),
-            " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [#####-----] 50%"
-        );
-        assert_eq!(line(60), " quick | agem-me | mpc | task 0/0 | learning task 12/40…");
+        assert_eq!(line(76), " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [###--]  50%");
+        // The label gives way after a whole word; the bar stays.
+        assert_eq!(line(75), " quick | agem-me | mpc | task 0/0 | learning task 12/40… [###--]  50%");
+        // Too little room for a label: the bar alone.
+        assert_eq!(line(50), " quick | agem-me | mpc | task 0/0 | [###--]  50%");
         assert_eq!(line(40), " quick | agem-me | mpc | task 0/0");
         assert_eq!(line(12), " quick");
         for w in 0..130 {
             assert!(Span::raw(line(w)).width() <= w.max(6), "{w}: {}", line(w));
         }
+        let timed = ViewModel {
+            job: Some(crate::tui::Job {
+                elapsed_s: Some(75),
+                remaining_s: Some(3725),
+                ..vm.job.clone().unwrap()
+            }),
+            ..vm.clone()
+        };
+        let line = fit_fields(status_fields(&timed, 80, theme), 80, &sep).to_string();
+        assert_eq!(line, " quick | agem-me | mpc | task 0/0 | learning… [###--]  50% 1:15 ~1:02:05 left");
+    }
+
+    #[test]
+    fn clock_reads_seconds_minutes_and_hours() {
+        assert_eq!(
+            (clock(0), clock(59), clock(60), clock(3599), clock(3600)),
+            ("0s".into(), "59s".into(), "1:00".into(), "59:59".into(), "1:00:00".into())
+        );
     }
 
     #[test]

@@ -13,9 +13,11 @@
 //! then give the application one bounded slice of work ([`AppLike::on_tick`]).
 
 use super::keymap::{Action, action_for};
-use super::render::render;
+use super::line_editor::{Edit, remember};
+use super::render::{Rendered, render};
 use super::state::UiState;
 use super::view_model::ViewModel;
+use crate::workbench::Command;
 use ratatui::Terminal;
 use ratatui::backend::{Backend, CrosstermBackend};
 use ratatui::crossterm::event::{self, Event, KeyCode, KeyEvent, KeyModifiers};
@@ -123,28 +125,44 @@ impl<B: Backend> Drop for TerminalGuard<B> {
 pub trait AppLike {
     /// What to draw now.
     fn view_model(&self) -> ViewModel<'_>;
-    /// A non-view action (see [`Action::is_ui`]); return `true` to quit. The loop also ends
-    /// after [`Action::Quit`] whatever this returns.
+    /// A non-view action (see [`Action::is_ui`]); return `true` to quit ([`Action::Quit`] may
+    /// ask first, see [`quit_armed`](Self::quit_armed)).
     fn on_action(&mut self, action: Action) -> bool;
+    /// The application asked "quit?" (unsaved work): `y` then quits, as a second `q` does.
+    fn quit_armed(&self) -> bool {
+        false
+    }
+    /// Evaluations finished so far: the Results overlay opens when the count changes.
+    fn evaluations(&self) -> usize {
+        0
+    }
     /// Advance running work by about `budget` of wall-clock time (called once per frame).
     fn on_tick(&mut self, budget: Duration);
-    /// A line typed on the command line (`:`), in the script vocabulary.
+    /// A line typed on the command line (`:`), in the script vocabulary (`help`, `q` and
+    /// `quit` are the loop's own).
     fn on_command_line(&mut self, _line: &str) {}
+    /// What Tab completes on the command line.
+    fn completion_words(&self) -> Vec<String> {
+        Command::WORDS.iter().map(|w| w.to_string()).collect()
+    }
 }
 
-/// Edit the open command line with a key; `Some(line)` when Enter submits it.
-pub fn edit_command_line(ui: &mut UiState, key: &KeyEvent) -> Option<String> {
-    let line = ui.command_line.as_mut()?;
-    match key.code {
-        KeyCode::Enter => return ui.command_line.take(),
-        KeyCode::Esc => ui.command_line = None,
-        KeyCode::Backspace => {
-            line.pop();
+/// Edit the open command line with a key; `Some(line)` when Enter submits it (it then joins
+/// the history).
+pub fn edit_command_line(ui: &mut UiState, key: &KeyEvent, words: &[String]) -> Option<String> {
+    let editor = ui.command_line.as_mut()?;
+    match editor.key(key, &ui.history, words) {
+        Edit::Typing => None,
+        Edit::Cancel => {
+            ui.command_line = None;
+            None
         }
-        KeyCode::Char(c) if !key.modifiers.contains(KeyModifiers::CONTROL) => line.push(c),
-        _ => {}
+        Edit::Submit(line) => {
+            ui.command_line = None;
+            remember(&mut ui.history, &line);
+            Some(line)
+        }
     }
-    None
 }
 
 /// Where input comes from.
@@ -164,7 +182,8 @@ impl EventSource for CrosstermEvents {
 }
 
 /// A fixed script of events for tests: `None` items are polls that time out (the loop then
-/// ticks). When the script is used up it answers `q` (quit), so a loop driven by it ends.
+/// ticks). When the script is used up it answers Ctrl-C (which closes an open command line,
+/// then quits, asking first when the application does), so a loop driven by it ends.
 #[derive(Debug, Default)]
 pub struct ScriptedEvents {
     events: VecDeque<Option<Event>>,
@@ -189,7 +208,7 @@ impl EventSource for ScriptedEvents {
         Ok(self
             .events
             .pop_front()
-            .unwrap_or_else(|| Some(Event::Key(KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE)))))
+            .unwrap_or_else(|| Some(Event::Key(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)))))
     }
 }
 
@@ -229,21 +248,32 @@ where
     B::Error: Send + Sync + 'static,
 {
     loop {
+        let mut rendered = Rendered::default();
         terminal.draw(|f| {
             let vm = app.view_model();
-            render(f, f.area(), &vm, ui);
+            rendered = render(f, f.area(), &vm, ui);
         })?;
+        // Page sizes for the scroll keys, as drawn.
+        ui.memory_page = rendered.memory_rows.unwrap_or(ui.memory_page);
+        ui.tasks_page = rendered.tasks_rows.unwrap_or(ui.tasks_page);
         let mut timeout = cfg.frame;
         while let Some(ev) = events.next_event(timeout)? {
             timeout = Duration::ZERO;
             match ev {
                 Event::Key(k) if ui.command_line.is_some() => {
-                    if k.kind != crossterm::event::KeyEventKind::Release
-                        && let Some(line) = edit_command_line(ui, &k)
-                    {
-                        app.on_command_line(&line);
+                    if k.kind == crossterm::event::KeyEventKind::Release {
+                        continue;
+                    }
+                    let words = if k.code == KeyCode::Tab { app.completion_words() } else { Vec::new() };
+                    match edit_command_line(ui, &k, &words).as_deref().map(str::trim) {
+                        Some("help") => ui.show_help = true,
+                        Some("q" | "quit") if dispatch(Action::Quit, app, ui) => return Ok(()),
+                        Some("q" | "quit") => {}
+                        Some(line) => app.on_command_line(line),
+                        None => {}
                     }
                 }
+                Event::Key(k) if app.quit_armed() && k.code == KeyCode::Char('y') => return Ok(()),
                 Event::Key(k) => {
                     if let Some(a) = action_for(&k)
                         && dispatch(a, app, ui)
@@ -257,11 +287,22 @@ where
             }
         }
         app.on_tick(cfg.tick_budget);
+        let n = app.evaluations();
+        if n != ui.results_seen {
+            ui.results_seen = n;
+            ui.show_results = true;
+        }
     }
 }
 
 /// Route one action; `true` means quit.
 pub fn dispatch(action: Action, app: &mut impl AppLike, ui: &mut UiState) -> bool {
+    // The help is modal: behind it only the keys that close it (and quit) do anything.
+    use Action::{Help, PageDown, PageUp, Quit, ScrollDown, ScrollUp, Stop};
+    let behind_help = matches!(action, Help | Stop | Quit | ScrollUp | ScrollDown | PageUp | PageDown);
+    if ui.show_help && !behind_help {
+        return false;
+    }
     let consumed = {
         let vm = app.view_model();
         ui.handle(action, &vm)
@@ -269,8 +310,7 @@ pub fn dispatch(action: Action, app: &mut impl AppLike, ui: &mut UiState) -> boo
     if consumed {
         return false;
     }
-    let quit = app.on_action(action);
-    quit || action == Action::Quit
+    app.on_action(action)
 }
 
 #[cfg(test)]
@@ -294,7 +334,7 @@ mod tests {
         }
         fn on_action(&mut self, action: Action) -> bool {
             self.actions.push(action);
-            false
+            action == Action::Quit
         }
         fn on_tick(&mut self, _budget: Duration) {
             self.ticks += 1;
@@ -310,13 +350,16 @@ mod tests {
         let mut terminal = Terminal::new(TestBackend::new(80, 24)).unwrap();
         let mut app = FakeApp::default();
         let mut ui = UiState::default();
+        let esc = Some(Event::Key(KeyEvent::new(KeyCode::Esc, KeyModifiers::NONE)));
         let mut events = ScriptedEvents::new([
             key('l'),
             None,
             key('?'), // view action: help
-            key('z'),
+            key('z'), // the help is modal: ignored
             Some(Event::Resize(100, 30)),
             None,
+            esc, // closes the help
+            key('z'),
             key('m'),
             None,
             key('q'),
@@ -324,11 +367,27 @@ mod tests {
         ]);
         run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
         assert_eq!(app.actions, vec![Action::Learn, Action::CycleMethod, Action::Quit]);
-        assert!(ui.show_help && ui.zoom);
+        assert!(!ui.show_help && ui.zoom);
         assert_eq!(app.ticks, 3);
-        assert_eq!(events.polls, 9);
-        let text = format!("{}", terminal.backend());
-        assert!(text.contains("Help: keys"), "{text}");
+        assert_eq!(events.polls, 11);
+    }
+
+    /// `:help` opens the help, `:q` quits; the line joins the history.
+    #[test]
+    fn the_command_line_knows_help_and_quit() {
+        let mut terminal = Terminal::new(TestBackend::new(80, 24)).unwrap();
+        let (mut app, mut ui) = (FakeApp::default(), UiState::default());
+        let enter = Some(Event::Key(KeyEvent::new(KeyCode::Enter, KeyModifiers::NONE)));
+        let mut events =
+            ScriptedEvents::new([key(':'), key('h'), key('e'), key('l'), key('p'), enter.clone(), None]);
+        run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
+        assert!(ui.show_help);
+        assert!(format!("{}", terminal.backend()).contains("Help"));
+        ui.show_help = false;
+        let mut events = ScriptedEvents::new([key(':'), key('q'), enter, key('n')]);
+        run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
+        assert_eq!(events.polls, 3);
+        assert_eq!(ui.history, ["help", "q"]);
     }
 
     /// Events that fail, as a terminal that went away.

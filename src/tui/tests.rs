@@ -20,7 +20,10 @@ fn demo() -> &'static DemoData {
 
 fn draw(w: u16, h: u16, vm: &ViewModel, ui: &UiState) -> Buffer {
     let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
-    t.draw(|f| render(f, f.area(), vm, ui)).unwrap();
+    t.draw(|f| {
+        render(f, f.area(), vm, ui);
+    })
+    .unwrap();
     t.backend().buffer().clone()
 }
 
@@ -122,6 +125,8 @@ fn tiny_frames_never_panic_and_say_too_small() {
     assert!(t.contains("terminal too") && t.contains("small"), "{t}");
 }
 
+/// The help opens with the workflow, then lists every binding and the `:` words; at 80x24 it
+/// scrolls, and scrolled through it shows every binding.
 #[test]
 fn help_overlay_lists_every_binding() {
     let vm = ViewModel::default();
@@ -129,14 +134,48 @@ fn help_overlay_lists_every_binding() {
         let ui = UiState { show_help: true, ..UiState::default() };
         let t = text(&draw(w, h, &vm, &ui));
         assert!(t.contains("Help"), "{t}");
+        assert!(t.contains(super::render::WORKFLOW[0].split_at(20).0), "{w}x{h}: the workflow first:\n{t}");
+        let mut seen = t.clone();
+        for scroll in 1..40 {
+            seen.push_str(&text(&draw(w, h, &vm, &UiState { help_scroll: scroll, ..ui.clone() })));
+        }
         for b in KEYMAP {
-            assert!(t.contains(b.help), "{w}x{h}: help misses `{}`:\n{t}", b.help);
             let row = format!("{}  {}", b.key.label(), b.help);
-            assert!(t.contains(&row), "{w}x{h}: help misses row `{row}`:\n{t}");
+            assert!(seen.contains(&row), "{w}x{h}: help misses row `{row}`:\n{seen}");
         }
-        if w == 80 {
-            insta::assert_snapshot!("help_80x24", t);
+        assert!(seen.contains("the command line (:)") && seen.contains("stop"), "{seen}");
+        insta::assert_snapshot!(format!("help_{w}x{h}"), t);
+    }
+}
+
+/// The Results overlay at both sizes: every method's B, BWT, F and test, numbers whole.
+#[test]
+fn the_results_overlay_shows_every_method() {
+    let d = demo();
+    let mut vm = d.view_model();
+    vm.results = vm
+        .methods
+        .iter()
+        .enumerate()
+        .map(|(i, m)| super::results::ResultRow {
+            method: m.name.clone(),
+            learned: m.b.len(),
+            b: m.b.last().copied(),
+            bwt: Some(1e-4 * (i + 1) as f64),
+            forgetting: Some(2e-4),
+            b_row: m.b.clone(),
+            test: Some((i != 0, (i == 0).then(|| "off-road e_y 2.01 m".to_string()), 0.04, 0.005)),
+        })
+        .collect();
+    for (w, h) in [(80, 24), (160, 48)] {
+        let ui = UiState { show_results: true, ..UiState::default() };
+        let t = text(&draw(w, h, &vm, &ui));
+        assert!(t.contains("Results"), "{t}");
+        for m in &vm.methods {
+            assert!(t.contains(&m.name), "{w}x{h} misses {}:\n{t}", m.name);
         }
+        assert!(t.contains("1.00e-4") && t.contains("FAILED: off-road"), "{w}x{h}:\n{t}");
+        insta::assert_snapshot!(format!("results_{w}x{h}"), t);
     }
 }
 
@@ -501,6 +540,12 @@ fn random_key_sessions_never_panic_and_replay_as_a_script() {
         fn on_command_line(&mut self, line: &str) {
             self.app.on_command_line(line)
         }
+        fn quit_armed(&self) -> bool {
+            self.app.quit_armed()
+        }
+        fn evaluations(&self) -> usize {
+            self.app.evaluations()
+        }
     }
 
     const KEYS: usize = 3000;
@@ -570,9 +615,8 @@ fn random_key_sessions_never_panic_and_replay_as_a_script() {
             }
         }
         keys += events.iter().filter(|e| matches!(e, Some(Event::Key(_)))).count();
-        // The command line is never left open at the end of a run of events (the loop answers `q`
-        // once they are used up, which would be typed).
-        events.push(press(KeyCode::Esc, KeyModifiers::NONE));
+        // Once the events are used up the source answers Ctrl-C, which closes an open command
+        // line and then quits.
         let mut source = ScriptedEvents::new(events);
         let units =
             if rng.random_range(0..2) == 0 { rng.random_range(1..300) } else { rng.random_range(1..3000) };

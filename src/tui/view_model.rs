@@ -152,6 +152,28 @@ pub struct Job {
     pub label: String,
     /// Done fraction in [0, 1], if known.
     pub progress: Option<f64>,
+    /// Wall-clock time since the job started, and the estimate of what is left (from the
+    /// progress so far), whole seconds.
+    pub elapsed_s: Option<u64>,
+    pub remaining_s: Option<u64>,
+}
+
+impl Job {
+    /// A job without timing (tests, the demo).
+    pub fn new(label: impl Into<String>, progress: Option<f64>) -> Job {
+        Job { label: label.into(), progress, elapsed_s: None, remaining_s: None }
+    }
+}
+
+/// The first row of the Tasks table that keeps the current run (the next task to learn, else
+/// the first planned run) in the middle of `visible` rows.
+pub fn follow_first(runs: &[TaskRow], visible: usize) -> usize {
+    let current = runs
+        .iter()
+        .position(|r| r.status == TaskStatus::Kept)
+        .or_else(|| runs.iter().position(|r| r.status == TaskStatus::Planned))
+        .unwrap_or(runs.len().saturating_sub(1));
+    current.saturating_sub(visible / 2).min(runs.len().saturating_sub(visible))
 }
 
 /// Everything one frame shows. `Default` is a fresh, empty workbench.
@@ -163,6 +185,11 @@ pub struct ViewModel<'a> {
     pub method: String,
     /// Active controller of the current episode.
     pub controller: String,
+    /// The controller the next episode will use (`c` cycles it); empty: the same as
+    /// [`controller`](Self::controller).
+    pub selected_controller: String,
+    /// Where the current episode drives, `S1@10` (none without an episode).
+    pub episode_where: Option<String>,
     /// Tasks the selected method has learned ("task k of N": k = learned).
     pub tasks_learned: usize,
     /// Tasks in the stream (N).
@@ -198,6 +225,8 @@ pub struct ViewModel<'a> {
     pub memory_diagnostics: Option<&'a MemoryDiagnostics>,
     /// The current episode's states, overlaid on the memory scatter (empty without one).
     pub episode_states: EpisodeStates,
+    /// Every method's numbers after its last learned task (the Results overlay).
+    pub results: Vec<super::results::ResultRow>,
 }
 
 impl ViewModel<'_> {

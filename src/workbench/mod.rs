@@ -180,13 +180,16 @@ impl Workbench {
     // ----------------------------------------------------------------------------------------
     // Commands
 
+    /// Is `cmd` accepted while a job runs (`method`, `controller`, `stop`)? Anything else is
+    /// refused as [`WorkbenchError::Busy`] until the job ends.
+    pub fn accepts_while_busy(cmd: &Command) -> bool {
+        matches!(cmd, Command::Method(_) | Command::Controller(_) | Command::Stop)
+    }
+
     /// Validate a command and do it, or start its job (see the module docs).
     pub fn apply(&mut self, cmd: Command) -> Result<()> {
-        if self.job.is_some() {
-            let allowed = matches!(cmd, Command::Method(_) | Command::Controller(_) | Command::Stop);
-            if !allowed {
-                return Err(WorkbenchError::Busy(self.activity().map(|a| a.label).unwrap_or_default()));
-            }
+        if self.job.is_some() && !Self::accepts_while_busy(&cmd) {
+            return Err(WorkbenchError::Busy(self.activity().map(|a| a.label).unwrap_or_default()));
         }
         match cmd {
             Command::Collect(count) => self.start_collect(count),

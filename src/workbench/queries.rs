@@ -235,6 +235,10 @@ impl Workbench {
     pub fn busy(&self) -> bool {
         self.job.is_some()
     }
+    /// A `learn` job is running (its finished tasks are learned; the current one is not yet).
+    pub fn is_learning(&self) -> bool {
+        matches!(self.job, Some(Job::Learn { .. }))
+    }
     /// What is running, with its progress.
     pub fn activity(&self) -> Option<Activity> {
         let n_tasks = self.stream.tasks.len();
@@ -250,7 +254,10 @@ impl Workbench {
                         c.spec.profile,
                         c.episode.time()
                     ),
-                    Collecting::Pool(pool) => format!(" on {} threads", pool.threads()),
+                    Collecting::Pool(pool) => {
+                        let n = pool.threads();
+                        format!(" on {n} thread{}", if n == 1 { "" } else { "s" })
+                    }
                 };
                 Activity {
                     label: format!("collecting run {}/{}{what}", run + 1, self.plan.len()),

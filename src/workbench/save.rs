@@ -1,9 +1,9 @@
 //! Save files: a versioned, checksummed snapshot of the whole workbench.
 //!
-//! # Format (version 3)
+//! # Format (version 4)
 //!
 //! ```text
-//! lpt-workbench-save 3 <LEN> <FNV1A64>\n
+//! lpt-workbench-save 4 <LEN> <FNV1A64>\n
 //! <payload: LEN bytes, a zlib stream (RFC 1950) of the MessagePack document of a Snapshot>
 //! ```
 //!
@@ -22,10 +22,14 @@
 //! compression level is [`LEVEL`]; the same snapshot always gives the same bytes.
 //!
 //! Version 1 (the JSON payload of lpt before compact saves) is refused with a message saying
-//! so; re-create such a save with the script that wrote it. Version 2 is version 3 before
-//! `learner.precision` existed, when every network computed in `f64`: it is read and migrated
-//! (its scenario's `learner.precision` becomes `f64`, whatever the default is now), so it
-//! loads and continues exactly as it was saved.
+//! so; re-create such a save with the script that wrote it. Older versions are read and
+//! migrated ([`migrate`]), so they load and continue exactly as they were saved:
+//! - version 3 is version 4 before the evaluated memory's default rules changed (issue 16):
+//!   it wrote `learner.memory_full`, `memory_offer` and `memory_eval` only where they differed
+//!   from the rules of the time, so a missing one reads as that rule (`highest-eval`,
+//!   `stream`, `steering-effort`), not as today's default;
+//! - version 2 is version 3 before `learner.precision` existed, when every network computed in
+//!   `f64`: its scenario's `learner.precision` becomes `f64`, whatever the default is now.
 //!
 //! Writes are atomic ([`write_atomic`]): the bytes go to a temporary file in the destination
 //! folder, which is flushed to disk (fsync) and renamed over the destination; a failed write
@@ -47,10 +51,11 @@ use super::event::MethodEvaluation;
 use crate::episode::{EpisodeMetrics, EpisodeSpec};
 use crate::learn::dataset::Policy;
 use crate::learn::learner::Learner;
+use crate::learn::memory::{Eval, MemoryFull, OfferOrder};
 use crate::learn::real::Precision;
 use crate::learn::strategy::Method;
 use crate::learn::tasks::TaskStream;
-use crate::scenario::Scenario;
+use crate::scenario::{LearnerConfig, Scenario};
 use crate::study::experiment::MethodResult;
 use flate2::{Compression, Decompress, FlushDecompress, Status};
 use serde::{Deserialize, Serialize};
@@ -63,9 +68,9 @@ pub mod stream;
 /// The format tag opening every save.
 pub const TAG: &str = "lpt-workbench-save";
 /// The format version this build writes and reads.
-pub const VERSION: u32 = 3;
-/// The older version this build reads and migrates ([`migrate_from_2`]).
-pub const MIGRATED_VERSION: u32 = 2;
+pub const VERSION: u32 = 4;
+/// The older versions this build reads and migrates ([`migrate`]).
+pub const MIGRATED_VERSIONS: [u32; 2] = [2, 3];
 /// The zlib compression level of the payload (0-9). Level 1 (deflate's fast, greedy matching):
 /// on the paper stream it writes 9.2 MB in about 0.1 s, where level 6 gains 0.6 MB (the sample
 /// block's noisy low bytes barely compress at any level) for six times the time.
@@ -122,7 +127,8 @@ pub fn decode(bytes: &[u8]) -> Result<&[u8], String> {
     decode_versioned(bytes).map(|(_, payload)| payload)
 }
 
-/// [`decode`], with the format version of the header ([`VERSION`] or [`MIGRATED_VERSION`]).
+/// [`decode`], with the format version of the header ([`VERSION`] or one of
+/// [`MIGRATED_VERSIONS`]).
 pub fn decode_versioned(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
     let Some(nl) = bytes.iter().take(200).position(|&b| b == b'\n') else {
         return Err(if bytes.is_empty() {
@@ -142,17 +148,19 @@ pub fn decode_versioned(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
         return Err(format!("corrupt header `{header}`"));
     };
     let version: u32 = version.parse().map_err(|_| format!("corrupt header `{header}` (version)"))?;
+    let readable = || {
+        let old: Vec<String> = MIGRATED_VERSIONS.iter().map(u32::to_string).collect();
+        format!("this lpt reads versions {} and {VERSION}", old.join(", "))
+    };
     if version == 1 {
         return Err(format!(
-            "a version-1 save, written by an older lpt; this lpt reads versions {MIGRATED_VERSION} and {VERSION} \
-             (re-create it with the script or commands that wrote it)"
+            "a version-1 save, written by an older lpt; {} (re-create it with the script or commands \
+             that wrote it)",
+            readable()
         ));
     }
-    if version != VERSION && version != MIGRATED_VERSION {
-        return Err(format!(
-            "save format version {version} is not supported (this lpt reads versions \
-             {MIGRATED_VERSION} and {VERSION})"
-        ));
+    if version != VERSION && !MIGRATED_VERSIONS.contains(&version) {
+        return Err(format!("save format version {version} is not supported ({})", readable()));
     }
     let len: usize = len.parse().map_err(|_| format!("corrupt header `{header}` (length)"))?;
     let sum = u64::from_str_radix(sum, 16).map_err(|_| format!("corrupt header `{header}` (checksum)"))?;
@@ -172,16 +180,37 @@ pub fn decode_versioned(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
     Ok((version, payload))
 }
 
-/// Where `save NAME` / `load NAME` go: a name without a path separator is `saves/NAME.json`
-/// (`.json` appended unless present); anything else is used as is.
+/// The extension of save files (they are binary, see the module docs).
+pub const EXTENSION: &str = "lptsave";
+
+/// The folder a save name without a path goes to (created by the first save there).
+pub const SAVES_DIR: &str = "saves";
+
+/// Where `save NAME` goes: a name without a path separator is `saves/NAME.lptsave`
+/// ([`EXTENSION`] appended unless the name ends in `.lptsave` or `.json`, the extension of
+/// saves before it); anything else is used as is.
 pub fn resolve(name: &str) -> PathBuf {
     if name.contains('/') || name.contains(std::path::MAIN_SEPARATOR) {
         PathBuf::from(name)
-    } else if name.ends_with(".json") {
-        Path::new("saves").join(name)
+    } else if name.ends_with(&format!(".{EXTENSION}")) || name.ends_with(".json") {
+        Path::new(SAVES_DIR).join(name)
     } else {
-        Path::new("saves").join(format!("{name}.json"))
+        Path::new(SAVES_DIR).join(format!("{name}.{EXTENSION}"))
     }
+}
+
+/// Where `load NAME` reads: [`resolve`], or, for a bare name whose `.lptsave` does not exist,
+/// `saves/NAME.json` when that exists (a save written before the extension changed).
+pub fn resolve_for_load(name: &str) -> PathBuf {
+    let path = resolve(name);
+    if path.exists()
+        || path.extension().is_some_and(|e| e != EXTENSION)
+        || name.ends_with(&format!(".{EXTENSION}"))
+    {
+        return path;
+    }
+    let old = path.with_extension("json");
+    if old.is_file() { old } else { path }
 }
 
 /// Write `bytes` to `path` atomically: the bytes go to a temporary file next to it, which is
@@ -259,9 +288,13 @@ pub fn document(snapshot: &Snapshot) -> Result<Vec<u8>, String> {
 
 /// The payload of a save: the document, zlib-compressed at [`LEVEL`].
 pub fn payload(snapshot: &Snapshot) -> Result<Vec<u8>, String> {
-    let doc = document(snapshot)?;
+    compress(&document(snapshot)?)
+}
+
+/// A document zlib-compressed at [`LEVEL`].
+pub fn compress(doc: &[u8]) -> Result<Vec<u8>, String> {
     let mut z = flate2::write::ZlibEncoder::new(Vec::with_capacity(doc.len() / 3), Compression::new(LEVEL));
-    z.write_all(&doc).and_then(|()| z.finish()).map_err(|e| format!("cannot compress the snapshot: {e}"))
+    z.write_all(doc).and_then(|()| z.finish()).map_err(|e| format!("cannot compress the snapshot: {e}"))
 }
 
 /// The full file contents of a save of `snapshot`.
@@ -309,16 +342,71 @@ pub fn from_bytes(bytes: &[u8]) -> Result<Snapshot, String> {
     let de = &mut rmp_serde::Deserializer::from_read_ref(&doc);
     let snapshot: Snapshot = serde_path_to_error::deserialize(de)
         .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))?;
-    Ok(if version == MIGRATED_VERSION { migrate_from_2(snapshot) } else { snapshot })
+    if version == VERSION {
+        return Ok(snapshot);
+    }
+    let de = &mut rmp_serde::Deserializer::from_read_ref(&doc);
+    let written: WrittenRules = serde_path_to_error::deserialize(de)
+        .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))?;
+    Ok(migrate(version, &written, snapshot))
 }
 
-/// A version-2 snapshot as version 3: version 2 had no `learner.precision` and computed every
-/// pass in `f64`, so its scenario and every learner's configuration say `f64` (a missing field
-/// reads as today's default; the networks, whose missing precision reads as `f64`, already do).
-pub fn migrate_from_2(mut snapshot: Snapshot) -> Snapshot {
-    snapshot.scenario.learner.precision = Precision::F64;
-    for learner in &mut snapshot.learners {
-        learner.cfg.precision = Precision::F64;
+/// Which evaluated-memory rules an older document wrote, for [`migrate`]: its scenario's and
+/// each learner's configuration (every other field is skipped).
+#[derive(Deserialize)]
+pub struct WrittenRules {
+    scenario: WrittenScenario,
+    learners: Vec<WrittenLearner>,
+}
+
+#[derive(Deserialize)]
+struct WrittenScenario {
+    learner: WrittenConfig,
+}
+
+#[derive(Deserialize)]
+struct WrittenLearner {
+    cfg: WrittenConfig,
+}
+
+/// A learner configuration's rule keys: present or not.
+#[derive(Deserialize)]
+struct WrittenConfig {
+    memory_full: Option<serde::de::IgnoredAny>,
+    memory_offer: Option<serde::de::IgnoredAny>,
+    memory_eval: Option<serde::de::IgnoredAny>,
+}
+
+impl WrittenConfig {
+    /// A rule the document did not write is the rule of its time (the types' `Default`), not
+    /// today's default the deserializer filled in.
+    fn restore(&self, cfg: &mut LearnerConfig) {
+        if self.memory_full.is_none() {
+            cfg.memory_full = MemoryFull::default();
+        }
+        if self.memory_offer.is_none() {
+            cfg.memory_offer = OfferOrder::default();
+        }
+        if self.memory_eval.is_none() {
+            cfg.memory_eval = Eval::default();
+        }
+    }
+}
+
+/// A snapshot of an older `version` (2 or 3, see the module docs) as this version: the
+/// evaluated memory's rules it did not write become the rules of its time, and a version-2
+/// snapshot computes in `f64` (a missing precision reads as today's default; the networks,
+/// whose missing precision reads as `f64`, already do).
+pub fn migrate(version: u32, written: &WrittenRules, mut snapshot: Snapshot) -> Snapshot {
+    written.scenario.learner.restore(&mut snapshot.scenario.learner);
+    for (learner, w) in snapshot.learners.iter_mut().zip(&written.learners) {
+        w.cfg.restore(&mut learner.cfg);
+    }
+    if version == 2 {
+        snapshot.scenario.learner.precision = Precision::F64;
+        for learner in &mut snapshot.learners {
+            learner.cfg.precision = Precision::F64;
+        }
     }
     snapshot
 }
@@ -337,17 +425,19 @@ mod tests {
     fn header_round_trip_and_refusals() {
         let p = br#"{"a":1}"#;
         let file = encode(p);
-        assert!(file.starts_with(b"lpt-workbench-save 3 7 "));
+        assert!(file.starts_with(b"lpt-workbench-save 4 7 "));
         assert_eq!(decode(&file).unwrap(), p);
         let e = decode(&file[..file.len() - 1]).unwrap_err();
         assert!(e.starts_with("truncated"), "{e}");
         let mut bad = file.clone();
         *bad.last_mut().unwrap() = b']';
         assert!(decode(&bad).unwrap_err().contains("checksum"));
-        let v4 = String::from_utf8(file.clone()).unwrap().replacen(" 3 ", " 4 ", 1);
-        assert!(decode(v4.as_bytes()).unwrap_err().contains("version 4 is not supported"));
-        let v2 = String::from_utf8(file.clone()).unwrap().replacen(" 3 ", " 2 ", 1);
-        assert_eq!(decode_versioned(v2.as_bytes()).unwrap(), (2, &p[..]));
+        let v5 = String::from_utf8(file.clone()).unwrap().replacen(" 4 ", " 5 ", 1);
+        assert!(decode(v5.as_bytes()).unwrap_err().contains("version 5 is not supported"));
+        for old in MIGRATED_VERSIONS {
+            let file = String::from_utf8(file.clone()).unwrap().replacen(" 4 ", &format!(" {old} "), 1);
+            assert_eq!(decode_versioned(file.as_bytes()).unwrap(), (old, &p[..]));
+        }
         assert!(decode(b"").unwrap_err().contains("empty"));
         assert!(decode(b"{\"json\": true}\n").unwrap_err().contains("not an lpt workbench save"));
         let mut extra = file.clone();
@@ -366,7 +456,7 @@ mod tests {
     fn version_1_is_refused_by_name() {
         let e = from_bytes(&version_1_file(br#"{"scenario":{}}"#)).unwrap_err();
         assert!(e.starts_with("a version-1 save, written by an older lpt"), "{e}");
-        assert!(e.contains("reads versions 2 and 3"), "{e}");
+        assert!(e.contains("reads versions 2, 3 and 4"), "{e}");
     }
 
     #[test]
@@ -438,26 +528,101 @@ mod tests {
         assert_eq!(back.learned, 1);
     }
 
+    /// `file` (this version) under the header of `version`.
+    fn as_version(file: &[u8], version: u32) -> Vec<u8> {
+        [format!("{TAG} {version}").as_bytes(), &file[format!("{TAG} {VERSION}").len()..]].concat()
+    }
+
     /// A version-2 file (the same payload under a version-2 header) reads with its scenario's
-    /// precision set to `f64`, the arithmetic of every version-2 save; version 3 keeps it.
+    /// precision set to `f64`, the arithmetic of every version-2 save; version 3 and 4 keep it.
     #[test]
     fn a_version_2_save_is_migrated_to_f64() {
         let s = special_snapshot();
         assert_eq!(s.scenario.learner.precision, crate::scenario::DEFAULT_PRECISION);
         assert_eq!(crate::scenario::DEFAULT_PRECISION, Precision::F32);
         let file = to_bytes(&s).unwrap();
-        let v2 = [b"lpt-workbench-save 2".as_slice(), &file[b"lpt-workbench-save 3".len()..]].concat();
-        let back = from_bytes(&v2).unwrap();
+        let back = from_bytes(&as_version(&file, 2)).unwrap();
         assert_eq!(back.scenario.learner.precision, Precision::F64);
         assert!(!back.learners.is_empty() && back.learners.iter().all(|l| l.cfg.precision == Precision::F64));
         assert_eq!(from_bytes(&file).unwrap().scenario.learner.precision, Precision::F32);
-        assert_eq!(document(&migrate_from_2(s.clone())).unwrap(), document(&back).unwrap());
+        assert_eq!(from_bytes(&as_version(&file, 3)).unwrap().scenario.learner.precision, Precision::F32);
+    }
+
+    /// `snapshot` as version 3 wrote it: the evaluated memory's rule keys left out wherever
+    /// they hold the rules of that time.
+    fn version_3_file(snapshot: &Snapshot) -> Vec<u8> {
+        use rmpv::Value;
+        let mut doc = rmpv::decode::read_value(&mut document(snapshot).unwrap().as_slice()).unwrap();
+        fn field<'a>(v: &'a mut Value, key: &str) -> &'a mut Value {
+            let Value::Map(m) = v else { panic!("{key}: not a map") };
+            &mut m.iter_mut().find(|(k, _)| k.as_str() == Some(key)).unwrap().1
+        }
+        let strip = |cfg: &mut Value| {
+            let Value::Map(m) = cfg else { panic!("cfg: not a map") };
+            m.retain(|(k, v)| {
+                let old = match k.as_str() {
+                    Some("memory_full") => "highest-eval",
+                    Some("memory_offer") => "stream",
+                    Some("memory_eval") => "steering-effort",
+                    _ => return true,
+                };
+                v.as_str() != Some(old)
+            });
+        };
+        strip(field(field(&mut doc, "scenario"), "learner"));
+        let Value::Array(learners) = field(&mut doc, "learners") else { panic!("learners") };
+        learners.iter_mut().for_each(|l| strip(field(l, "cfg")));
+        let mut bytes = Vec::new();
+        rmpv::encode::write_value(&mut bytes, &doc).unwrap();
+        as_version(&encode(&compress(&bytes).unwrap()), 3)
+    }
+
+    /// A version-3 save reads with the rules it did not write as the rules of its time
+    /// (`highest-eval`, `stream`, `steering-effort`), whatever today's defaults; a rule it did
+    /// write is kept; version 4 keeps today's defaults.
+    #[test]
+    fn a_version_3_save_keeps_the_memory_rules_of_its_time() {
+        use crate::learn::memory::{Eval, MemoryFull, OfferOrder};
+        use crate::scenario::{DEFAULT_MEMORY_EVAL, DEFAULT_MEMORY_FULL, DEFAULT_MEMORY_OFFER};
+        let rules = |c: &LearnerConfig| (c.memory_full, c.memory_offer, c.memory_eval);
+        let old = (MemoryFull::HighestEval, OfferOrder::Stream, Eval::SteeringEffort);
+        let mut s = special_snapshot();
+        assert_eq!(
+            rules(&s.scenario.learner),
+            (DEFAULT_MEMORY_FULL, DEFAULT_MEMORY_OFFER, DEFAULT_MEMORY_EVAL)
+        );
+        assert_ne!(rules(&s.scenario.learner), old);
+        let back = from_bytes(&version_3_file(&s)).unwrap();
+        assert_eq!(rules(&back.scenario.learner), rules(&s.scenario.learner), "written keys are kept");
+        // A version-3 save of the old rules wrote none of them.
+        s.scenario.learner.memory_full = MemoryFull::HighestEval;
+        s.scenario.learner.memory_offer = OfferOrder::Stream;
+        s.scenario.learner.memory_eval = Eval::SteeringEffort;
+        for l in &mut s.learners {
+            (l.cfg.memory_full, l.cfg.memory_offer, l.cfg.memory_eval) = old;
+        }
+        let file = version_3_file(&s);
+        let doc = inflate(decode(&file).unwrap()).unwrap();
+        assert!(!doc.windows(11).any(|w| w == b"memory_full"), "the keys are absent");
+        let back = from_bytes(&file).unwrap();
+        assert_eq!(rules(&back.scenario.learner), old);
+        assert!(!back.learners.is_empty() && back.learners.iter().all(|l| rules(&l.cfg) == old));
+        assert_eq!(document(&back).unwrap(), document(&s).unwrap());
+        // Version 4 always writes them.
+        let v4 = to_bytes(&s).unwrap();
+        assert!(inflate(decode(&v4).unwrap()).unwrap().windows(11).any(|w| w == b"memory_full"));
+        assert_eq!(document(&from_bytes(&v4).unwrap()).unwrap(), document(&s).unwrap());
     }
 
     #[test]
     fn names_resolve_into_saves() {
-        assert_eq!(resolve("quick"), Path::new("saves/quick.json"));
+        assert_eq!(resolve("quick"), Path::new("saves/quick.lptsave"));
+        assert_eq!(resolve("quick.lptsave"), Path::new("saves/quick.lptsave"));
         assert_eq!(resolve("quick.json"), Path::new("saves/quick.json"));
+        assert_eq!(
+            resolve_for_load("no-such-save-anywhere"),
+            Path::new("saves/no-such-save-anywhere.lptsave")
+        );
         assert_eq!(resolve("/tmp/x.sav"), Path::new("/tmp/x.sav"));
         assert_eq!(resolve("./x"), Path::new("./x"));
     }

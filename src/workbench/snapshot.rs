@@ -173,8 +173,20 @@ impl Workbench {
         Ok(cur)
     }
 
+    /// `save NAME`: a save into a folder that does not exist is refused (but `saves/`, where
+    /// bare names go, is created).
     pub(super) fn save(&mut self, name: &str) -> Result<()> {
         let path = save::resolve(name);
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
+            && !dir.is_dir()
+            && dir != std::path::Path::new(save::SAVES_DIR)
+        {
+            return Err(WorkbenchError::Save(format!(
+                "{}: the folder {} does not exist (create it first)",
+                path.display(),
+                dir.display()
+            )));
+        }
         let bytes = save::to_bytes(&self.snapshot()).map_err(WorkbenchError::Save)?;
         save::write_atomic(&path, &bytes).map_err(WorkbenchError::Save)?;
         self.events.push(Event::Saved { path: path.display().to_string(), bytes: bytes.len() as u64 });
@@ -182,7 +194,7 @@ impl Workbench {
     }
 
     pub(super) fn load(&mut self, name: &str) -> Result<()> {
-        let path = save::resolve(name);
+        let path = save::resolve_for_load(name);
         let loaded = Self::load_file(&path).map_err(WorkbenchError::Load)?;
         let events = std::mem::take(&mut self.events);
         let overlays = self.overlays_enabled;

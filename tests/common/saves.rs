@@ -45,7 +45,10 @@ pub fn named_place(error: &str) -> Option<&str> {
 pub fn draw(app: &WorkbenchApp) {
     let mut t = Terminal::new(TestBackend::new(160, 48)).unwrap();
     let vm = app.view_model();
-    t.draw(|f| render(f, f.area(), &vm, &UiState::default())).unwrap();
+    t.draw(|f| {
+        render(f, f.area(), &vm, &UiState::default());
+    })
+    .unwrap();
 }
 
 /// Use a loaded workbench as a person would: a TUI frame, the restored episode run to its
