@@ -4,40 +4,58 @@
 #
 #   scripts/reproduce_parallel.sh OUT [SEEDS] [JOBS]
 #
-# SEEDS: a count (1..=N, default 10) or a comma-separated list; JOBS: experiments at once
-# (default: the number of cores). Environment: LPT (the binary; default target/release/lpt, else
-# lpt on PATH), SCENARIO (default paper), METHODS (comma-separated; default the scenario's),
-# FIG5_TASK (default 39), RAYON_NUM_THREADS (threads per experiment, default 1).
-# A seed folder that already holds a results.json is skipped; `--merge` then checks it (and
-# fails, naming it, if it is incomplete or from another scenario).
+# SEEDS: a count (1..=N, default 10) or a comma-separated list (items N or A-B); JOBS:
+# experiments at once (default: the number of cores). Environment: LPT (the binary; default
+# target/release/lpt, else lpt on PATH), SCENARIO (default paper), METHODS (comma-separated;
+# default the scenario's), FIG5_TASK (default 39), RAYON_NUM_THREADS (threads per experiment,
+# default 1). It checks first (the binary runs, `lpt scenario check SCENARIO` passes) and starts
+# nothing if a check fails. A seed whose OUT/seed_N/results.json is complete is skipped (the rule:
+# lpt_seed_done in scripts/reproduce_lib.sh), any other seed folder is removed and recomputed;
+# `--merge` then checks every folder (and fails, naming it, if one is from another scenario).
+# Logs: OUT/logs/seed_N.log per seed, OUT/logs/parallel.joblog.
 set -euo pipefail
 
 out=${1:?usage: $0 OUT [SEEDS] [JOBS]}
 seeds=${2:-10}
 jobs=${3:-$(nproc)}
 here=$(cd "$(dirname "$0")/.." && pwd)
-if [[ -z ${LPT:-} ]]; then
-    if [[ -x $here/target/release/lpt ]]; then LPT=$here/target/release/lpt; else LPT=lpt; fi
-fi
-export LPT OUT=$out SCENARIO=${SCENARIO:-paper} METHODS=${METHODS:-} FIG5_TASK=${FIG5_TASK:-39}
+# shellcheck source=scripts/reproduce_lib.sh
+source "$here/scripts/reproduce_lib.sh"
+OUT=$(lpt_abs "$out")
+export OUT SCENARIO=${SCENARIO:-paper} METHODS=${METHODS:-} FIG5_TASK=${FIG5_TASK:-39}
 export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-1}
-command -v parallel > /dev/null || { echo "error: GNU parallel is not installed" >&2; exit 1; }
-
-# One seed: an `lpt experiment` into OUT/seed_N (skipped when its results.json exists).
-run_seed() {
-    local seed=$1 dir=$OUT/seed_$1
-    if [[ -f $dir/results.json ]]; then
-        echo "seed $seed: $dir/results.json exists, skipped" >&2
-        return 0
+command -v parallel > /dev/null || lpt_die "GNU parallel is not installed"
+[[ $jobs =~ ^[1-9][0-9]*$ ]] || lpt_die "JOBS=$jobs: not a whole number >= 1"
+lpt_resolve_lpt "$here"
+lpt_preflight
+if [[ $seeds =~ ^[0-9]+$ ]]; then
+    [[ $seeds -ge 1 ]] || lpt_die "SEEDS=$seeds: at least 1"
+    all=$(seq 1 "$seeds")
+else
+    all=$(lpt_expand_seeds "$seeds") || exit 1
+fi
+todo=()
+while read -r seed; do
+    if lpt_seed_done "$seed"; then
+        echo "seed $seed: $OUT/seed_$seed/results.json is complete, skipped" >&2
+    else
+        todo+=("$seed")
     fi
-    local args=(experiment --scenario "$SCENARIO" --seed "$seed" --trace-task "$FIG5_TASK" --out "$dir" --quiet)
-    [[ -n $METHODS ]] && args+=(--methods "$METHODS")
-    "$LPT" "${args[@]}" > /dev/null 2> "$OUT/seed_$seed.log" || { cat "$OUT/seed_$seed.log" >&2; return 1; }
-    echo "seed $seed: done" >&2
-}
-export -f run_seed
+done <<< "$all"
 
-mkdir -p "$out"
-if [[ $seeds == *,* ]]; then tr ',' '\n' <<< "$seeds"; else seq 1 "$seeds"; fi |
-    parallel --jobs "$jobs" --halt now,fail=1 run_seed {}
-"$LPT" reproduce --merge "$out" --scenario "$SCENARIO" --fig5-task "$FIG5_TASK" --out "$out"
+# One seed into OUT/seed_N, its output in OUT/logs/seed_N.log (shown when it fails).
+run_seed() {
+    local log=$OUT/logs/seed_$1.log
+    lpt_run_seed "$1" > "$log" 2>&1 || { cat "$log" >&2; return 1; }
+    echo "seed $1: done" >&2
+}
+export -f run_seed lpt_run_seed lpt_seed_done lpt_json_looks_whole
+
+mkdir -p "$OUT/logs"
+if [[ ${#todo[@]} -gt 0 ]]; then
+    printf '%s\n' "${todo[@]}" |
+        parallel --jobs "$jobs" --halt now,fail=1 --joblog "$OUT/logs/parallel.joblog" run_seed {}
+else
+    echo "every seed is complete: merging only" >&2
+fi
+"$LPT" reproduce --merge "$OUT" --scenario "$SCENARIO" --fig5-task "$FIG5_TASK" --out "$OUT"
