@@ -183,9 +183,10 @@ impl WorkbenchApp {
     }
 
     /// The commands an action stands for (none for view actions and Quit). Step and run start
-    /// the scenario's evaluation episode first when there is none.
+    /// the scenario's evaluation episode (with the selected controller) first when there is
+    /// none or the last one has ended.
     pub fn commands_for(&self, action: Action) -> Vec<Command> {
-        let start = self.wb.episode().is_none().then(|| self.evaluation_episode());
+        let start = self.wb.episode().is_none_or(|e| e.is_done()).then(|| self.evaluation_episode());
         match action {
             Action::Step => start.into_iter().chain([Command::Tick(1)]).collect(),
             Action::RunToEnd => start.into_iter().chain([Command::Run]).collect(),
@@ -402,6 +403,10 @@ impl AppLike for WorkbenchApp {
 
     fn quit_armed(&self) -> bool {
         self.quit_armed
+    }
+
+    fn cancel_quit(&mut self) {
+        self.quit_armed = false;
     }
 
     fn evaluations(&self) -> usize {

@@ -63,7 +63,15 @@ pub(crate) fn results_lines(rows: &[ResultRow], width: usize, theme: Theme) -> V
     let name_w = rows.iter().map(|r| r.method.chars().count()).max().unwrap_or(6).max(6);
     // The test column narrows in a narrow frame (its text is shortened after a whole word).
     let test_w = if width >= 110 { 28 } else { 20 };
-    let fit = |text: String| super::render::wrap_words(&text, width.max(1), 1).pop().unwrap_or_default();
+    // Shortened after a whole word only when it does not fit (wrapping would close up the
+    // columns' blanks).
+    let fit = |text: String| {
+        if text.chars().count() <= width {
+            text
+        } else {
+            super::render::wrap_words(&text, width.max(1), 1).pop().unwrap_or_default()
+        }
+    };
     let head = fit(format!(
         "{:<name_w$} {:>5} {:>9} {:>9} {:>9}  {:<test_w$}  b row over tasks j",
         "method",
@@ -168,6 +176,7 @@ mod tests {
             "{text:?}"
         );
         assert!(text[1].ends_with("▁▅█"), "{text:?}");
+        assert!(text[0].starts_with("method  after   B rad^2"), "the header keeps its columns: {text:?}");
         assert!(text[2].contains("FAILED: off-road e_y 2.01 m ") && text[2].contains("2.30e-3"), "{text:?}");
         assert!(text[3].contains("1.0e-4") && text[3].contains("1.0e-2"), "{text:?}");
         let empty = results_lines(

@@ -132,6 +132,8 @@ pub trait AppLike {
     fn quit_armed(&self) -> bool {
         false
     }
+    /// Any other key withdraws that question.
+    fn cancel_quit(&mut self) {}
     /// Evaluations finished so far: the Results overlay opens when the count changes.
     fn evaluations(&self) -> usize {
         0
@@ -297,6 +299,9 @@ where
 
 /// Route one action; `true` means quit.
 pub fn dispatch(action: Action, app: &mut impl AppLike, ui: &mut UiState) -> bool {
+    if action != Action::Quit {
+        app.cancel_quit();
+    }
     // The help is modal: behind it only the keys that close it (and quit) do anything.
     use Action::{Help, PageDown, PageUp, Quit, ScrollDown, ScrollUp, Stop};
     let behind_help = matches!(action, Help | Stop | Quit | ScrollUp | ScrollDown | PageUp | PageDown);

@@ -543,6 +543,9 @@ fn random_key_sessions_never_panic_and_replay_as_a_script() {
         fn quit_armed(&self) -> bool {
             self.app.quit_armed()
         }
+        fn cancel_quit(&mut self) {
+            self.app.cancel_quit()
+        }
         fn evaluations(&self) -> usize {
             self.app.evaluations()
         }
