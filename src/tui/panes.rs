@@ -378,6 +378,8 @@ const EPISODE_COLOR: Color = Color::White;
 
 /// Width of the memory table (border included).
 const MEMORY_TABLE_W: u16 = 58;
+/// The narrowest side column the Memory pane draws.
+const MEMORY_SIDE_MIN_W: u16 = 20;
 /// Rows the Memory pane's scatter keeps below its text (when the pane has them).
 const MEMORY_SCATTER_MIN_H: u16 = 6;
 
@@ -398,10 +400,18 @@ pub(crate) fn memory(
         note(frame, inner, &format!("no episodic memory (method {m}): m cycles the methods"), theme);
         return None;
     };
-    let title = format!(" Memory ({}) {}/{} ", vm.method, mem.len(), mem.capacity());
+    // The side column (counts, histograms, scatter) only where it gets a readable width;
+    // otherwise the table alone, and the title says where the rest is.
+    let side_fits = area.width.saturating_sub(2) >= MEMORY_TABLE_W + MEMORY_SIDE_MIN_W;
+    let more = if side_fits { "" } else { "(a wider pane shows counts, histograms, scatter) " };
+    let title = format!(" Memory ({}) {}/{} {more}", vm.method, mem.len(), mem.capacity());
     let block = theme.pane_block(Line::from(title), focused);
     let inner = block.inner(area);
     frame.render_widget(block, area);
+    if !side_fits {
+        memory_table(frame, inner, mem, ui, theme);
+        return Some(inner.height.saturating_sub(1) as usize);
+    }
     let [table_area, side] =
         Layout::horizontal([Constraint::Length(MEMORY_TABLE_W.min(inner.width)), Constraint::Min(0)])
             .areas(inner);
