@@ -403,7 +403,7 @@ pub(crate) fn memory(
     // The side column (counts, histograms, scatter) only where it gets a readable width;
     // otherwise the table alone, and the title says where the rest is.
     let side_fits = area.width.saturating_sub(2) >= MEMORY_TABLE_W + MEMORY_SIDE_MIN_W;
-    let more = if side_fits { "" } else { "(a wider pane shows counts, histograms, scatter) " };
+    let more = if side_fits { "" } else { "(widen: counts, scatter) " };
     let title = format!(" Memory ({}) {}/{} {more}", vm.method, mem.len(), mem.capacity());
     let block = theme.pane_block(Line::from(title), focused);
     let inner = block.inner(area);
