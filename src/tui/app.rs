@@ -4,7 +4,7 @@
 
 use super::command_log::{CommandLog, Progress};
 use super::keymap::Action;
-use super::report::{self, EpisodeLabel};
+use super::report::{self, EpisodeLabel, plural};
 use super::results::ResultRow;
 use super::terminal::AppLike;
 use super::view_model::{EpisodeStates, Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel};
@@ -14,11 +14,6 @@ use std::time::{Duration, Instant};
 
 /// Control steps the episode advances per frame while playing (about 3x real time at 30 fps).
 pub const PLAY_STEPS_PER_FRAME: usize = 5;
-/// `s` for a count other than one.
-fn plural(n: usize) -> &'static str {
-    if n == 1 { "" } else { "s" }
-}
-
 /// Save name used by the Save key, relative to `saves/`.
 pub const TUI_SAVE: &str = "tui";
 

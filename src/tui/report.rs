@@ -24,7 +24,7 @@ pub fn bytes(n: u64) -> String {
 }
 
 /// `s` for a count other than one.
-fn plural(n: usize) -> &'static str {
+pub(crate) fn plural(n: usize) -> &'static str {
     if n == 1 { "" } else { "s" }
 }
 
