@@ -401,7 +401,9 @@ impl AppLike for WorkbenchApp {
     }
 
     fn cancel_quit(&mut self) {
-        self.quit_armed = false;
+        if std::mem::take(&mut self.quit_armed) {
+            self.message = "quit withdrawn: the learning is still unsaved (S saves it)".into();
+        }
     }
 
     fn evaluations(&self) -> usize {
@@ -618,6 +620,18 @@ mod queue_tests {
         assert!(!app.on_action(Action::CycleMethod) && !app.quit_armed());
         assert!(!app.on_action(Action::Quit));
         assert!(app.on_action(Action::Quit));
+        // A view key or a key bound to nothing withdraws the question, and the message says so.
+        let mut ui = UiState::default();
+        assert!(!app.on_action(Action::Quit) && app.quit_armed());
+        assert!(!crate::tui::terminal::dispatch(Action::CycleScatterX, &mut app, &mut ui));
+        assert!(!app.quit_armed() && app.message.starts_with("quit withdrawn"), "{}", app.message);
+        // Through the loop: q, F5 (unbound), y. Had F5 left the question standing, y would quit;
+        // withdrawn, y is the scatter's y-axis key. (The source then answers Ctrl-C: asks, quits.)
+        let mut terminal = Terminal::new(TestBackend::new(80, 24)).unwrap();
+        let mut events = ScriptedEvents::keys([KeyCode::Char('q'), KeyCode::F(5), KeyCode::Char('y')]);
+        run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
+        assert_eq!(ui.scatter_y, UiState::default().scatter_y + 1, "y reached the scatter");
+        assert!(events.polls >= 5, "Ctrl-C asked once before it quit: {} polls", events.polls);
         let dir = std::env::temp_dir().join(format!("lpt-quit-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         app.apply(Command::Save(dir.join("q.lptsave").display().to_string()));

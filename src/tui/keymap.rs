@@ -238,10 +238,10 @@ pub fn bindings_of(action: Action) -> impl Iterator<Item = &'static Binding> {
 /// Status-bar hints: `(key label, word)` of the bindings with a hint, in table order, as many
 /// as fit in `width` columns written as `key word key word ...` (one space apart); `? help`
 /// and `q quit` are always kept (they come last).
-pub fn hint_items(width: usize) -> Vec<(String, &'static str)> {
+pub fn hint_items(width: usize, busy: bool) -> Vec<(String, &'static str)> {
     let items: Vec<(String, &'static str, Action)> =
         KEYMAP.iter().filter_map(|b| b.hint.map(|h| (b.key.label(), h, b.action))).collect();
-    let always = |a: Action| matches!(a, Action::Help | Action::Quit);
+    let always = |a: Action| matches!(a, Action::Help | Action::Quit) || (busy && a == Action::Stop);
     let len = |k: &String, h: &str| k.chars().count() + 1 + h.chars().count() + 1;
     let tail: Vec<(String, &'static str)> =
         items.iter().filter(|i| always(i.2)).map(|i| (i.0.clone(), i.1)).collect();
@@ -262,8 +262,8 @@ pub fn hint_items(width: usize) -> Vec<(String, &'static str)> {
 }
 
 /// [`hint_items`] as one line of text.
-pub fn hints(width: usize) -> String {
-    hint_items(width).iter().map(|(k, h)| format!("{k} {h}")).collect::<Vec<_>>().join(" ")
+pub fn hints(width: usize, busy: bool) -> String {
+    hint_items(width, busy).iter().map(|(k, h)| format!("{k} {h}")).collect::<Vec<_>>().join(" ")
 }
 
 #[cfg(test)]
@@ -335,12 +335,17 @@ mod tests {
 
     #[test]
     fn hints_come_from_the_table_and_keep_help_and_quit() {
-        let wide = hints(200);
+        let wide = hints(200, false);
         for b in KEYMAP.iter().filter(|b| b.hint.is_some()) {
             assert!(wide.contains(&format!("{} {}", b.key.label(), b.hint.unwrap())), "{wide}");
         }
-        let narrow = hints(30);
+        let narrow = hints(30, false);
         assert!(narrow.contains("? help") && narrow.contains("q quit"), "{narrow}");
-        assert!(hints(78).chars().count() <= 78);
+        assert!(!narrow.contains("esc stop"), "{narrow}");
+        assert!(hints(78, false).chars().count() <= 78);
+        // While a job runs the stop key is always shown, before quit.
+        let busy = hints(30, true);
+        assert!(busy.ends_with("? help esc stop q quit"), "{busy}");
+        assert!(hints(78, true).chars().count() <= 78);
     }
 }

@@ -378,8 +378,13 @@ const EPISODE_COLOR: Color = Color::White;
 
 /// Width of the memory table (border included).
 const MEMORY_TABLE_W: u16 = 58;
-/// The narrowest side column the Memory pane draws.
+/// The same without its x_ref column (the reference point's distance ahead, nearly the
+/// lookahead in every entry), which gives way before the side column gets cramped.
+const MEMORY_TABLE_NARROW_W: u16 = MEMORY_TABLE_W - 7;
+/// The narrowest side column the Memory pane draws, and the width below which the table
+/// drops x_ref to widen it.
 const MEMORY_SIDE_MIN_W: u16 = 20;
+const MEMORY_SIDE_GOOD_W: u16 = 26;
 /// Rows the Memory pane's scatter keeps below its text (when the pane has them).
 const MEMORY_SCATTER_MIN_H: u16 = 6;
 
@@ -402,20 +407,22 @@ pub(crate) fn memory(
     };
     // The side column (counts, histograms, scatter) only where it gets a readable width;
     // otherwise the table alone, and the title says where the rest is.
-    let side_fits = area.width.saturating_sub(2) >= MEMORY_TABLE_W + MEMORY_SIDE_MIN_W;
+    let inner_w = area.width.saturating_sub(2);
+    let side_fits = inner_w >= MEMORY_TABLE_NARROW_W + MEMORY_SIDE_MIN_W;
+    let x_ref = !side_fits || inner_w >= MEMORY_TABLE_W + MEMORY_SIDE_GOOD_W;
+    let table_w = if x_ref { MEMORY_TABLE_W } else { MEMORY_TABLE_NARROW_W };
     let more = if side_fits { "" } else { "(widen: counts, scatter) " };
     let title = format!(" Memory ({}) {}/{} {more}", vm.method, mem.len(), mem.capacity());
     let block = theme.pane_block(Line::from(title), focused);
     let inner = block.inner(area);
     frame.render_widget(block, area);
     if !side_fits {
-        memory_table(frame, inner, mem, ui, theme);
+        memory_table(frame, inner, mem, ui, theme, true);
         return Some(inner.height.saturating_sub(1) as usize);
     }
     let [table_area, side] =
-        Layout::horizontal([Constraint::Length(MEMORY_TABLE_W.min(inner.width)), Constraint::Min(0)])
-            .areas(inner);
-    memory_table(frame, table_area, mem, ui, theme);
+        Layout::horizontal([Constraint::Length(table_w.min(inner.width)), Constraint::Min(0)]).areas(inner);
+    memory_table(frame, table_area, mem, ui, theme, x_ref);
     let mut text = memory_text(mem, ui, table_area.height.saturating_sub(1) as usize, theme);
     // The text gets the rows it wraps to; the scatter keeps at least MEMORY_SCATTER_MIN_H, and
     // the histograms become one line each when the table of bins would crowd the scatter.
@@ -436,23 +443,38 @@ pub(crate) fn memory(
     Some(table_area.height.saturating_sub(1) as usize)
 }
 
-fn memory_table(frame: &mut Frame, area: Rect, mem: &EpisodicMemory, ui: &UiState, theme: Theme) {
+/// The entries in view, one row each (`x_ref`: with the state's first component).
+fn memory_table(
+    frame: &mut Frame,
+    area: Rect,
+    mem: &EpisodicMemory,
+    ui: &UiState,
+    theme: Theme,
+    x_ref: bool,
+) {
     let visible = area.height.saturating_sub(1) as usize;
     let n = mem.len();
     let first = ui.memory_scroll.min(n.saturating_sub(visible));
-    let header = Row::new(["task", "x_ref", "y_ref", "vx", "vy", "r", "a rad", "EVAL"])
+    let skip = usize::from(!x_ref);
+    let names = ["task", "x_ref", "y_ref", "vx", "vy", "r", "a rad", "EVAL"];
+    let header = Row::new(names.iter().enumerate().filter(|(i, _)| *i != 1 || x_ref).map(|(_, h)| *h))
         .style(theme.em(Color::Yellow).add_modifier(Modifier::BOLD));
     let rows: Vec<Row> = mem.entries()[first..(first + visible).min(n)]
         .iter()
         .map(|e| {
             let mut cells = vec![format!("{:>4}", e.task + 1)];
-            cells.extend(e.state.iter().map(|v| format!("{v:>6.2}")));
+            cells.extend(e.state[skip..].iter().map(|v| format!("{v:>6.2}")));
             cells.push(format!("{:>7.4}", e.action));
             cells.push(format!("{:>8.2e}", e.eval));
             Row::new(cells).style(theme.fg(super::render::PALETTE[e.task % 8]))
         })
         .collect();
-    let widths = [4, 6, 6, 6, 6, 6, 7, 8].map(Constraint::Length);
+    let widths: Vec<Constraint> = [4, 6, 6, 6, 6, 6, 7, 8]
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != 1 || x_ref)
+        .map(|(_, w)| Constraint::Length(*w))
+        .collect();
     frame.render_widget(Table::new(rows, widths).header(header).column_spacing(1), area);
 }
 
@@ -467,9 +489,10 @@ fn memory_text(mem: &EpisodicMemory, ui: &UiState, visible: usize, theme: Theme)
     match mem.last_update() {
         Some(u) => lines.push(Line::from(vec![
             Span::raw(format!("task {}: ", u.task + 1)),
-            Span::styled(format!("+{} inserted ", u.counts.inserted), theme.fg(Color::Green)),
-            Span::styled(format!("~{} replaced ", u.counts.replaced), theme.fg(Color::Yellow)),
-            Span::styled(format!("x{} rejected", u.counts.rejected), theme.fg(Color::Red)),
+            // A count and its word never wrap apart (no-break spaces).
+            Span::styled(format!("+{}\u{a0}inserted ", u.counts.inserted), theme.fg(Color::Green)),
+            Span::styled(format!("~{}\u{a0}replaced ", u.counts.replaced), theme.fg(Color::Yellow)),
+            Span::styled(format!("x{}\u{a0}rejected", u.counts.rejected), theme.fg(Color::Red)),
         ])),
         None => lines.push(Line::from("no update yet")),
     }
@@ -539,11 +562,13 @@ fn visited_axis_value(state: &[f64; 5], action: f64, axis: usize) -> Option<f64>
     }
 }
 
-/// Lines `text` takes when word-wrapped greedily to `width` columns (as a trimmed `Wrap`).
+/// Lines `text` takes when word-wrapped greedily to `width` columns (as a trimmed `Wrap`,
+/// which keeps words joined by a no-break space together).
 fn wrapped_lines(text: &str, width: usize) -> usize {
     let width = width.max(1);
     let (mut lines, mut col) = (0, 0);
-    for w in text.split_whitespace().map(|w| w.chars().count()) {
+    let words = text.split(|c: char| c.is_whitespace() && c != '\u{a0}').filter(|w| !w.is_empty());
+    for w in words.map(|w| w.chars().count()) {
         if col > 0 && col + 1 + w <= width {
             col += 1 + w;
         } else {

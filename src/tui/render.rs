@@ -243,23 +243,26 @@ pub const MESSAGE_ROWS: usize = 3;
 struct StatusBar {
     fields: Line<'static>,
     message_rows: Vec<String>,
+    /// A job runs: the hints keep the stop key.
+    busy: bool,
 }
 
 impl StatusBar {
     fn new(vm: &ViewModel, width: u16, theme: Theme) -> StatusBar {
         let sep = Span::styled(" | ", theme.fg(Color::DarkGray));
         let mut fields = fit_fields(status_fields(vm, width, theme), width as usize, &sep);
+        let busy = vm.job.is_some();
         if vm.message.is_empty() {
-            return StatusBar { fields, message_rows: Vec::new() };
+            return StatusBar { fields, message_rows: Vec::new(), busy };
         }
         let message = vm.message.split_whitespace().collect::<Vec<_>>().join(" ");
         let inline = fields.width() + sep.width() + Span::raw(message.as_str()).width();
         if inline <= width as usize {
             fields.spans.extend([sep, Span::raw(message)]);
-            return StatusBar { fields, message_rows: Vec::new() };
+            return StatusBar { fields, message_rows: Vec::new(), busy };
         }
         let rows = wrap_words(&message, (width as usize).saturating_sub(1), MESSAGE_ROWS);
-        StatusBar { fields, message_rows: rows.into_iter().map(|r| format!(" {r}")).collect() }
+        StatusBar { fields, message_rows: rows.into_iter().map(|r| format!(" {r}")).collect(), busy }
     }
 
     /// Rows the bar takes.
@@ -296,7 +299,7 @@ impl StatusBar {
             return;
         }
         let mut spans = vec![Span::raw(" ")];
-        for (k, h) in hint_items(area.width.saturating_sub(2) as usize) {
+        for (k, h) in hint_items(area.width.saturating_sub(2) as usize, self.busy) {
             spans.push(Span::styled(k, theme.em(Color::Yellow).add_modifier(Modifier::BOLD)));
             spans.push(Span::styled(format!(" {h} "), theme.fg(Color::Gray)));
         }
@@ -346,7 +349,8 @@ fn status_fields(vm: &ViewModel, width: u16, theme: Theme) -> Vec<(Span<'static>
     let mut fields =
         vec![(Span::styled(format!(" {}", dash(&vm.scenario)), theme.em(Color::Cyan)), Keep::Always)];
     if short {
-        fields.push((Span::raw(format!("{} | {ctrl}", dash(&vm.method))), Keep::Always));
+        // Named by the keys that change them (m, c), as the hints and help do.
+        fields.push((Span::raw(format!("m {} | c {ctrl}", dash(&vm.method))), Keep::Always));
         fields.push((Span::raw(format!("task {}/{}", vm.tasks_learned, vm.tasks_total)), Keep::Always));
         fields.extend(job.clone().into_iter().flatten());
     } else {
@@ -391,7 +395,8 @@ fn fit_fields(mut fields: Vec<(Span<'static>, Keep)>, width: usize, sep: &Span<'
     {
         let room = width.saturating_sub(total(&fields) - fields[i].0.width());
         match wrap_words(&fields[i].0.content, room, 1).pop() {
-            Some(short) if room >= 8 => fields[i].0.content = short.into(),
+            // At least one whole word before the `…`.
+            Some(short) if room >= 8 && short.chars().count() > 1 => fields[i].0.content = short.into(),
             _ => {
                 fields.remove(i);
             }
@@ -579,14 +584,17 @@ mod tests {
         );
         assert_eq!(
             line(119),
-            " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [###--]  50% | t 0.00 s | paused"
+            " quick | m agem-me | c mpc | task 0/0 | learning task 12/40 agem-me [###--]  50% | t 0.00 s | paused"
         );
-        assert_eq!(line(76), " quick | agem-me | mpc | task 0/0 | learning task 12/40 agem-me [###--]  50%");
+        assert_eq!(
+            line(80),
+            " quick | m agem-me | c mpc | task 0/0 | learning task 12/40 agem-me [###--]  50%"
+        );
         // The label gives way after a whole word; the bar stays.
-        assert_eq!(line(75), " quick | agem-me | mpc | task 0/0 | learning task 12/40… [###--]  50%");
+        assert_eq!(line(79), " quick | m agem-me | c mpc | task 0/0 | learning task 12/40… [###--]  50%");
         // Too little room for a label: the bar alone.
-        assert_eq!(line(50), " quick | agem-me | mpc | task 0/0 | [###--]  50%");
-        assert_eq!(line(40), " quick | agem-me | mpc | task 0/0");
+        assert_eq!(line(54), " quick | m agem-me | c mpc | task 0/0 | [###--]  50%");
+        assert_eq!(line(44), " quick | m agem-me | c mpc | task 0/0");
         assert_eq!(line(12), " quick");
         for w in 0..130 {
             assert!(Span::raw(line(w)).width() <= w.max(6), "{w}: {}", line(w));
@@ -600,7 +608,9 @@ mod tests {
             ..vm.clone()
         };
         let line = fit_fields(status_fields(&timed, 80, theme), 80, &sep).to_string();
-        assert_eq!(line, " quick | agem-me | mpc | task 0/0 | learning… [###--]  50% 1:15 ~1:02:05 left");
+        assert_eq!(line, " quick | m agem-me | c mpc | task 0/0 | [###--]  50% 1:15 ~1:02:05 left");
+        let line = fit_fields(status_fields(&timed, 84, theme), 84, &sep).to_string();
+        assert_eq!(line, " quick | m agem-me | c mpc | task 0/0 | learning… [###--]  50% 1:15 ~1:02:05 left");
     }
 
     #[test]

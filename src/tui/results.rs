@@ -54,6 +54,17 @@ fn sci(v: Option<f64>) -> String {
     v.map_or("-".into(), |x| format!("{x:.2e}"))
 }
 
+/// `text` cut to at most `width` characters at its last blank that fits (the blanks between
+/// columns kept, no word cut), or whole when it fits.
+fn cut_at_blank(text: &str, width: usize) -> String {
+    if text.chars().count() <= width {
+        return text.trim_end().to_string();
+    }
+    let chars: Vec<char> = text.chars().collect();
+    let end = (1..=width).rev().find(|&i| chars[i] == ' ').unwrap_or(0);
+    chars[..end].iter().collect::<String>().trim_end().to_string()
+}
+
 /// The lines of the overlay for `rows`, fitted to `width` columns.
 pub(crate) fn results_lines(rows: &[ResultRow], width: usize, theme: Theme) -> Vec<Line<'static>> {
     let positive: Vec<f64> =
@@ -63,24 +74,17 @@ pub(crate) fn results_lines(rows: &[ResultRow], width: usize, theme: Theme) -> V
     let name_w = rows.iter().map(|r| r.method.chars().count()).max().unwrap_or(6).max(6);
     // The test column narrows in a narrow frame (its text is shortened after a whole word).
     let test_w = if width >= 110 { 28 } else { 20 };
-    // Shortened after a whole word only when it does not fit (wrapping would close up the
-    // columns' blanks).
-    let fit = |text: String| {
-        if text.chars().count() <= width {
-            text
-        } else {
-            super::render::wrap_words(&text, width.max(1), 1).pop().unwrap_or_default()
-        }
-    };
-    let head = fit(format!(
-        "{:<name_w$} {:>5} {:>9} {:>9} {:>9}  {:<test_w$}  b row over tasks j",
+    let columns = format!(
+        "{:<name_w$} {:>5} {:>9} {:>9} {:>9}  {:<test_w$}  ",
         "method",
         "after",
         "B rad^2",
         "BWT",
         "F",
         if test_w == 28 { "test: max/mean |e_y| m" } else { "test max/mean m" }
-    ));
+    );
+    let spark_head = if columns.chars().count() + 18 <= width { "b row over tasks j" } else { "b row" };
+    let head = cut_at_blank(&format!("{columns}{spark_head}"), width);
     let mut lines = vec![Line::styled(head, theme.em(Color::Yellow))];
     for r in rows {
         let test = match &r.test {
@@ -177,6 +181,15 @@ mod tests {
         );
         assert!(text[1].ends_with("▁▅█"), "{text:?}");
         assert!(text[0].starts_with("method  after   B rad^2"), "the header keeps its columns: {text:?}");
+        assert!(text[0].ends_with("b row over tasks j"), "{text:?}");
+        // Narrow: the header's columns stay over their numbers, the sparkline's title shortens.
+        let narrow: Vec<String> =
+            results_lines(&rows, 76, Theme { mono: true }).iter().map(|l| l.to_string()).collect();
+        let col = |line: &str, word: &str| line.find(word).unwrap();
+        assert_eq!(col(&narrow[0], "BWT") + 3, col(&narrow[1], "1.84e-4") + 7, "{narrow:?}");
+        assert!(narrow[0].ends_with("b row") && narrow[0].chars().count() <= 76, "{narrow:?}");
+        assert_eq!(cut_at_blank("ab  cd ef", 6), "ab  cd");
+        assert_eq!(cut_at_blank("abcdef", 3), "");
         assert!(text[2].contains("FAILED: off-road e_y 2.01 m ") && text[2].contains("2.30e-3"), "{text:?}");
         assert!(text[3].contains("1.0e-4") && text[3].contains("1.0e-2"), "{text:?}");
         let empty = results_lines(

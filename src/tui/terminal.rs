@@ -276,13 +276,12 @@ where
                     }
                 }
                 Event::Key(k) if app.quit_armed() && k.code == KeyCode::Char('y') => return Ok(()),
-                Event::Key(k) => {
-                    if let Some(a) = action_for(&k)
-                        && dispatch(a, app, ui)
-                    {
-                        return Ok(());
-                    }
-                }
+                Event::Key(k) => match action_for(&k) {
+                    Some(a) if dispatch(a, app, ui) => return Ok(()),
+                    Some(_) => {}
+                    // A key bound to nothing still withdraws the quit question.
+                    None => app.cancel_quit(),
+                },
                 // The next draw fills the new size; autoresize clears the old content.
                 Event::Resize(..) => terminal.autoresize()?,
                 _ => {}

@@ -94,7 +94,8 @@ fn compact_layout_reaches_every_pane_at_80x24() {
         &["S1", "car"],
         &["e_y [m]", "reference", "mpc"],
         &["steer [deg]", "pp"],
-        &["x_ref", "EVAL", "inserted", "per task"],
+        // At 80 columns the table leaves out x_ref so that the counts and the scatter get room.
+        &["y_ref", "EVAL", "inserted", "rejected", "per task", "x:"],
         &["B_k", "max|e_y|", "learned", "agem-me"],
     ];
     for (i, pane) in Pane::ALL.iter().enumerate() {
