@@ -73,6 +73,21 @@ pub fn with_highest_eval_rules(toml: &str, name: &str, new_name: &str) -> String
 /// for a walking-pace run, fast enough to fail every turn, and never an episode without end.
 pub const SPEED_RANGE: [f64; 2] = [0.5, 60.0];
 
+/// Resource bounds of a scenario ([`Scenario::validate`]; the paper scenario's figures in
+/// brackets). Hidden layers of the policy [2].
+pub const MAX_LAYERS: usize = 16;
+/// Parameters of the policy network [4,609]: with Adam's two moments and EWC's Fisher and
+/// anchor, five copies of 8 bytes each.
+pub const MAX_PARAMETERS: usize = 1_000_000;
+/// Runs the task plan holds [54].
+pub const MAX_PLANNED_RUNS: usize = 10_000;
+/// Samples the plan makes at its reference speeds [about 1.6 x 10^5]: 48 bytes each in memory
+/// and in a save, so a workbench of them stays within a save's decoding budget.
+pub const MAX_PLANNED_SAMPLES: usize = 2_000_000;
+/// GEM's stored gradients and its QP's matrix, (parameters + planned runs) x planned runs
+/// [2.5 x 10^5], 8 bytes each.
+pub const MAX_GEM_VALUES: usize = 50_000_000;
+
 /// A whole experiment: road, vehicle, controllers, episodes, task stream, learner, seed.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -745,7 +760,86 @@ impl Scenario {
             }
         }
         c.range(l.divergence_factor, 1.0, 1e300, "learner.divergence_factor");
+        if c.first.is_none() {
+            self.check_resources(&mut c);
+        }
         c.done()
+    }
+
+    /// The bounds on products (see [`MAX_LAYERS`] and the constants after it): each width and
+    /// count is checked on its own above; these keep what they multiply to within memory, so
+    /// that `lpt scenario check` refuses what `lpt run` could not allocate.
+    fn check_resources(&self, c: &mut Checker) {
+        let l = &self.learner;
+        c.check(
+            l.hidden.len() <= MAX_LAYERS,
+            "learner.hidden",
+            &format!("{} hidden layers, at most {MAX_LAYERS}", l.hidden.len()),
+        );
+        let params = self.network_parameters();
+        c.check(
+            params <= MAX_PARAMETERS,
+            "learner.hidden",
+            &format!("a network of {params} parameters, at most {MAX_PARAMETERS}"),
+        );
+        let runs = self.planned_runs();
+        c.check(
+            runs <= MAX_PLANNED_RUNS,
+            "tasks.entries",
+            &format!("{runs} planned runs, at most {MAX_PLANNED_RUNS}"),
+        );
+        let samples = self.planned_samples();
+        c.check(
+            samples <= MAX_PLANNED_SAMPLES as f64,
+            "tasks.entries",
+            &format!(
+                "about {samples:.0} samples planned (each run's section length / (speed x control period)), \
+                 at most {MAX_PLANNED_SAMPLES}"
+            ),
+        );
+        let gem = l.methods.iter().any(|m| m == "gem");
+        let gem_values = (params as f64 + runs as f64) * runs as f64;
+        c.check(
+            !gem || gem_values <= MAX_GEM_VALUES as f64,
+            "learner.methods",
+            &format!(
+                "gem keeps one gradient per task and a QP over the tasks: ({params} parameters + \
+                 {runs} runs) x {runs} runs = {gem_values:.0} values, at most {MAX_GEM_VALUES}"
+            ),
+        );
+    }
+
+    /// Parameters of the policy network: `sum (n_in + 1) n_out` over its layers, from the
+    /// state (5) through `learner.hidden` to the action (1); saturating.
+    pub fn network_parameters(&self) -> usize {
+        let mut sizes = vec![crate::learn::dataset::STATE_DIM];
+        sizes.extend(&self.learner.hidden);
+        sizes.push(1);
+        sizes.iter().zip(sizes.iter().skip(1)).fold(0usize, |acc, (&n_in, &n_out)| {
+            acc.saturating_add(n_in.saturating_add(1).saturating_mul(n_out))
+        })
+    }
+
+    /// Runs the task plan holds: `sum speeds x profiles x repetitions` over the entries.
+    pub fn planned_runs(&self) -> usize {
+        self.tasks.entries.iter().fold(0usize, |acc, e| {
+            acc.saturating_add(e.speeds.len().saturating_mul(e.profiles.len()).saturating_mul(e.repetitions))
+        })
+    }
+
+    /// Samples the task plan makes at its reference speeds: `sum length / (speed x control
+    /// period)` over the planned runs (an estimate: a run records one sample per control step).
+    pub fn planned_samples(&self) -> f64 {
+        let period = self.simulation.control_period;
+        self.tasks
+            .entries
+            .iter()
+            .map(|e| {
+                let length = self.section(&e.section).map_or(0.0, |s| s.end - s.start);
+                let per_profile: f64 = e.speeds.iter().map(|v| length / (v * period)).sum();
+                per_profile * (e.profiles.len() * e.repetitions) as f64
+            })
+            .sum()
     }
 
     fn check_section(&self, c: &mut Checker, name: &str, field: &str) {
@@ -954,6 +1048,53 @@ fn locate_array_element(text: &str, line: usize, index: usize) -> Option<(usize,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each width and count has its range; their products are bounded too, and the refusal
+    /// names the field and both numbers (the paper scenario sits far inside every bound).
+    #[test]
+    fn resource_products_are_bounded() {
+        let p = Scenario::paper();
+        assert_eq!(p.network_parameters(), 4609);
+        assert_eq!(p.planned_runs(), 54);
+        let samples = p.planned_samples();
+        assert!(samples > 5e4 && samples < MAX_PLANNED_SAMPLES as f64 / 5.0, "{samples}");
+        let refusal = |f: &dyn Fn(&mut Scenario)| {
+            let mut s = Scenario::quick();
+            f(&mut s);
+            s.validate().unwrap_err()
+        };
+        let (field, why) = refusal(&|s| s.learner.hidden = vec![4096; 3]);
+        assert_eq!(field, "learner.hidden");
+        assert!(why.contains("parameters, at most 1000000"), "{why}");
+        let (field, why) = refusal(&|s| s.learner.hidden = vec![4; MAX_LAYERS + 1]);
+        assert_eq!((field.as_str(), why.as_str()), ("learner.hidden", "17 hidden layers, at most 16"));
+        let (field, why) = refusal(&|s| {
+            let e = s.tasks.entries[0].clone();
+            s.tasks.entries = vec![crate::scenario::TaskEntry { repetitions: 1000, ..e }; 11];
+        });
+        assert_eq!(field, "tasks.entries");
+        assert!(why.contains("planned runs, at most 10000") || why.contains("samples planned"), "{why}");
+        // Many samples from few runs: a slow run on a long section at a short control period.
+        let (field, why) = refusal(&|s| {
+            s.simulation.control_period = s.simulation.dt;
+            for e in &mut s.tasks.entries {
+                e.speeds = vec![SPEED_RANGE[0]];
+                e.repetitions = 200;
+            }
+        });
+        assert_eq!(field, "tasks.entries");
+        assert!(why.contains("samples planned"), "{why}");
+        let (field, why) = refusal(&|s| {
+            s.learner.methods.push("gem".into());
+            s.learner.hidden = vec![700, 700];
+            s.tasks.entries[0].repetitions = 120;
+        });
+        assert_eq!(field, "learner.methods", "{why}");
+        // A scenario file names the file and line of the field.
+        let text = QUICK_TOML.replace("repetitions = 1\n", "repetitions = 1000\n");
+        let e = Scenario::from_toml_str(&text, "big.toml").unwrap_err().to_string();
+        assert!(e.contains("big.toml:") && e.contains("tasks.entries"), "{e}");
+    }
 
     /// An element of an inline array is located at its first character, across lines,
     /// nested arrays, comments and strings with commas.

@@ -1,7 +1,8 @@
 //! Faults in the loop (issue 9), each injected through the public API: a training loss that
 //! becomes NaN or explodes (poisoned task data), a policy whose weights are NaN, a plant state
 //! that becomes NaN (a kick of NaN metres), an MPC QP that cannot be solved (an infeasible
-//! previous command fed to the MPC); and a save of a workbench whose metrics are NaN.
+//! previous command fed to the MPC); and the refusal to load a save of such a workbench.
+//! States no command produces are injected with `Workbench::inject_fault`.
 
 use lpt::cli::ScenarioChoice;
 use lpt::cli::track::{TrackArgs, track_json};
@@ -16,7 +17,7 @@ use lpt::scenario::Scenario;
 use lpt::study::coverage::CoverageIndex;
 use lpt::study::experiment::{closed_loop_record, policy_controller, results_json, run_method};
 use lpt::tui::{AppLike, UiState, ViewModel, render};
-use lpt::workbench::{Command, Event, Metric, Snapshot, Workbench, WorkbenchError};
+use lpt::workbench::{Command, Event, Metric, Workbench, WorkbenchError};
 use lpt::world::World;
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
@@ -34,11 +35,12 @@ fn stream() -> &'static TaskStream {
 }
 
 /// A quick workbench holding the collected stream, changed by `fault` through its snapshot.
-fn workbench_with(fault: impl FnOnce(&mut Snapshot)) -> Workbench {
+fn workbench_with(fault: impl FnOnce(&mut [Learner], &mut TaskStream)) -> Workbench {
     let mut s = Workbench::new(world()).unwrap().snapshot();
     s.stream = stream().clone();
-    fault(&mut s);
-    Workbench::from_snapshot(s).unwrap()
+    let mut wb = Workbench::from_snapshot(s).unwrap();
+    wb.inject_fault(fault);
+    wb
 }
 
 fn exec(wb: &mut Workbench, line: &str) -> Result<(), WorkbenchError> {
@@ -139,7 +141,8 @@ fn lpt_experiment_reports_an_exploding_loss_and_completes() {
 /// `assert diverged == 0` is how a script stops on it, in the workbench and in `lpt run`.
 #[test]
 fn a_script_goes_on_past_divergence_or_stops_on_an_assertion() {
-    let poison = |s: &mut Snapshot| s.stream.tasks[1].train.samples[5].action = f64::INFINITY;
+    // A finite sample (a save holds only finite ones) whose square overflows: the loss is inf.
+    let poison = |_: &mut [Learner], s: &mut TaskStream| s.tasks[1].train.samples[5].action = 1e200;
     let mut wb = workbench_with(poison);
     let save = tmp("diverging.lpt-save");
     exec(&mut wb, &format!("save {}", save.display())).unwrap();
@@ -199,9 +202,9 @@ fn a_script_goes_on_past_divergence_or_stops_on_an_assertion() {
 /// The quick workbench with NaN weights in the naive policy and a NaN action in task 2's test
 /// data, after `evaluate`, `learn 1`, and an episode of the naive policy driven to its end.
 fn nan_workbench() -> Workbench {
-    let mut wb = workbench_with(|s| {
-        s.learners[0].policy.mlp.params_mut()[3] = f64::NAN;
-        s.stream.tasks[2].test.samples[0].action = f64::NAN;
+    let mut wb = workbench_with(|learners, stream| {
+        learners[0].policy.mlp.params_mut()[3] = f64::NAN;
+        stream.tasks[2].test.samples[0].action = f64::NAN;
     });
     assert_eq!(wb.learners()[0].method, Method::Naive);
     for line in ["evaluate", "learn 1", "episode S1 10 naive", "run"] {
@@ -231,29 +234,34 @@ fn a_nan_policy_fails_its_closed_loop_tests() {
     assert!(ep.trace().is_empty(), "the first command already is NaN");
     exec(&mut wb, "assert not completed").unwrap();
     let d = &wb.learners()[0].stats.diverged;
-    assert_eq!((d.len(), d[0].task, d[0].step, d[0].cause), (1, 0, 0, DivergenceCause::NonFiniteLoss));
+    // Learning from NaN weights ends the task at once, saying so (the guard never trains on,
+    // nor keeps, weights that are not finite).
+    assert_eq!((d.len(), d[0].task, d[0].step, d[0].cause), (1, 0, 0, DivergenceCause::NonFiniteWeights));
     assert!(wb.learners()[1..].iter().all(|l| l.stats.diverged.is_empty()));
     assert!(wb.metric(Some("naive"), Metric::B).unwrap().is_nan());
     assert!(matches!(exec(&mut wb, "assert naive.B < 1"), Err(WorkbenchError::AssertFailed(_))));
 }
 
 /// A workbench whose metrics hold NaN (test MSE of a NaN test sample, a NaN policy's b row and
-/// evaluation, a NaN divergence loss) saves and loads back bit for bit.
+/// evaluation, a NaN divergence loss) saves, but holds NaN weights and a NaN sample, which no
+/// run writes: the save is refused on load, naming the field, and nothing on disk changes.
 #[test]
-fn a_save_with_nan_metrics_round_trips() {
+fn a_save_with_nan_weights_is_refused_on_load() {
     let mut wb = nan_workbench();
     let results = wb.results();
     assert!(results[0].b.rows()[0].iter().all(|v| v.is_nan()), "the NaN policy's row");
     assert!(results[1].b.rows()[0][2].is_nan() && results[1].b.rows()[0][0].is_finite());
     assert!(wb.learners()[0].stats.diverged[0].loss.is_nan());
-    assert!(wb.evaluation().unwrap()[0].b.is_none(), "evaluated before any task");
     let path = tmp("nan-metrics.lpt-save");
     exec(&mut wb, &format!("save {}", path.display())).unwrap();
-    let back = Workbench::load_file(&path).unwrap();
-    assert_eq!(back.snapshot_bytes(), wb.snapshot_bytes());
-    assert!(back.results()[1].b.rows()[0][2].is_nan());
-    let loss = |w: &Workbench| w.learners()[0].stats.diverged[0].loss.to_bits();
-    assert_eq!(loss(&back), loss(&wb));
+    let before = std::fs::read(&path).unwrap();
+    let e = Workbench::load_file(&path).err().expect("refused");
+    assert!(e.contains("stream.tasks[2].test.samples[0]"), "{e}");
+    let mut fixed = lpt::workbench::save::read(&path).unwrap();
+    fixed.stream.tasks[2].test.samples[0].action = 0.0;
+    let e = Workbench::from_snapshot(fixed).err().expect("refused");
+    assert!(e.contains("learners[0].policy.mlp.params[3]"), "{e}");
+    assert_eq!(std::fs::read(&path).unwrap(), before);
 }
 
 /// The TUI draws a workbench with NaN metrics and a failed NaN-policy episode, and a view

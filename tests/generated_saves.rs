@@ -85,7 +85,7 @@ fn file_of(doc: &Value) -> Vec<u8> {
     rmpv::encode::write_value(&mut bytes, doc).unwrap();
     let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Compression::new(save::LEVEL));
     z.write_all(&bytes).unwrap();
-    save::encode(&z.finish().unwrap())
+    save::encode(&z.finish().unwrap(), bytes.len())
 }
 
 /// What replaces a node.
@@ -327,6 +327,27 @@ fn refusals_name_the_field_by_its_path() {
         ("episode.policy", Box::new(set(Value::Nil)), "episode.policy"),
         ("episode.spec.speed", Box::new(set(Value::F64(-1.0))), "episode.spec"),
         ("learned", Box::new(set(Value::from(2))), "learners[0].learned"),
+        // Issue 18: values off their invariants, redundant fields that disagree.
+        ("learners[1].adam.v[0]", Box::new(set(Value::F64(-1e-9))), "learners[1].adam.v[0]"),
+        ("learners[1].adam.m[2]", Box::new(set(Value::F64(f64::NAN))), "learners[1].adam.m[2]"),
+        ("learners[1].adam.beta1_pow", Box::new(set(Value::F64(0.5))), "learners[1].adam.beta1_pow"),
+        ("learners[0].adam.beta2_pow", Box::new(set(Value::F64(1.0))), "learners[0].adam.beta2_pow"),
+        (
+            "learners[1].memory.entries[0].action",
+            Box::new(set(Value::F64(0.125))),
+            "learners[1].memory.entries[0].action",
+        ),
+        (
+            "learners[1].memory.entries[1].eval",
+            Box::new(set(Value::F64(-1.0))),
+            "learners[1].memory.entries[1].eval",
+        ),
+        ("episode.spec.initial_offset", Box::new(set(Value::F64(0.5))), "episode.spec"),
+        ("learners[0].rng.stream", Box::new(set(Value::from(5))), "learners[0].rng"),
+        ("evaluation[0].learned", Box::new(set(Value::from(9))), "evaluation[0].learned"),
+        ("evaluation[1].memory_size", Box::new(set(Value::from(777))), "evaluation[1].memory_size"),
+        ("evaluation[2].B", Box::new(set(Value::Nil)), "evaluation[2].B"),
+        ("episode.spec.speed", Box::new(set(Value::F64(1e-300))), "episode.spec"),
     ];
     for (path, change, want) in cases {
         let mut doc = base().doc.clone();
@@ -336,18 +357,24 @@ fn refusals_name_the_field_by_its_path() {
     }
 }
 
+/// NaN weights are refused (learning never keeps them), naming the weight; NaN metrics and an
+/// infinite last loss are recorded outcomes: they load bit for bit and the workbench works.
 #[test]
-fn a_diverged_policy_loads_bit_for_bit_and_works() {
+fn nan_weights_are_refused_and_nan_outcomes_load_bit_for_bit() {
     let mut snap = save::from_bytes(&base().file).unwrap();
     let nan = f64::from_bits(0x7ff8_0000_0000_0bad);
-    snap.learners[1].policy.mlp.params_mut().fill(nan);
+    let mut bad = snap.clone();
+    bad.learners[1].policy.mlp.params_mut()[4] = nan;
+    let e =
+        Workbench::from_snapshot(save::from_bytes(&save::to_bytes(&bad).unwrap()).unwrap()).err().unwrap();
+    assert_eq!(named_place(&e), Some("learners[1].policy.mlp.params[4]"), "{e}");
     snap.learners[1].stats.last_loss = f64::INFINITY;
     snap.results[1].closed_loop[0].metrics.max_abs_ey = nan;
     let file = save::to_bytes(&snap).unwrap();
     let mut wb = Workbench::from_snapshot(save::from_bytes(&file).unwrap()).unwrap();
     let l = &wb.learners()[1];
-    assert!(l.policy.mlp.params().iter().all(|p| p.to_bits() == nan.to_bits()));
     assert_eq!(l.stats.last_loss, f64::INFINITY);
+    assert_eq!(wb.results()[1].closed_loop[0].metrics.max_abs_ey.to_bits(), nan.to_bits());
     assert_eq!(save::to_bytes(&wb.snapshot()).unwrap(), file, "saved again as it was");
     exec(&mut wb, &["learn 1", "evaluate", "method agem-me", "episode T1 8", "run"]);
     assert_eq!(wb.learned(), 2);
@@ -359,6 +386,8 @@ enum ByteDamage {
     Cut(usize),
     /// A byte of the compressed payload flipped and the header written anew for it.
     FlipPayloadRehead(usize, u8),
+    /// The header's document length replaced (a declared bomb, or one that lies).
+    DocumentLength(usize),
 }
 
 fn byte_damage() -> impl Strategy<Value = ByteDamage> {
@@ -367,6 +396,7 @@ fn byte_damage() -> impl Strategy<Value = ByteDamage> {
         (any::<usize>(), x.clone()).prop_map(|(i, x)| ByteDamage::Flip(i, x)),
         any::<usize>().prop_map(ByteDamage::Cut),
         (any::<usize>(), x).prop_map(|(i, x)| ByteDamage::FlipPayloadRehead(i, x)),
+        prop_oneof![any::<usize>(), 0..200_000usize].prop_map(ByteDamage::DocumentLength),
     ]
 }
 
@@ -388,7 +418,12 @@ proptest! {
                 let mut payload = file[nl + 1..].to_vec();
                 let n = payload.len();
                 payload[i % n] ^= x;
-                (save::encode(&payload), false)
+                let doc_len = save::decode_header(file).unwrap().document_len.unwrap();
+                (save::encode(&payload, doc_len), false)
+            }
+            ByteDamage::DocumentLength(n) => {
+                let h = save::decode_header(file).unwrap();
+                (save::encode(h.payload, n), h.document_len != Some(n))
             }
         };
         let refusal = load_and_use(&bytes)?;
@@ -396,7 +431,7 @@ proptest! {
             // One changed byte always changes the FNV-1a hash; a cut the length.
             let e = refusal.ok_or_else(|| TestCaseError::fail("a damaged file was accepted"))?;
             prop_assert!(
-                ["not an lpt", "corrupt", "truncated", "empty file", "version"].iter().any(|w| e.contains(w)),
+                ["not an lpt", "corrupt", "truncated", "empty file", "version", "budget"].iter().any(|w| e.contains(w)),
                 "{e}"
             );
         } else if let Some(e) = refusal {

@@ -25,7 +25,8 @@ const SAVES: &[(&str, Option<&str>)] = &[
     ("save_results_empty.lptsave", Some("results")),
     ("save_results_short.lptsave", Some("results")),
     ("save_run_task_out_of_range.lptsave", Some("stream.runs[1].task")),
-    ("save_tui_scatter_1e308.lptsave", None),
+    // Its memory entry's action of 1e308 is not the sample it names (issue 18: refused).
+    ("save_tui_scatter_1e308.lptsave", Some("learners[1].memory.entries[0].action")),
 ];
 
 fn cases(ext: &str) -> Vec<PathBuf> {

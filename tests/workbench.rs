@@ -243,9 +243,9 @@ fn damaged_saves_are_refused_and_nothing_changes() {
     let mut flipped = bytes.clone();
     let mid = nl + 1 + payload.len() / 2;
     flipped[mid] ^= 0x01;
-    let header_v5 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 4 ", " 5 ", 1);
-    let mut v5 = header_v5.into_bytes();
-    v5.extend_from_slice(&bytes[nl..]);
+    let header_v6 = String::from_utf8(bytes[..nl].to_vec()).unwrap().replacen(" 5 ", " 6 ", 1);
+    let mut v6 = header_v6.into_bytes();
+    v6.extend_from_slice(&bytes[nl..]);
     // A save as lpt wrote it before compact saves: version 1, a JSON payload.
     let json = br#"{"scenario":{},"learned":1}"#;
     let mut v1 = format!("lpt-workbench-save 1 {} {:016x}\n", json.len(), save::fnv1a64(json)).into_bytes();
@@ -254,13 +254,14 @@ fn damaged_saves_are_refused_and_nothing_changes() {
     let mut lying = save::read(&good).unwrap();
     lying.learned = 3;
     // A valid header over a compressed stream cut short.
-    let cut = save::encode(&payload[..payload.len() / 2]);
+    let doc_len = save::decode_header(&bytes).unwrap().document_len.unwrap();
+    let cut = save::encode(&payload[..payload.len() / 2], doc_len);
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("truncated.json", bytes[..bytes.len() - 100].to_vec(), "truncated"),
         ("cut-header.json", bytes[..10].to_vec(), "not an lpt workbench save"),
         ("empty.json", Vec::new(), "empty file"),
         ("flipped.json", flipped, "checksum"),
-        ("v5.json", v5, "version 5 is not supported"),
+        ("v6.json", v6, "version 6 is not supported"),
         ("v1.json", v1, "a version-1 save, written by an older lpt"),
         ("lying.json", save::to_bytes(&lying).unwrap(), "inconsistent"),
         ("cut-stream.json", cut, "truncated compressed payload"),

@@ -35,6 +35,21 @@ impl Default for AdamConfig {
     }
 }
 
+/// `beta^t` as the running product of [`Adam::step`] (`t` multiplications from 1), stopping
+/// at the product's fixed point (0, or the smallest subnormal that `x beta` rounds back to),
+/// where it stays: at most about 7.5 x 10^5 products for `beta <= 0.999`, whatever `t`.
+fn running_power(beta: f64, t: u64) -> f64 {
+    let mut p: f64 = 1.0;
+    for _ in 0..t {
+        let next = p * beta;
+        if next.to_bits() == p.to_bits() {
+            break;
+        }
+        p = next;
+    }
+    p
+}
+
 /// Adam state for a parameter vector of fixed length.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -70,8 +85,12 @@ impl Adam {
     }
 
     /// `Ok` when this is the state of an optimiser with `config` over `n_params` parameters
-    /// that has taken `steps` steps (both moment vectors of that length, the step counter),
-    /// else the refusal naming the field under `path`. The moments' values are not looked at.
+    /// that has taken `steps` steps, else the refusal naming the field under `path`: both
+    /// moment vectors of that length, every moment finite and every second moment `v >= 0`
+    /// (a sum of squares), the step counter, and the running powers equal to `beta1^t` and
+    /// `beta2^t` as [`Adam::step`] computes them (the same products, bit for bit). The learner
+    /// never applies a step with a non-finite gradient, so a state off these invariants is
+    /// one no run could have written.
     pub fn check_against(&self, n_params: usize, config: &AdamConfig, steps: u64, path: &str) -> Checked {
         for (name, v) in [("m", &self.m), ("v", &self.v)] {
             ensure(v.len() == n_params, || {
@@ -86,7 +105,24 @@ impl Adam {
         })?;
         ensure(self.t == steps, || {
             (format!("{path}.t"), format!("{} steps, the learner took {steps}", self.t))
-        })
+        })?;
+        for (name, v) in [("m", &self.m), ("v", &self.v)] {
+            let bad = v.iter().position(|x| !x.is_finite() || (name == "v" && *x < 0.0));
+            ensure(bad.is_none(), || {
+                let i = bad.unwrap_or_default();
+                let want = if name == "v" { "finite and >= 0" } else { "finite" };
+                (format!("{path}.{name}[{i}]"), format!("{:e}: a moment must be {want}", v[i]))
+            })?;
+        }
+        for (name, pow, beta) in
+            [("beta1_pow", self.beta1_pow, config.beta1), ("beta2_pow", self.beta2_pow, config.beta2)]
+        {
+            let want = running_power(beta, self.t);
+            ensure(pow.to_bits() == want.to_bits(), || {
+                (format!("{path}.{name}"), format!("{pow:e}, {beta}^{} is {want:e}", self.t))
+            })?;
+        }
+        Ok(())
     }
 
     /// First and second moment estimates (biased, as stored).
@@ -243,9 +279,8 @@ mod tests {
     fn check_against_names_the_field() {
         let mut a = Adam::with_lr(3, 0.1);
         let mut p = vec![1.0, 2.0, 3.0];
-        a.step(&mut p, &[f64::NAN, 1.0, 1.0]);
+        a.step(&mut p, &[-2.0, 1.0, 1.0]);
         let cfg = AdamConfig::with_lr(0.1);
-        // NaN moments are values: a diverged optimiser is still well formed.
         assert_eq!(a.check_against(3, &cfg, 1, "a"), Ok(()));
         assert_eq!(a.check_against(4, &cfg, 1, "a").unwrap_err().0, "a.m");
         let mut b = a.clone();
@@ -254,5 +289,28 @@ mod tests {
         assert_eq!(a.check_against(3, &AdamConfig::with_lr(0.2), 1, "a").unwrap_err().0, "a.config");
         let e = a.check_against(3, &cfg, 2, "a").unwrap_err();
         assert_eq!(e, ("a.t".to_string(), "1 steps, the learner took 2".to_string()));
+        // The values' invariants.
+        let refused = |f: &dyn Fn(&mut Adam)| {
+            let mut b = a.clone();
+            f(&mut b);
+            b.check_against(3, &cfg, b.t, "a").unwrap_err().0
+        };
+        assert_eq!(refused(&|b| b.m[1] = f64::NAN), "a.m[1]");
+        assert_eq!(refused(&|b| b.v[2] = -1e-30), "a.v[2]");
+        assert_eq!(refused(&|b| b.v[0] = f64::INFINITY), "a.v[0]");
+        assert_eq!(refused(&|b| b.beta1_pow = 0.9 * (1.0 + f64::EPSILON)), "a.beta1_pow");
+        assert_eq!(refused(&|b| b.beta2_pow = 1.0), "a.beta2_pow");
+        // t steps later the powers are the products of t steps (here past the underflow of
+        // beta1^t, about 7000 steps).
+        let mut long = Adam::with_lr(1, 1e-3);
+        let mut q = vec![0.5];
+        for _ in 0..8000 {
+            long.step(&mut q, &[1e-3]);
+        }
+        assert!(long.beta1_pow < 1e-300);
+        assert_eq!(long.check_against(1, &AdamConfig::with_lr(1e-3), 8000, "a"), Ok(()));
+        // A huge counter costs at most the products until the power reaches 0.
+        assert!(running_power(0.999, u64::MAX) < 1e-320);
+        assert_eq!(running_power(0.5, 3), 0.125);
     }
 }

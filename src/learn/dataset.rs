@@ -208,8 +208,7 @@ impl Policy {
     }
 
     /// `Ok` when this is a policy of the configuration `cfg` (its network's sizes and its
-    /// fixed scaling), else the refusal naming the field under `path`. The weights are not
-    /// looked at: a diverged policy (NaN weights) is still a policy.
+    /// fixed scaling) with finite weights, else the refusal naming the field under `path`.
     pub fn check_against(&self, cfg: &LearnerConfig, path: &str) -> Checked {
         self.mlp.check_sizes(&Self::sizes_of(cfg), &format!("{path}.mlp"))?;
         ensure(self.mlp.precision() == cfg.precision, || {
@@ -227,6 +226,13 @@ impl Policy {
                 format!("{path}.scaling"),
                 "differs from the scenario's learner.feature_scales and learner.action_scale".into(),
             )
+        })?;
+        // Learning never keeps non-finite weights (the divergence guard), so a policy holds none.
+        let params = self.mlp.params();
+        let bad = params.iter().position(|w| !w.is_finite());
+        ensure(bad.is_none(), || {
+            let i = bad.unwrap_or_default();
+            (format!("{path}.mlp.params[{i}]"), format!("{:?}: a policy's weights are finite", params[i]))
         })
     }
 
@@ -430,7 +436,7 @@ mod tests {
         let mut p = Policy::from_config(&cfg, &mut ChaCha8Rng::seed_from_u64(3));
         assert_eq!(p.check_against(&cfg, "p"), Ok(()));
         p.mlp.params_mut()[0] = f64::NAN;
-        assert_eq!(p.check_against(&cfg, "p"), Ok(()), "NaN weights are a (diverged) policy");
+        assert_eq!(p.check_against(&cfg, "p").unwrap_err().0, "p.mlp.params[0]", "weights are finite");
         let mut other = cfg.clone();
         other.hidden = vec![64];
         assert_eq!(p.check_against(&other, "p").unwrap_err().0, "p.mlp.sizes");

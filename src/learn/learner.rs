@@ -29,7 +29,8 @@
 //!
 //! Before step 3 the step is checked: it *diverges* when its minibatch loss is not finite or
 //! exceeds `learner.divergence_factor` (default 10^6) times the task's reference loss, or when
-//! the gradient about to be applied (after projection or penalty) has a non-finite entry. The
+//! the gradient about to be applied (after projection or penalty) has a non-finite entry or
+//! one whose square overflows (|g| above about 1.3e154: Adam's `v` would be infinite). The
 //! reference loss is max(1, loss of the task's first step); before the first step it is 1 (in
 //! scaled units 1 is the loss of predicting 0 for actions of one `action_scale`). A diverging
 //! step is not applied, so the weights and the Adam state stay those of the last good step
@@ -76,28 +77,39 @@ impl SampleSource for Vec<Sample> {
 /// Whether every entry is finite: x * 0 is (+-)0 for a finite x and NaN otherwise, summed in
 /// eight independent lanes so the loop vectorises (with AVX2 where the CPU has it).
 fn all_finite(v: &[f64]) -> bool {
+    finite_check::<false>(v)
+}
+
+/// Whether every entry's square is finite (so is the entry): what Adam's second moment needs,
+/// `v = b2 v + (1 - b2) g^2`; `(x x) 0` is NaN once `x x` overflows.
+fn all_squares_finite(v: &[f64]) -> bool {
+    finite_check::<true>(v)
+}
+
+fn finite_check<const SQUARE: bool>(v: &[f64]) -> bool {
     #[cfg(target_arch = "x86_64")]
     if crate::learn::mlp::has_avx2() {
         // SAFETY: the CPU supports AVX2 (checked at run time).
-        return unsafe { all_finite_avx2(v) };
+        return unsafe { finite_check_avx2::<SQUARE>(v) };
     }
-    all_finite_impl(v)
+    finite_check_impl::<SQUARE>(v)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn all_finite_avx2(v: &[f64]) -> bool {
-    all_finite_impl(v)
+fn finite_check_avx2<const SQUARE: bool>(v: &[f64]) -> bool {
+    finite_check_impl::<SQUARE>(v)
 }
 
 #[inline(always)]
-fn all_finite_impl(v: &[f64]) -> bool {
+fn finite_check_impl<const SQUARE: bool>(v: &[f64]) -> bool {
+    let zero = |x: f64| if SQUARE { x * x * 0.0 } else { x * 0.0 };
     let mut lanes = [0.0f64; 8];
     let chunks = v.chunks_exact(8);
-    let rest: f64 = chunks.remainder().iter().map(|x| x * 0.0).sum();
+    let rest: f64 = chunks.remainder().iter().map(|&x| zero(x)).sum();
     for c in chunks {
-        for (l, x) in lanes.iter_mut().zip(c) {
-            *l += x * 0.0;
+        for (l, &x) in lanes.iter_mut().zip(c) {
+            *l += zero(x);
         }
     }
     lanes.iter().sum::<f64>() + rest == 0.0
@@ -140,8 +152,13 @@ pub enum DivergenceCause {
     NonFiniteLoss,
     /// The loss exceeds `bound` = divergence_factor x the task's reference loss.
     LossAboveBound { bound: f64 },
-    /// The gradient to apply has a NaN or infinite entry.
+    /// The gradient to apply has a NaN or infinite entry, or one whose square overflows
+    /// (Adam's second moment would become infinite).
     NonFiniteGradient,
+    /// The weights before the step are not finite (no step of this learner writes such
+    /// weights; the state was damaged from outside): the task ends here with this error
+    /// instead of training on, or keeping, weights that are not a policy.
+    NonFiniteWeights,
 }
 
 impl std::fmt::Display for DivergenceCause {
@@ -150,6 +167,7 @@ impl std::fmt::Display for DivergenceCause {
             DivergenceCause::NonFiniteLoss => write!(f, "non-finite loss"),
             DivergenceCause::LossAboveBound { bound } => write!(f, "loss above {bound:e}"),
             DivergenceCause::NonFiniteGradient => write!(f, "non-finite gradient"),
+            DivergenceCause::NonFiniteWeights => write!(f, "non-finite weights before the step"),
         }
     }
 }
@@ -270,6 +288,7 @@ impl Learner {
         ensure(self.learned == learned, || {
             (at("learned"), format!("{} tasks learned, the workbench has learned {learned}", self.learned))
         })?;
+        super::check::check_rng(&self.rng, &fresh.rng, &at("rng"))?;
         self.policy.check_against(&self.cfg, &at("policy"))?;
         let n = self.policy.mlp.n_params();
         self.adam.check_against(n, &fresh.adam.config, self.stats.steps, &at("adam"))?;
@@ -283,6 +302,9 @@ impl Learner {
                 })?;
                 let lens: Vec<usize> = learned_tasks.iter().map(|t| t.train.len()).collect();
                 m.validate(&lens, &self.offered_tasks(), &at("memory"))?;
+                let train: Vec<&[Sample]> =
+                    learned_tasks.iter().map(|t| t.train.samples.as_slice()).collect();
+                m.check_entries_match(&train, &at("memory"))?;
             }
             (None, None) => {}
             (m, _) => {
@@ -418,11 +440,13 @@ impl Learner {
         let job = self.job.as_mut().expect("a job is running");
         let step = job.steps_done - 1;
         let bound = self.cfg.divergence_factor * job.first_loss.unwrap_or(1.0).max(1.0);
-        let cause = if !loss.is_finite() {
+        let cause = if !all_finite(self.policy.mlp.params()) {
+            DivergenceCause::NonFiniteWeights
+        } else if !loss.is_finite() {
             DivergenceCause::NonFiniteLoss
         } else if loss > bound {
             DivergenceCause::LossAboveBound { bound }
-        } else if !all_finite(&self.scratch.g) {
+        } else if !all_squares_finite(&self.scratch.g) {
             DivergenceCause::NonFiniteGradient
         } else {
             job.first_loss.get_or_insert(loss);
@@ -575,16 +599,35 @@ mod tests {
         assert_eq!((d.step, d.cause), (0, DivergenceCause::NonFiniteGradient));
         l.scratch.g[17] = f64::NEG_INFINITY;
         assert_eq!(l.divergence(0.5).unwrap().cause, DivergenceCause::NonFiniteGradient);
+        // Weights that are not finite before the step (a damaged state) end the task first.
+        l.policy.mlp.params_mut()[3] = f64::NAN;
+        let d = l.divergence(0.5).unwrap();
+        assert_eq!(d.cause, DivergenceCause::NonFiniteWeights);
+        assert!(d.to_string().contains("non-finite weights before the step"), "{d}");
         // Every position (lanes and remainder), every kind of non-finite value.
         let ok: Vec<f64> = (0..19).map(|i| [0.0, -1e308, f64::MIN_POSITIVE, 1e308][i % 4]).collect();
-        assert!(all_finite(&ok) && all_finite_impl(&ok) && all_finite(&[]));
+        assert!(all_finite(&ok) && finite_check_impl::<false>(&ok) && all_finite(&[]));
         for i in 0..ok.len() {
             for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
                 let mut v = ok.clone();
                 v[i] = bad;
-                assert!(!all_finite(&v) && !all_finite_impl(&v), "{i} {bad}");
+                assert!(!all_finite(&v) && !finite_check_impl::<false>(&v), "{i} {bad}");
+                assert!(!all_squares_finite(&v) && !finite_check_impl::<true>(&v), "{i} {bad}");
             }
         }
+        // Squares: 1e154 squares to 1e308, 1.4e154 overflows; a gradient entry like that
+        // diverges (Adam's second moment would be infinite).
+        let small: Vec<f64> = (0..19).map(|i| [0.0, -1e154, f64::MIN_POSITIVE, 1e154][i % 4]).collect();
+        assert!(all_squares_finite(&small) && !all_squares_finite(&ok));
+        for i in 0..small.len() {
+            let mut v = small.clone();
+            v[i] = -1.4e154;
+            assert!(all_finite(&v) && !all_squares_finite(&v), "{i}");
+        }
+        l.policy.mlp.params_mut()[3] = 0.0;
+        l.scratch.g = vec![0.0; l.policy.mlp.n_params()];
+        l.scratch.g[5] = 2e154;
+        assert_eq!(l.divergence(0.5).unwrap().cause, DivergenceCause::NonFiniteGradient);
     }
 }
 
@@ -655,8 +698,9 @@ mod restore_tests {
             bad.policy = Policy::from_config(&LearnerConfig { hidden: vec![5], ..cfg.clone() }, &mut bad.rng);
             assert_eq!(refusal(&bad), "l.policy.mlp.sizes");
             let mut bad = l.clone();
-            bad.policy.mlp.params_mut().fill(f64::NAN);
-            assert_eq!(bad.check_restored(&fresh, &tasks, "l"), Ok(()), "a diverged policy is a policy");
+            bad.policy.mlp.params_mut()[7] = f64::NAN;
+            assert_eq!(refusal(&bad), "l.policy.mlp.params[7]", "learning never keeps non-finite weights");
+            let mut bad = l.clone();
             match method {
                 Method::AgemMe => {
                     bad.memory = None;

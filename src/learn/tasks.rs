@@ -222,6 +222,21 @@ impl TaskStream {
                     ),
                 )
             })?;
+            // Samples are finite, as a task folder's must be (a run whose state stops being
+            // finite fails, and a failed run is dropped).
+            for (part, data) in [("train", &t.train), ("test", &t.test)] {
+                let bad = data
+                    .samples
+                    .iter()
+                    .position(|x| !(x.action.is_finite() && x.state.iter().all(|v| v.is_finite())));
+                ensure(bad.is_none(), || {
+                    let j = bad.unwrap_or_default();
+                    (
+                        format!("{path}.tasks[{k}].{part}.samples[{j}]"),
+                        format!("{:?}: a sample is finite", data.samples[j]),
+                    )
+                })?;
+            }
         }
         Ok(())
     }
@@ -335,9 +350,11 @@ mod tests {
         assert_eq!(refusal(&|b| drop(b.tasks.pop())), "s.tasks");
         assert_eq!(refusal(&|b| b.tasks[1].index = 0), "s.tasks[1].index");
         assert_eq!(refusal(&|b| b.tasks[1].train.samples.clear()), "s.tasks[1].train");
-        // Sample values are data.
-        let mut odd = s.clone();
-        odd.tasks[0].test.samples[0].action = f64::NAN;
-        assert_eq!(odd.check_against(&plan, "s"), Ok(()));
+        // Samples are finite, in both parts.
+        assert_eq!(refusal(&|b| b.tasks[0].test.samples[0].action = f64::NAN), "s.tasks[0].test.samples[0]");
+        assert_eq!(
+            refusal(&|b| b.tasks[1].train.samples[2].state[4] = f64::INFINITY),
+            "s.tasks[1].train.samples[2]"
+        );
     }
 }

@@ -126,6 +126,9 @@ impl MethodResult {
                 format!("{} diagnostics for {learned} learned tasks", self.memory.len()),
             )
         })?;
+        for (k, (d, size)) in self.memory.iter().zip(memory_sizes).enumerate() {
+            d.check(*size, &format!("{path}.memory[{k}]"))?;
+        }
         for (k, v) in self.validation.iter().enumerate() {
             ensure(v.len() == validation_drives, || {
                 (

@@ -16,6 +16,7 @@ pub mod command_log;
 pub mod demo;
 pub mod keymap;
 pub mod line_editor;
+pub mod numbers;
 mod panes;
 pub mod render;
 pub mod report;

@@ -2,6 +2,7 @@
 //! from them; data series are thinned to about two points per braille column, so a frame
 //! costs the same for a short or a long trace.
 
+use super::numbers;
 use super::render::{Theme, series_glyph};
 use super::state::{SCATTER_AXES, UiState};
 use super::view_model::{EpisodeStates, TaskStatus, ViewModel, follow_first};
@@ -463,9 +464,10 @@ fn memory_table(
         .iter()
         .map(|e| {
             let mut cells = vec![format!("{:>4}", e.task + 1)];
-            cells.extend(e.state[skip..].iter().map(|v| format!("{v:>6.2}")));
-            cells.push(format!("{:>7.4}", e.action));
-            cells.push(format!("{:>8.2e}", e.eval));
+            // Never cut by the cell (see `numbers`): 1e308 reads `1e308`, not `100000`.
+            cells.extend(e.state[skip..].iter().map(|v| numbers::fit(*v, 6, 2)));
+            cells.push(numbers::fit(e.action, 7, 4));
+            cells.push(numbers::fit_sci(e.eval, 8, 2));
             Row::new(cells).style(theme.fg(super::render::PALETTE[e.task % 8]))
         })
         .collect();
@@ -879,14 +881,18 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
         .take(visible)
         .map(|(i, r)| {
             let k = r.task;
-            let bk = k.and_then(|k| sel.and_then(|m| m.b.get(k))).map_or("-".into(), |v| format!("{v:.2e}"));
+            let bk = k
+                .and_then(|k| sel.and_then(|m| m.b.get(k)))
+                .map_or("-".into(), |v| numbers::fit_sci(*v, b_w as usize, 2).trim_start().to_string());
             let ey = k
                 .and_then(|k| {
                     sel.and_then(|m| {
                         m.max_abs_ey.get(k).map(|e| (*e, m.completed.get(k).copied().unwrap_or(true)))
                     })
                 })
-                .map_or("-".into(), |(e, ok)| format!("{e:.3}{}", if ok { "" } else { "!" }));
+                .map_or("-".into(), |(e, ok)| {
+                    format!("{}{}", numbers::fit(e, 8, 3).trim_start(), if ok { "" } else { "!" })
+                });
             let label = match &r.status {
                 TaskStatus::Dropped(why) if !why.is_empty() => format!("{} ({why})", r.label),
                 _ => r.label.clone(),

@@ -263,6 +263,15 @@ fn extreme_memory_values_render() {
             draw(160, 48, &vm, &ui);
         }
     }
+    // The table writes them as they are: `1e308`, never a cut `100000` or `-1.00e30`.
+    let t = text(&draw(160, 48, &vm, &UiState::default()));
+    assert!(
+        t.contains(" 1e308 ") && t.contains("-1e308 ") && t.contains(" 1.00e308 ") && t.contains("1.0e154"),
+        "{t}"
+    );
+    let rows: Vec<&str> = t.lines().filter(|l| l.contains("│   1 ")).collect();
+    assert_eq!(rows.len(), 3, "{t}");
+    assert!(rows.iter().all(|r| !r.contains("100000") && !r.contains("e30 ")), "{rows:?}");
 }
 
 #[test]

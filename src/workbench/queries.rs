@@ -123,6 +123,13 @@ impl Workbench {
     pub fn learners(&self) -> &[Learner] {
         &self.learners
     }
+    /// Fault injection, for tests of what the engine does with a state no command produces
+    /// (NaN weights, a poisoned sample): change the learners' and the stream's values in
+    /// place. Nothing is checked; a save of the result is refused on load.
+    #[doc(hidden)]
+    pub fn inject_fault(&mut self, fault: impl FnOnce(&mut [Learner], &mut crate::learn::tasks::TaskStream)) {
+        fault(&mut self.learners, &mut self.stream)
+    }
     /// Per method (same order as `methods()`).
     pub fn results(&self) -> &[MethodResult] {
         &self.results

@@ -1,17 +1,27 @@
 //! Save files: a versioned, checksummed snapshot of the whole workbench.
 //!
-//! # Format (version 4)
+//! # Format (version 5)
 //!
 //! ```text
-//! lpt-workbench-save 4 <LEN> <FNV1A64>\n
+//! lpt-workbench-save 5 <LEN> <DOCLEN> <FNV1A64>\n
 //! <payload: LEN bytes, a zlib stream (RFC 1950) of the MessagePack document of a Snapshot>
 //! ```
 //!
 //! The first line is ASCII: the format tag, the version number ([`VERSION`]), the payload length
-//! in bytes and the FNV-1a 64-bit hash of the payload (the bytes on disk, i.e. compressed) as 16
-//! lower-case hex digits. A file whose tag, version, length or checksum does not match is
-//! refused before any of it is decompressed or decoded; so is a zlib stream that is corrupt,
-//! truncated (no end of stream) or followed by other bytes.
+//! in bytes, the length of the document it inflates to, and the FNV-1a 64-bit hash of the
+//! payload (the bytes on disk, i.e. compressed) as 16 lower-case hex digits. A file whose tag,
+//! version, lengths or checksum do not match is refused before any of it is decompressed or
+//! decoded; so is a zlib stream that is corrupt, truncated (no end of stream), followed by
+//! other bytes, or inflating to other than DOCLEN bytes, and a document followed by other
+//! bytes.
+//!
+//! **Decoding budget.** DOCLEN is at most [`MAX_DOCUMENT_BYTES`] (256 MiB; the paper
+//! scenario's full save is about 20 MB): a larger one is refused before inflating, and the
+//! inflater never writes past DOCLEN, so a small file cannot inflate to gigabytes (a
+//! "compression bomb"). Versions 2-4 have no DOCLEN in their header (`<TAG> <V> <LEN>
+//! <FNV1A64>`); their inflater stops at [`MAX_DOCUMENT_BYTES`]. Lists in the document are
+//! allocated as they are read, never from a declared count (serde's cautious size hints), so
+//! the document's size bounds what decoding it allocates.
 //!
 //! The payload decompresses to the MessagePack (rmp-serde, structs as maps with field names,
 //! enums as serde names them) of a [`Snapshot`]; every float is stored as its 8 IEEE-754 bytes,
@@ -24,6 +34,7 @@
 //! Version 1 (the JSON payload of lpt before compact saves) is refused with a message saying
 //! so; re-create such a save with the script that wrote it. Older versions are read and
 //! migrated ([`migrate`]), so they load and continue exactly as they were saved:
+//! - version 4 is version 5 without DOCLEN in its header (before issue 18's decoding budget);
 //! - version 3 is version 4 before the evaluated memory's default rules changed (issue 16):
 //!   it wrote `learner.memory_full`, `memory_offer` and `memory_eval` only where they differed
 //!   from the rules of the time, so a missing one reads as that rule (`highest-eval`,
@@ -68,9 +79,11 @@ pub mod stream;
 /// The format tag opening every save.
 pub const TAG: &str = "lpt-workbench-save";
 /// The format version this build writes and reads.
-pub const VERSION: u32 = 4;
+pub const VERSION: u32 = 5;
 /// The older versions this build reads and migrates ([`migrate`]).
-pub const MIGRATED_VERSIONS: [u32; 2] = [2, 3];
+pub const MIGRATED_VERSIONS: [u32; 3] = [2, 3, 4];
+/// The largest document a save may inflate to (see the module docs' decoding budget).
+pub const MAX_DOCUMENT_BYTES: usize = 256 << 20;
 /// The zlib compression level of the payload (0-9). Level 1 (deflate's fast, greedy matching):
 /// on the paper stream it writes 9.2 MB in about 0.1 s, where level 6 gains 0.6 MB (the sample
 /// block's noisy low bytes barely compress at any level) for six times the time.
@@ -115,21 +128,37 @@ pub struct Snapshot {
 
 pub use crate::seed::fnv1a64;
 
-/// The full file contents for a payload.
-pub fn encode(payload: &[u8]) -> Vec<u8> {
-    let mut out = format!("{TAG} {VERSION} {} {:016x}\n", payload.len(), fnv1a64(payload)).into_bytes();
+/// The full file contents for a payload that inflates to `document_len` bytes.
+pub fn encode(payload: &[u8], document_len: usize) -> Vec<u8> {
+    let mut out =
+        format!("{TAG} {VERSION} {} {document_len} {:016x}\n", payload.len(), fnv1a64(payload)).into_bytes();
     out.extend_from_slice(payload);
     out
 }
 
+/// A checked header and the payload it covers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Header<'a> {
+    /// [`VERSION`] or one of [`MIGRATED_VERSIONS`].
+    pub version: u32,
+    /// The document's length (version 5 on; at most [`MAX_DOCUMENT_BYTES`]).
+    pub document_len: Option<usize>,
+    pub payload: &'a [u8],
+}
+
 /// Check the header and return the payload. Errors say what is wrong (not the file name).
 pub fn decode(bytes: &[u8]) -> Result<&[u8], String> {
-    decode_versioned(bytes).map(|(_, payload)| payload)
+    decode_header(bytes).map(|h| h.payload)
 }
 
 /// [`decode`], with the format version of the header ([`VERSION`] or one of
 /// [`MIGRATED_VERSIONS`]).
 pub fn decode_versioned(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
+    decode_header(bytes).map(|h| (h.version, h.payload))
+}
+
+/// [`decode`], with everything the header states.
+pub fn decode_header(bytes: &[u8]) -> Result<Header<'_>, String> {
     let Some(nl) = bytes.iter().take(200).position(|&b| b == b'\n') else {
         return Err(if bytes.is_empty() {
             "empty file, not an lpt workbench save".into()
@@ -144,10 +173,15 @@ pub fn decode_versioned(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
     if fields.first() != Some(&TAG) {
         return Err(format!("not an lpt workbench save (header does not start with `{TAG}`)"));
     }
-    let &[_, version, len, sum] = fields.as_slice() else {
-        return Err(format!("corrupt header `{header}`"));
+    let version: u32 = fields
+        .get(1)
+        .and_then(|v| v.parse().ok())
+        .ok_or_else(|| format!("corrupt header `{header}` (version)"))?;
+    let (len, document_len, sum) = match (version >= 5, fields.as_slice()) {
+        (true, &[_, _, len, doc, sum]) => (len, Some(doc), sum),
+        (false, &[_, _, len, sum]) => (len, None, sum),
+        _ => return Err(format!("corrupt header `{header}`")),
     };
-    let version: u32 = version.parse().map_err(|_| format!("corrupt header `{header}` (version)"))?;
     let readable = || {
         let old: Vec<String> = MIGRATED_VERSIONS.iter().map(u32::to_string).collect();
         format!("this lpt reads versions {} and {VERSION}", old.join(", "))
@@ -163,6 +197,18 @@ pub fn decode_versioned(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
         return Err(format!("save format version {version} is not supported ({})", readable()));
     }
     let len: usize = len.parse().map_err(|_| format!("corrupt header `{header}` (length)"))?;
+    let document_len = match document_len {
+        None => None,
+        Some(d) => {
+            let d: usize = d.parse().map_err(|_| format!("corrupt header `{header}` (document length)"))?;
+            if d > MAX_DOCUMENT_BYTES {
+                return Err(format!(
+                    "the header declares a {d}-byte document, over the {MAX_DOCUMENT_BYTES}-byte decoding budget"
+                ));
+            }
+            Some(d)
+        }
+    };
     let sum = u64::from_str_radix(sum, 16).map_err(|_| format!("corrupt header `{header}` (checksum)"))?;
     if payload.len() < len {
         return Err(format!(
@@ -177,7 +223,7 @@ pub fn decode_versioned(bytes: &[u8]) -> Result<(u32, &[u8]), String> {
     if actual != sum {
         return Err(format!("corrupt: checksum {actual:016x} does not match the header's {sum:016x}"));
     }
-    Ok((version, payload))
+    Ok(Header { version, document_len, payload })
 }
 
 /// The extension of save files (they are binary, see the module docs).
@@ -299,16 +345,69 @@ pub fn compress(doc: &[u8]) -> Result<Vec<u8>, String> {
 
 /// The full file contents of a save of `snapshot`.
 pub fn to_bytes(snapshot: &Snapshot) -> Result<Vec<u8>, String> {
-    Ok(encode(&payload(snapshot)?))
+    let doc = document(snapshot)?;
+    if doc.len() > MAX_DOCUMENT_BYTES {
+        return Err(format!(
+            "the snapshot's document is {} bytes, over the {MAX_DOCUMENT_BYTES}-byte decoding budget",
+            doc.len()
+        ));
+    }
+    Ok(encode(&compress(&doc)?, doc.len()))
 }
 
-/// Decompress a payload: exactly one complete zlib stream.
+/// Decompress a payload: exactly one complete zlib stream, of at most [`MAX_DOCUMENT_BYTES`].
 pub fn inflate(payload: &[u8]) -> Result<Vec<u8>, String> {
+    inflate_within(payload, MAX_DOCUMENT_BYTES, None)
+}
+
+/// Decompress a payload: exactly one complete zlib stream, refused as soon as it would write
+/// more than `limit` bytes (nothing past `limit` is ever allocated), and, with `exact`, unless
+/// it inflates to exactly that many bytes.
+pub fn inflate_within(payload: &[u8], limit: usize, exact: Option<usize>) -> Result<Vec<u8>, String> {
+    let limit = exact.map_or(limit, |e| e.min(limit));
     let mut z = Decompress::new(true);
-    let mut out = Vec::with_capacity(payload.len().saturating_mul(3).max(1024));
+    // Deflate inflates at most about 1032:1, so the payload's length bounds the document too.
+    let limit = limit.min(payload.len().saturating_mul(1032).saturating_add(1024));
+    let first = exact.unwrap_or_else(|| payload.len().saturating_mul(3).max(1024)).min(limit).max(1);
+    let mut out = Vec::with_capacity(first);
     loop {
         if out.len() == out.capacity() {
-            out.reserve(out.len());
+            if out.len() >= limit {
+                // Full at the limit: one more byte would pass it.
+                let mut probe = [0u8; 1];
+                let before = z.total_out();
+                let consumed = usize::try_from(z.total_in()).unwrap_or(usize::MAX).min(payload.len());
+                let status = z
+                    .decompress(
+                        payload.get(consumed..).unwrap_or_default(),
+                        &mut probe,
+                        FlushDecompress::None,
+                    )
+                    .map_err(|e| format!("corrupt compressed payload ({e})"))?;
+                if z.total_out() > before {
+                    return Err(match exact {
+                        Some(e) => {
+                            format!("corrupt: the payload inflates to more than the declared {e} bytes")
+                        }
+                        None => format!("the payload inflates to more than the {limit}-byte decoding budget"),
+                    });
+                }
+                let consumed_now = usize::try_from(z.total_in()).unwrap_or(usize::MAX);
+                match status {
+                    Status::StreamEnd if consumed_now == payload.len() => return Ok(out),
+                    Status::StreamEnd => {
+                        return Err(format!(
+                            "corrupt: {} bytes after the compressed stream",
+                            payload.len().saturating_sub(consumed_now)
+                        ));
+                    }
+                    _ if consumed_now == consumed => {
+                        return Err("truncated compressed payload (the stream does not end)".into());
+                    }
+                    _ => continue,
+                }
+            }
+            out.reserve_exact(out.len().max(1024).min(limit - out.len()));
         }
         let consumed = usize::try_from(z.total_in()).unwrap_or(usize::MAX).min(payload.len());
         let produced = out.len();
@@ -317,6 +416,13 @@ pub fn inflate(payload: &[u8]) -> Result<Vec<u8>, String> {
             .map_err(|e| format!("corrupt compressed payload ({e})"))?;
         let consumed_now = usize::try_from(z.total_in()).unwrap_or(usize::MAX);
         match status {
+            Status::StreamEnd if exact.is_some_and(|e| e != out.len()) => {
+                return Err(format!(
+                    "corrupt: the payload inflates to {} bytes, the header declares {}",
+                    out.len(),
+                    exact.unwrap_or_default()
+                ));
+            }
             Status::StreamEnd if consumed_now == payload.len() => return Ok(out),
             Status::StreamEnd => {
                 return Err(format!(
@@ -337,18 +443,81 @@ pub fn inflate(payload: &[u8]) -> Result<Vec<u8>, String> {
 /// Decode the file contents of a save (header, checksum, decompression, document). Errors
 /// say what is wrong (not the file name).
 pub fn from_bytes(bytes: &[u8]) -> Result<Snapshot, String> {
-    let (version, payload) = decode_versioned(bytes)?;
-    let doc = inflate(payload)?;
+    let Header { version, document_len, payload } = decode_header(bytes)?;
+    let doc = inflate_within(payload, MAX_DOCUMENT_BYTES, document_len)?;
+    let end = msgpack_value_len(&doc)?;
+    if end != doc.len() {
+        return Err(format!("corrupt: {} bytes after the document", doc.len() - end));
+    }
     let de = &mut rmp_serde::Deserializer::from_read_ref(&doc);
     let snapshot: Snapshot = serde_path_to_error::deserialize(de)
         .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))?;
-    if version == VERSION {
+    // Version 4 is version 5 without the document length in its header.
+    if version >= 4 {
         return Ok(snapshot);
     }
     let de = &mut rmp_serde::Deserializer::from_read_ref(&doc);
     let written: WrittenRules = serde_path_to_error::deserialize(de)
         .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))?;
     Ok(migrate(version, &written, snapshot))
+}
+
+/// The length of the first MessagePack value in `doc`, found by walking its markers without
+/// decoding anything (every value takes at least its marker byte, so the walk is bounded by
+/// `doc`'s length); an error when `doc` ends inside it.
+pub fn msgpack_value_len(doc: &[u8]) -> Result<usize, String> {
+    let ends = || "corrupt: the document ends inside a value".to_string();
+    let (mut at, mut pending): (usize, u64) = (0, 1);
+    // A big-endian length of `n` bytes at `at`.
+    let be = |at: usize, n: usize| -> Result<u64, String> {
+        let bytes = doc.get(at..at + n).ok_or_else(ends)?;
+        Ok(bytes.iter().fold(0u64, |acc, b| acc << 8 | u64::from(*b)))
+    };
+    while pending > 0 {
+        let m = *doc.get(at).ok_or_else(ends)?;
+        at += 1;
+        pending -= 1;
+        // (bytes of payload to skip, child values that follow)
+        let (skip, children): (u64, u64) = match m {
+            0x00..=0x7f | 0xe0..=0xff | 0xc0 | 0xc2 | 0xc3 => (0, 0),
+            0x80..=0x8f => (0, 2 * u64::from(m & 0x0f)),
+            0x90..=0x9f => (0, u64::from(m & 0x0f)),
+            0xa0..=0xbf => (u64::from(m & 0x1f), 0),
+            0xc4 | 0xd9 => (1 + be(at, 1)?, 0),
+            0xc5 | 0xda => (2 + be(at, 2)?, 0),
+            0xc6 | 0xdb => (4 + be(at, 4)?, 0),
+            0xc7 => (2 + be(at, 1)?, 0),
+            0xc8 => (3 + be(at, 2)?, 0),
+            0xc9 => (5 + be(at, 4)?, 0),
+            0xca | 0xce | 0xd2 => (4, 0),
+            0xcb | 0xcf | 0xd3 => (8, 0),
+            0xcc | 0xd0 => (1, 0),
+            0xcd | 0xd1 => (2, 0),
+            0xd4 => (2, 0),
+            0xd5 => (3, 0),
+            0xd6 => (5, 0),
+            0xd7 => (9, 0),
+            0xd8 => (17, 0),
+            0xdc => (2, be(at, 2)?),
+            0xdd => (4, be(at, 4)?),
+            0xde => (2, 2 * be(at, 2)?),
+            0xdf => (4, 2 * be(at, 4)?),
+            0xc1 => {
+                return Err(format!("corrupt: byte {} of the document is the reserved marker 0xc1", at - 1));
+            }
+        };
+        at = usize::try_from(skip)
+            .ok()
+            .and_then(|s| at.checked_add(s))
+            .filter(|&a| a <= doc.len())
+            .ok_or_else(ends)?;
+        pending = pending.saturating_add(children);
+        // More values announced than bytes left: the document ends inside them.
+        if pending > (doc.len() - at) as u64 {
+            return Err(ends());
+        }
+    }
+    Ok(at)
 }
 
 /// Which evaluated-memory rules an older document wrote, for [`migrate`]: its scenario's and
@@ -424,19 +593,28 @@ mod tests {
     #[test]
     fn header_round_trip_and_refusals() {
         let p = br#"{"a":1}"#;
-        let file = encode(p);
-        assert!(file.starts_with(b"lpt-workbench-save 4 7 "));
+        let file = encode(p, 30);
+        assert!(file.starts_with(b"lpt-workbench-save 5 7 30 "));
         assert_eq!(decode(&file).unwrap(), p);
+        assert_eq!(decode_header(&file).unwrap().document_len, Some(30));
+        // The decoding budget: a declared document over it is refused before anything is inflated.
+        let bomb = encode(p, MAX_DOCUMENT_BYTES + 1);
+        assert!(decode(&bomb).unwrap_err().contains("decoding budget"), "{:?}", decode(&bomb));
+        assert!(decode(&encode(p, MAX_DOCUMENT_BYTES)).is_ok());
         let e = decode(&file[..file.len() - 1]).unwrap_err();
         assert!(e.starts_with("truncated"), "{e}");
         let mut bad = file.clone();
         *bad.last_mut().unwrap() = b']';
         assert!(decode(&bad).unwrap_err().contains("checksum"));
-        let v5 = String::from_utf8(file.clone()).unwrap().replacen(" 4 ", " 5 ", 1);
-        assert!(decode(v5.as_bytes()).unwrap_err().contains("version 5 is not supported"));
+        let v6 = String::from_utf8(file.clone()).unwrap().replacen(" 5 ", " 6 ", 1);
+        assert!(decode(v6.as_bytes()).unwrap_err().contains("version 6 is not supported"));
         for old in MIGRATED_VERSIONS {
-            let file = String::from_utf8(file.clone()).unwrap().replacen(" 4 ", &format!(" {old} "), 1);
-            assert_eq!(decode_versioned(file.as_bytes()).unwrap(), (old, &p[..]));
+            let old_file = as_version(&file, old);
+            let h = decode_header(&old_file).unwrap();
+            assert_eq!((h.version, h.document_len, h.payload), (old, None, &p[..]));
+            // Old headers have four fields, this version's five.
+            let five = String::from_utf8(file.clone()).unwrap().replacen(" 5 ", &format!(" {old} "), 1);
+            assert!(decode(five.as_bytes()).unwrap_err().contains("corrupt header"));
         }
         assert!(decode(b"").unwrap_err().contains("empty"));
         assert!(decode(b"{\"json\": true}\n").unwrap_err().contains("not an lpt workbench save"));
@@ -456,7 +634,7 @@ mod tests {
     fn version_1_is_refused_by_name() {
         let e = from_bytes(&version_1_file(br#"{"scenario":{}}"#)).unwrap_err();
         assert!(e.starts_with("a version-1 save, written by an older lpt"), "{e}");
-        assert!(e.contains("reads versions 2, 3 and 4"), "{e}");
+        assert!(e.contains("reads versions 2, 3, 4 and 5"), "{e}");
     }
 
     #[test]
@@ -485,10 +663,71 @@ mod tests {
             }
         }
         // A valid header over garbage: decompression fails with an error.
-        assert!(from_bytes(&encode(b"not a zlib stream")).unwrap_err().contains("corrupt compressed"));
-        // A valid zlib stream that is not a snapshot.
-        let e = from_bytes(&encode(&zipped)).unwrap_err();
+        assert!(from_bytes(&encode(b"not a zlib stream", 100)).unwrap_err().contains("corrupt compressed"));
+        // A valid zlib stream that is not one MessagePack value (its first byte is one).
+        let e = from_bytes(&encode(&zipped, doc.len())).unwrap_err();
+        assert_eq!(e, format!("corrupt: {} bytes after the document", doc.len() - 1));
+        // One that is a value, but not a snapshot.
+        let e = from_bytes(&encode(&compress(&[0x2a]).unwrap(), 1)).unwrap_err();
         assert!(e.starts_with("invalid snapshot"), "{e}");
+        // The declared length is the length: one byte more or less is refused.
+        for declared in [doc.len() - 1, doc.len() + 1] {
+            let e = from_bytes(&encode(&zipped, declared)).unwrap_err();
+            assert!(e.contains("declare"), "{declared}: {e}");
+        }
+        // Without a declared length (versions 2-4) the inflater stops at the budget.
+        assert_eq!(inflate_within(&zipped, doc.len(), None).unwrap(), doc);
+        let e = inflate_within(&zipped, doc.len() - 1, None).unwrap_err();
+        assert!(e.contains("decoding budget"), "{e}");
+    }
+
+    /// A compression bomb: 1 MB of zeros deflates to about 5 kB (level 1); declared small, or under an
+    /// old header with a small budget, it is refused having allocated at most the budget.
+    #[test]
+    fn a_compression_bomb_is_refused_at_the_budget() {
+        let zeros = compress(&vec![0u8; 1 << 20]).unwrap();
+        assert!(zeros.len() < 10_000, "{}", zeros.len());
+        let e = from_bytes(&encode(&zeros, 4096)).unwrap_err();
+        assert!(e.contains("more than the declared 4096 bytes"), "{e}");
+        let e = inflate_within(&zeros, 1000, None).unwrap_err();
+        assert!(e.contains("1000-byte decoding budget"), "{e}");
+    }
+
+    /// The walk over MessagePack markers finds where the first value ends, for every kind of
+    /// value rmp writes, and refuses a value cut short or counts beyond the bytes.
+    #[test]
+    fn msgpack_value_len_finds_the_end_of_the_first_value() {
+        let snap = special_snapshot();
+        let doc = document(&snap).unwrap();
+        assert_eq!(msgpack_value_len(&doc), Ok(doc.len()));
+        let mut two = doc.clone();
+        two.push(0xc0);
+        assert_eq!(msgpack_value_len(&two), Ok(doc.len()));
+        for cut in [0, 1, doc.len() / 2, doc.len() - 1] {
+            assert!(msgpack_value_len(&doc[..cut]).is_err(), "cut {cut}");
+        }
+        let values = [
+            rmpv::Value::from(-3),
+            rmpv::Value::from(u64::MAX),
+            rmpv::Value::from(i64::MIN),
+            rmpv::Value::from(1.5f32),
+            rmpv::Value::from(f64::NAN),
+            rmpv::Value::from("x".repeat(40)),
+            rmpv::Value::from("y".repeat(300)),
+            rmpv::Value::Binary(vec![7; 70_000]),
+            rmpv::Value::Ext(3, vec![1; 4]),
+            rmpv::Value::Ext(3, vec![1; 5]),
+            rmpv::Value::Array((0..20).map(rmpv::Value::from).collect()),
+            rmpv::Value::Map(vec![(rmpv::Value::from("k"), rmpv::Value::Nil); 17]),
+        ];
+        for v in values {
+            let mut b = Vec::new();
+            rmpv::encode::write_value(&mut b, &v).unwrap();
+            assert_eq!(msgpack_value_len(&b), Ok(b.len()), "{v:?}");
+        }
+        // An array32 announcing 4 billion values in 5 bytes.
+        assert!(msgpack_value_len(&[0xdd, 0xff, 0xff, 0xff, 0xff]).is_err());
+        assert!(msgpack_value_len(&[0xc1]).unwrap_err().contains("reserved"));
     }
 
     /// A small workbench state with special floats in the stream, a learner and the results.
@@ -529,8 +768,19 @@ mod tests {
     }
 
     /// `file` (this version) under the header of `version`.
+    /// The same payload under a header of `version` (2-4: without the document length).
     fn as_version(file: &[u8], version: u32) -> Vec<u8> {
-        [format!("{TAG} {version}").as_bytes(), &file[format!("{TAG} {VERSION}").len()..]].concat()
+        let h = decode_header(file).unwrap();
+        let header = match version {
+            5.. => format!(
+                "{TAG} {version} {} {} {:016x}\n",
+                h.payload.len(),
+                h.document_len.unwrap(),
+                fnv1a64(h.payload)
+            ),
+            _ => format!("{TAG} {version} {} {:016x}\n", h.payload.len(), fnv1a64(h.payload)),
+        };
+        [header.as_bytes(), h.payload].concat()
     }
 
     /// A version-2 file (the same payload under a version-2 header) reads with its scenario's
@@ -574,7 +824,7 @@ mod tests {
         learners.iter_mut().for_each(|l| strip(field(l, "cfg")));
         let mut bytes = Vec::new();
         rmpv::encode::write_value(&mut bytes, &doc).unwrap();
-        as_version(&encode(&compress(&bytes).unwrap()), 3)
+        as_version(&encode(&compress(&bytes).unwrap(), bytes.len()), 3)
     }
 
     /// A version-3 save reads with the rules it did not write as the rules of its time

@@ -11,6 +11,7 @@
 
 use super::current_episode::CurrentEpisode;
 use super::{EpisodeSnapshot, Event, Result, Snapshot, Workbench, WorkbenchError, save};
+use crate::episode::EpisodeSpec;
 use crate::learn::check::{Checked, ensure};
 use crate::world::World;
 use std::path::Path;
@@ -92,11 +93,45 @@ impl Workbench {
         for (field, len) in lists.into_iter().chain(s.evaluation.as_ref().map(|e| ("evaluation", e.len()))) {
             ensure(len == n, || (field.into(), format!("{len} entries for the scenario's {n} methods")))?;
         }
-        for (i, (e, l)) in s.evaluation.iter().flatten().zip(&self.learners).enumerate() {
+        for (i, ((e, l), saved)) in
+            s.evaluation.iter().flatten().zip(&self.learners).zip(&s.learners).enumerate()
+        {
             ensure(e.method == l.method.name(), || {
                 (
                     format!("evaluation[{i}].method"),
                     format!("`{}`, the method here is `{}`", e.method, l.method.name()),
+                )
+            })?;
+            // Its counters against what they count: tasks learned by then, the metrics each
+            // count defines, the memory's size when nothing was learned since.
+            ensure(e.learned <= s.learned, || {
+                (
+                    format!("evaluation[{i}].learned"),
+                    format!("{} tasks, {} are learned", e.learned, s.learned),
+                )
+            })?;
+            let defined = [
+                ("B", e.b.is_some(), 1),
+                ("bwt", e.bwt.is_some(), 2),
+                ("forgetting", e.forgetting.is_some(), 2),
+            ];
+            for (field, present, from) in defined {
+                ensure(present == (e.learned >= from), || {
+                    (
+                        format!("evaluation[{i}].{field}"),
+                        format!(
+                            "{} after {} learned tasks",
+                            if present { "present" } else { "absent" },
+                            e.learned
+                        ),
+                    )
+                })?;
+            }
+            let size = saved.memory.as_ref().map_or(0, |m| m.len());
+            ensure(e.learned != s.learned || e.memory_size == size, || {
+                (
+                    format!("evaluation[{i}].memory_size"),
+                    format!("{}, the memory holds {size}", e.memory_size),
                 )
             })?;
         }
@@ -149,6 +184,20 @@ impl Workbench {
     /// The saved episode, started again and re-simulated to its saved step (refused when the
     /// episode cannot take that many steps, so this always ends).
     fn restore_episode(&mut self, e: EpisodeSnapshot) -> std::result::Result<CurrentEpisode, String> {
+        // The only episode a workbench holds is one the `episode` command started: constant
+        // speed within the scenario range, from the centre line, undisturbed.
+        let [lo, hi] = crate::scenario::SPEED_RANGE;
+        let commanded = EpisodeSpec::constant(&e.spec.section, e.spec.speed);
+        if e.spec != commanded || !(lo..=hi).contains(&e.spec.speed) {
+            return Err(inconsistent(
+                "episode.spec",
+                &format!(
+                    "{:?} is not an episode the `episode` command starts (constant profile, no offset, \
+                     heading or disturbance, speed in [{lo}, {hi}] m/s)",
+                    e.spec
+                ),
+            ));
+        }
         let (controller, policy) =
             self.make_controller(&e.controller, e.policy).map_err(|e| e.to_string())?;
         let mut cur = self

@@ -169,6 +169,43 @@ pub struct MemoryDiagnostics {
     pub data_histogram: Vec<f64>,
 }
 
+impl MemoryDiagnostics {
+    /// The counters against what they count, for diagnostics of a memory of `size` entries
+    /// (as the results record it): `size` itself, at most `capacity`, the per-task counts
+    /// summing to it, and both histograms one fraction in [0, 1] per bin of
+    /// [`HISTOGRAM_EDGES`]. (A save's diagnostics are drawn by the TUI and summarised.)
+    pub fn check(&self, size: usize, path: &str) -> crate::learn::check::Checked {
+        use crate::learn::check::ensure;
+        ensure(self.size == size, || {
+            (format!("{path}.size"), format!("{}, the memory held {size}", self.size))
+        })?;
+        ensure(self.size <= self.capacity, || {
+            (format!("{path}.capacity"), format!("{} for {} entries", self.capacity, self.size))
+        })?;
+        let counted: usize = self.per_task.iter().map(|(_, n)| *n).fold(0, usize::saturating_add);
+        ensure(counted == self.size, || {
+            (
+                format!("{path}.per_task"),
+                format!("{counted} entries counted by task, the memory held {}", self.size),
+            )
+        })?;
+        for (name, h) in [("histogram", &self.histogram), ("data_histogram", &self.data_histogram)] {
+            ensure(h.len() == HISTOGRAM_EDGES.len(), || {
+                (
+                    format!("{path}.{name}"),
+                    format!("{} bins, the histogram has {}", h.len(), HISTOGRAM_EDGES.len()),
+                )
+            })?;
+            let bad = h.iter().position(|f| !(0.0..=1.0).contains(f));
+            ensure(bad.is_none(), || {
+                let b = bad.unwrap_or_default();
+                (format!("{path}.{name}[{b}]"), format!("{:e}: a fraction is in [0, 1]", h[b]))
+            })?;
+        }
+        Ok(())
+    }
+}
+
 /// Bin edges of the `|a|` histograms, rad: [0, 0.005), [0.005, 0.01), ..., [0.2, inf).
 pub const HISTOGRAM_EDGES: [f64; 7] = [0.0, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2];
 

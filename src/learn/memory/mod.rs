@@ -592,6 +592,11 @@ impl EpisodicMemory {
     /// refusal naming the field under `path`. Stored states, actions and scores are data and
     /// are not looked at.
     pub fn validate(&self, train_lens: &[usize], offered: &[usize], path: &str) -> Checked {
+        super::check::check_rng(
+            &self.rng,
+            &ChaCha8Rng::seed_from_u64(self.config.seed),
+            &format!("{path}.rng"),
+        )?;
         let cap = self.config.capacity;
         let n = self.entries.len();
         ensure(n <= cap, || {
@@ -659,6 +664,40 @@ impl EpisodicMemory {
         ensure(self.next_id == made as u64, || {
             (format!("{path}.next_id"), format!("{}, the decision log made {made} entries", self.next_id))
         })
+    }
+
+    /// Every entry holds the state and action of the training sample it names, bit for bit
+    /// (`train[k]` = task k's training samples; run after [`validate`](Self::validate), which
+    /// checks that the names are in range), and an EVAL score >= 0 (not NaN). The entry's
+    /// copy is what the memory trains on and the export writes: one that differs from its
+    /// sample would attribute data to the wrong sample.
+    pub fn check_entries_match<S: SampleSource + ?Sized>(&self, train: &[&S], path: &str) -> Checked {
+        for (i, e) in self.entries.iter().enumerate() {
+            let at = format!("{path}.entries[{i}]");
+            let named = train.get(e.task).filter(|t| e.sample < t.n_samples()).map(|t| t.sample(e.sample));
+            let Some((state, action)) = named else {
+                return Err((
+                    format!("{at}.sample"),
+                    format!("sample {} of task {}: not held", e.sample, e.task),
+                ));
+            };
+            let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+            ensure(e.state.iter().zip(&state).all(|(a, b)| same(*a, *b)), || {
+                (
+                    format!("{at}.state"),
+                    format!("{:?}, sample {} of task {} is {state:?}", e.state, e.sample, e.task),
+                )
+            })?;
+            ensure(same(e.action, action), || {
+                (
+                    format!("{at}.action"),
+                    format!("{:?}, sample {} of task {} has {action:?}", e.action, e.sample, e.task),
+                )
+            })?;
+            // A score is a square, or 0: >= 0, and +inf when the square overflows.
+            ensure(e.eval >= 0.0, || (format!("{at}.eval"), format!("{:e}: an EVAL score is >= 0", e.eval)))?;
+        }
+        Ok(())
     }
 
     /// An entry reference (at `path`) names an id already given and a training sample of one
@@ -1558,9 +1597,23 @@ mod tests {
         let mut m = ev.clone();
         m.updates[1].len_after -= 1;
         assert_eq!(refusal(&m, &[30, 20]), "m.entries");
-        // Stored values are data: a NaN state does not matter here.
+        // The structure alone: a changed state is caught by `check_entries_match`.
         let mut m = ev.clone();
         m.entries[0].state[0] = f64::NAN;
         assert_eq!(m.validate(&[30, 20], &[0, 1], "m"), Ok(()));
+        let train: [&[(State, f64)]; 2] = [&data, &data[..20]];
+        for mem in [&ev, &rnd] {
+            assert_eq!(mem.check_entries_match(&train, "m"), Ok(()));
+        }
+        assert_eq!(m.check_entries_match(&train, "m").unwrap_err().0, "m.entries[0].state");
+        let mut m = ev.clone();
+        m.entries[2].action += 1e-12;
+        assert_eq!(m.check_entries_match(&train, "m").unwrap_err().0, "m.entries[2].action");
+        let mut m = ev.clone();
+        m.entries[1].eval = -1.0;
+        assert_eq!(m.check_entries_match(&train, "m").unwrap_err().0, "m.entries[1].eval");
+        let mut m = ev.clone();
+        m.entries[0].sample = 999;
+        assert_eq!(m.check_entries_match(&train, "m").unwrap_err().0, "m.entries[0].sample");
     }
 }
