@@ -74,18 +74,18 @@ pub fn with_highest_eval_rules(toml: &str, name: &str, new_name: &str) -> String
 pub const SPEED_RANGE: [f64; 2] = [0.5, 60.0];
 
 /// Resource bounds of a scenario ([`Scenario::validate`]; the paper scenario's figures in
-/// brackets). Hidden layers of the policy [2].
+/// parentheses). Hidden layers of the policy (paper: 2).
 pub const MAX_LAYERS: usize = 16;
-/// Parameters of the policy network [4,609]: with Adam's two moments and EWC's Fisher and
+/// Parameters of the policy network (paper: 4,609): with Adam's two moments and EWC's Fisher and
 /// anchor, five copies of 8 bytes each.
 pub const MAX_PARAMETERS: usize = 1_000_000;
-/// Runs the task plan holds [54].
+/// Runs the task plan holds (paper: 54).
 pub const MAX_PLANNED_RUNS: usize = 10_000;
-/// Samples the plan makes at its reference speeds [about 1.6 x 10^5]: 48 bytes each in memory
+/// Samples the plan makes at its reference speeds (paper: about 1.6 x 10^5): 48 bytes each in memory
 /// and in a save, so a workbench of them stays within a save's decoding budget.
 pub const MAX_PLANNED_SAMPLES: usize = 2_000_000;
 /// GEM's stored gradients and its QP's matrix, (parameters + planned runs) x planned runs
-/// [2.5 x 10^5], 8 bytes each.
+/// (paper: 2.5 x 10^5), 8 bytes each.
 pub const MAX_GEM_VALUES: usize = 50_000_000;
 
 /// A whole experiment: road, vehicle, controllers, episodes, task stream, learner, seed.

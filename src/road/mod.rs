@@ -16,6 +16,9 @@
 //! Between table rows, [`Road::sample`] interpolates every field linearly. That interpolated
 //! curve *is* the road for everything downstream (projection, preview points, controllers).
 
+pub mod centre_line;
+pub mod opendrive;
+
 use crate::scenario::RoadConfig;
 
 /// The road at one arc length.
