@@ -81,7 +81,7 @@ pub const MAX_LAYERS: usize = 16;
 pub const MAX_PARAMETERS: usize = 1_000_000;
 /// Runs the task plan holds (paper: 54).
 pub const MAX_PLANNED_RUNS: usize = 10_000;
-/// Samples the plan makes at its reference speeds (paper: about 1.6 x 10^5): 48 bytes each in memory
+/// Samples the plan makes at its reference speeds (paper: about 1.7 x 10^5): 48 bytes each in memory
 /// and in a save, so a workbench of them stays within a save's decoding budget.
 pub const MAX_PLANNED_SAMPLES: usize = 2_000_000;
 /// GEM's stored gradients and its QP's matrix, (parameters + planned runs) x planned runs

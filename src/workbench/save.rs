@@ -16,7 +16,7 @@
 //! bytes.
 //!
 //! **Decoding budget.** DOCLEN is at most [`MAX_DOCUMENT_BYTES`] (256 MiB; the paper
-//! scenario's full save is about 20 MB): a larger one is refused before inflating, and the
+//! scenario's full save's document is 23.5 MB): a larger one is refused before inflating, and the
 //! inflater never writes past DOCLEN, so a small file cannot inflate to gigabytes (a
 //! "compression bomb"). Versions 2-4 have no DOCLEN in their header (`<TAG> <V> <LEN>
 //! <FNV1A64>`); their inflater stops at [`MAX_DOCUMENT_BYTES`]. Lists in the document are
