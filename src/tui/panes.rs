@@ -660,10 +660,12 @@ fn memory_scatter(
     let area = if area.height >= 8 {
         let [plot, ticks, key] =
             Layout::vertical([Constraint::Min(0), Constraint::Length(1), Constraint::Length(1)]).areas(area);
+        // Both rows keep the plot's left border.
+        let left = || Block::new().borders(Borders::LEFT);
         let (lo, hi) = (tick(xb[0]), tick(xb[1]));
         let gap = (ticks.width as usize).saturating_sub(1 + lo.chars().count() + hi.chars().count());
-        frame.render_widget(Paragraph::new(format!(" {lo}{:gap$}{hi}", "")), ticks);
-        let mut spans = vec![Span::raw(" tasks ")];
+        frame.render_widget(Paragraph::new(format!("{lo}{:gap$}{hi}", "")).block(left()), ticks);
+        let mut spans = vec![Span::raw("tasks ")];
         for (t, _) in &groups {
             let mark = if theme.mono {
                 format!("{}=T{} ", series_glyph(*t), t + 1)
@@ -672,7 +674,7 @@ fn memory_scatter(
             };
             spans.push(Span::styled(mark, theme.fg(theme.series(*t))));
         }
-        frame.render_widget(Paragraph::new(Line::from(spans)), key);
+        frame.render_widget(Paragraph::new(Line::from(spans)).block(left()), key);
         plot
     } else {
         area
