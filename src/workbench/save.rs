@@ -360,60 +360,33 @@ pub fn inflate(payload: &[u8]) -> Result<Vec<u8>, String> {
     inflate_within(payload, MAX_DOCUMENT_BYTES, None)
 }
 
-/// Decompress a payload: exactly one complete zlib stream, refused as soon as it would write
-/// more than `limit` bytes (nothing past `limit` is ever allocated), and, with `exact`, unless
+/// Decompress a payload: exactly one complete zlib stream, refused as soon as it writes more
+/// than `limit` bytes (at most one byte past `limit` is ever allocated), and, with `exact`, unless
 /// it inflates to exactly that many bytes.
 pub fn inflate_within(payload: &[u8], limit: usize, exact: Option<usize>) -> Result<Vec<u8>, String> {
     let limit = exact.map_or(limit, |e| e.min(limit));
-    let mut z = Decompress::new(true);
     // Deflate inflates at most about 1032:1, so the payload's length bounds the document too.
     let limit = limit.min(payload.len().saturating_mul(1032).saturating_add(1024));
-    let first = exact.unwrap_or_else(|| payload.len().saturating_mul(3).max(1024)).min(limit).max(1);
+    // Room for one byte past the limit: a stream that fills it goes on beyond the limit.
+    let cap = limit.saturating_add(1);
+    let mut z = Decompress::new(true);
+    let first = exact.unwrap_or_else(|| payload.len().saturating_mul(3).max(1024)).min(cap).max(1);
     let mut out = Vec::with_capacity(first);
     loop {
         if out.len() == out.capacity() {
-            if out.len() >= limit {
-                // Full at the limit: one more byte would pass it.
-                let mut probe = [0u8; 1];
-                let before = z.total_out();
-                let consumed = usize::try_from(z.total_in()).unwrap_or(usize::MAX).min(payload.len());
-                let status = z
-                    .decompress(
-                        payload.get(consumed..).unwrap_or_default(),
-                        &mut probe,
-                        FlushDecompress::None,
-                    )
-                    .map_err(|e| format!("corrupt compressed payload ({e})"))?;
-                if z.total_out() > before {
-                    return Err(match exact {
-                        Some(e) => {
-                            format!("corrupt: the payload inflates to more than the declared {e} bytes")
-                        }
-                        None => format!("the payload inflates to more than the {limit}-byte decoding budget"),
-                    });
-                }
-                let consumed_now = usize::try_from(z.total_in()).unwrap_or(usize::MAX);
-                match status {
-                    Status::StreamEnd if consumed_now == payload.len() => return Ok(out),
-                    Status::StreamEnd => {
-                        return Err(format!(
-                            "corrupt: {} bytes after the compressed stream",
-                            payload.len().saturating_sub(consumed_now)
-                        ));
-                    }
-                    _ if consumed_now == consumed => {
-                        return Err("truncated compressed payload (the stream does not end)".into());
-                    }
-                    _ => continue,
-                }
-            }
-            out.reserve_exact(out.len().max(1024).min(limit - out.len()));
+            out.reserve_exact(out.len().max(1024).min(cap - out.len()));
         }
         let consumed = usize::try_from(z.total_in()).unwrap_or(usize::MAX).min(payload.len());
         let produced = out.len();
         let status = z
             .decompress_vec(payload.get(consumed..).unwrap_or_default(), &mut out, FlushDecompress::None)
             .map_err(|e| format!("corrupt compressed payload ({e})"))?;
+        if out.len() > limit {
+            return Err(match exact {
+                Some(e) => format!("corrupt: the payload inflates to more than the declared {e} bytes"),
+                None => format!("the payload inflates to more than the {limit}-byte decoding budget"),
+            });
+        }
         let consumed_now = usize::try_from(z.total_in()).unwrap_or(usize::MAX);
         match status {
             Status::StreamEnd if exact.is_some_and(|e| e != out.len()) => {
