@@ -139,11 +139,12 @@ pub fn read(text: &str, file: &str, closed: bool) -> Result<CentreLine, CentreLi
         if points.len() >= MAX_ROWS {
             return Err(err(line_no, 1, format!("more than {MAX_ROWS} rows")));
         }
+        // 1-based column where cell k starts.
+        let column_of = |k: usize| cells[..k].iter().map(|c| c.len() + 1).sum::<usize>() + 1;
         let cell = |k: usize| -> Result<f64, CentreLineError> {
-            let column = cells[..k].iter().map(|c| c.len() + 1).sum::<usize>() + 1;
             match cells[k].trim().parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(err(line_no, column, format!("`{}` is not a finite number", cells[k].trim()))),
+                _ => Err(err(line_no, column_of(k), format!("`{}` is not a finite number", cells[k].trim()))),
             }
         };
         points.push([cell(cols.x)?, cell(cols.y)?]);
@@ -151,8 +152,7 @@ pub fn read(text: &str, file: &str, closed: bool) -> Result<CentreLine, CentreLi
             let (wr, wl) = (cell(r)?, cell(l)?);
             if wr < 0.0 || wl < 0.0 {
                 let k = if wr < 0.0 { r } else { l };
-                let column = cells[..k].iter().map(|c| c.len() + 1).sum::<usize>() + 1;
-                return Err(err(line_no, column, "a track width is >= 0".into()));
+                return Err(err(line_no, column_of(k), "a track width is >= 0".into()));
             }
             widths.push([wr, wl]);
         }
