@@ -13,7 +13,7 @@
 use crate::control::{Controller, Observation, SolveStatus};
 use crate::excitation::{Disturbance, DisturbanceState, Kick};
 use crate::road::{Road, Section, wrap_angle};
-use crate::scenario::{FailureConfig, Scenario, SpeedProfile};
+use crate::scenario::{FailureConfig, OffRoadRule, Scenario, SpeedProfile};
 use crate::vehicle::speed::SpeedController;
 use crate::vehicle::{Plant, PlantInput, VehicleState};
 use serde::{Deserialize, Serialize};
@@ -245,7 +245,11 @@ impl Episode {
             self.outcome = Some(Ok(()));
             return true;
         }
-        let failure = if projection.e_y.abs() > self.failure_cfg.max_abs_ey {
+        let off_road = match (self.failure_cfg.off_road, self.road.drivable(projection.s)) {
+            (OffRoadRule::Widths, Some([right, left])) => projection.e_y > left || -projection.e_y > right,
+            _ => projection.e_y.abs() > self.failure_cfg.max_abs_ey,
+        };
+        let failure = if off_road {
             Some(Failure::OffRoad { e_y: projection.e_y })
         } else if beta.abs() > self.failure_cfg.max_sideslip {
             Some(Failure::Sideslip { beta })

@@ -88,6 +88,9 @@ pub const MAX_PLANNED_SAMPLES: usize = 2_000_000;
 /// (paper: 2.5 x 10^5), 8 bytes each.
 pub const MAX_GEM_VALUES: usize = 50_000_000;
 
+/// Most further tests (`[[evaluation.tests]]`) a scenario may have.
+pub const MAX_TESTS: usize = 64;
+
 /// A whole experiment: road, vehicle, controllers, episodes, task stream, learner, seed.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -109,15 +112,72 @@ pub struct Scenario {
 }
 
 /// Road geometry: waypoints interpolated by a C2 spline, and named arc-length sections.
+///
+/// The waypoints are typed in (`waypoints`) or read from a road file (`source`, issue 19):
+/// loading a scenario file reads the source into `waypoints` and `widths`, so a scenario in a
+/// save or a results folder carries the points it drove and needs no file.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RoadConfig {
     /// Waypoints `[x, y]` in metres, in driving order (at least 4, no two equal in a row).
+    #[serde(default)]
     pub waypoints: Vec<[f64; 2]>,
     /// Spacing of the dense arc-length lookup table, metres.
+    #[serde(default = "default_sample_step")]
     pub sample_step: f64,
     /// Named sections `[start, end)` in arc length along the road.
+    #[serde(default)]
     pub sections: Vec<SectionConfig>,
+    /// The road file the waypoints were read from (absent for typed waypoints).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<RoadSource>,
+    /// Drivable distance `[right, left]` of each waypoint, m (from the road file, or typed):
+    /// where given, "off-road" is leaving it rather than `failure.max_abs_ey`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub widths: Option<Vec<[f64; 2]>>,
+}
+
+/// The road table's default spacing, m.
+fn default_sample_step() -> f64 {
+    0.1
+}
+
+/// A road file: OpenDRIVE (`xodr`) or a centre-line CSV (`csv`), its path relative to the
+/// scenario file. See [`crate::road::source`].
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RoadSource {
+    /// OpenDRIVE file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xodr: Option<String>,
+    /// Centre-line CSV file (TUM racetrack format or plain `x,y`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub csv: Option<String>,
+    /// OpenDRIVE: the road id (default: the file's first road, or `route[0]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub road: Option<String>,
+    /// OpenDRIVE: road ids joined in driving order by their links.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub route: Vec<String>,
+    /// OpenDRIVE: the lane whose centre is the path, relative to the driving direction
+    /// (negative = right); `"right"` (the default: the first right-hand driving lane) or
+    /// `"reference"` (the reference line, no widths).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lane: Option<LaneSpec>,
+    /// OpenDRIVE: spacing of the points read along the reference line, m (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step: Option<f64>,
+    /// CSV: the points are a closed lap (the spline is closed smoothly over the seam).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub closed: bool,
+}
+
+/// An OpenDRIVE lane: an id, or `"right"` / `"reference"`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum LaneSpec {
+    Id(i32),
+    Name(String),
 }
 
 /// One named road section, an arc-length interval.
@@ -159,6 +219,10 @@ pub struct VehicleConfig {
     pub tyre_rear: TyreConfig,
     /// Steering actuator.
     pub steering: SteeringConfig,
+    /// The preset these values started from (`vehicle = "name"`, [`crate::vehicle::presets`]);
+    /// absent for a car typed in full.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
 }
 
 /// Pacejka magic-formula lateral tyre: Fy = D sin(C atan(B a - E (B a - atan(B a)))), D = mu Fz.
@@ -223,6 +287,27 @@ pub struct FailureConfig {
     pub max_sideslip: f64,
     /// Time-out = factor * section length / reference speed + 10 s.
     pub timeout_factor: f64,
+    /// What "off-road" means on a road with widths (issue 19): leaving the drivable width
+    /// (`"widths"`, the default) or `|e_y| > max_abs_ey` as on a road without them.
+    #[serde(default, skip_serializing_if = "OffRoadRule::is_default")]
+    pub off_road: OffRoadRule,
+}
+
+/// See [`FailureConfig::off_road`].
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OffRoadRule {
+    /// `e_y > left(s)` or `-e_y > right(s)` where the road has widths, else `max_abs_ey`.
+    #[default]
+    Widths,
+    /// `|e_y| > max_abs_ey` everywhere.
+    MaxAbsEy,
+}
+
+impl OffRoadRule {
+    fn is_default(&self) -> bool {
+        *self == OffRoadRule::default()
+    }
 }
 
 /// Pure pursuit: delta = atan(2 L sin(alpha) / Ld), Ld = gain * v + min_lookahead.
@@ -283,6 +368,41 @@ pub struct EvaluationConfig {
     /// looking at the test section.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub validation: Vec<ValidationDrive>,
+    /// Further closed-loop tests after each task (`[[evaluation.tests]]`, issue 19): other
+    /// sections, speeds, roads and cars, reported beside the main test above.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tests: Vec<TestDrive>,
+}
+
+/// One further closed-loop test: a stretch of a road at a speed, with a car.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TestDrive {
+    /// Its name in results, summaries and the Tasks pane (unique among the tests).
+    pub name: String,
+    /// Another road (`road = { source = { csv = "..." } }`, or waypoints); absent: this
+    /// scenario's road.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub road: Option<RoadConfig>,
+    /// A section of the test's road, by name ...
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub section: Option<String>,
+    /// ... or an arc-length range `[start, end]` of it, m. Neither: the whole road.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range: Option<[f64; 2]>,
+    /// Reference speed, m/s.
+    pub speed: f64,
+    /// Speed profile name, see [`SpeedProfile`] (default `constant`).
+    #[serde(default = "constant_profile")]
+    pub profile: String,
+    /// Another car (a table, or `vehicle = "preset"`); absent: this scenario's car.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleConfig>,
+}
+
+/// The default speed profile of a test.
+fn constant_profile() -> String {
+    "constant".into()
 }
 
 /// One closed-loop validation episode.
@@ -567,8 +687,28 @@ impl Scenario {
         Self::from_toml_str(&text, &file)
     }
 
-    /// Parse and validate TOML text; `file` names the source in errors.
+    /// Parse and validate TOML text; `file` names the source in errors, and road files
+    /// (`source`) are read relative to its folder. Vehicle presets are expanded first.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
+        let invalid = |field: &str, message: String| {
+            let (line, column) = locate_field(text, field);
+            ScenarioError::Invalid { file: file.to_string(), line, column, field: field.to_string(), message }
+        };
+        let mut scenario = Self::parse(text, file)?;
+        let base = Path::new(file).parent().unwrap_or(Path::new(""));
+        crate::road::source::resolve(&mut scenario.road, base).map_err(|m| invalid("road.source", m))?;
+        for (i, t) in scenario.evaluation.tests.iter_mut().enumerate() {
+            if let Some(road) = &mut t.road {
+                crate::road::source::resolve(road, base)
+                    .map_err(|m| invalid(&format!("evaluation.tests[{i}].road.source"), m))?;
+            }
+        }
+        scenario.validate().map_err(|(field, message)| invalid(&field, message))?;
+        Ok(scenario)
+    }
+
+    /// Deserialise TOML text (presets expanded), without reading road files or validating.
+    fn parse(text: &str, file: &str) -> Result<Self, ScenarioError> {
         let deserializer = toml::Deserializer::parse(text).map_err(|e| {
             let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
             ScenarioError::Invalid {
@@ -579,7 +719,7 @@ impl Scenario {
                 message: e.message().trim().to_string(),
             }
         })?;
-        let scenario: Scenario = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+        let located = |e: serde_path_to_error::Error<toml::de::Error>| {
             let field = e.path().to_string();
             let inner = e.inner();
             let (line, column) = match inner.span() {
@@ -593,12 +733,24 @@ impl Scenario {
                 field,
                 message: inner.message().trim().to_string(),
             }
+        };
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Invalid {
+            file: file.to_string(),
+            line: 1,
+            column: 1,
+            field: "(syntax)".into(),
+            message: e.message().trim().to_string(),
         })?;
-        scenario.validate().map_err(|(field, message)| {
+        let expanded = expand_presets(&mut table).map_err(|(field, message)| {
             let (line, column) = locate_field(text, &field);
             ScenarioError::Invalid { file: file.to_string(), line, column, field, message }
         })?;
-        Ok(scenario)
+        if expanded {
+            // Spans are gone with the expansion: errors are located by their field's name.
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(located)
+        } else {
+            serde_path_to_error::deserialize(deserializer).map_err(located)
+        }
     }
 
     /// Range checks. Returns the dotted field path and a message for the first bad value.
@@ -622,25 +774,7 @@ impl Scenario {
                 c.fail(&format!("road.sections[{i}].name"), &format!("duplicate section name `{}`", s.name));
             }
         }
-        let v = &self.vehicle;
-        c.range(v.mass, 1.0, 1e5, "vehicle.mass");
-        c.range(v.yaw_inertia, 1.0, 1e6, "vehicle.yaw_inertia");
-        c.range(v.cg_to_front, 0.1, 10.0, "vehicle.cg_to_front");
-        c.range(v.cg_to_rear, 0.1, 10.0, "vehicle.cg_to_rear");
-        c.range(v.cg_height, 0.0, 5.0, "vehicle.cg_height");
-        c.range(v.track_front, 0.3, 5.0, "vehicle.track_front");
-        c.range(v.track_rear, 0.3, 5.0, "vehicle.track_rear");
-        c.range(v.drag_rho_cd_a, 0.0, 100.0, "vehicle.drag_rho_cd_a");
-        c.range(v.rolling_resistance, 0.0, 0.5, "vehicle.rolling_resistance");
-        for (name, t) in [("tyre_front", &v.tyre_front), ("tyre_rear", &v.tyre_rear)] {
-            c.range(t.b, 0.1, 100.0, &format!("vehicle.{name}.b"));
-            c.range(t.c, 0.1, 3.0, &format!("vehicle.{name}.c"));
-            c.range(t.e, -10.0, 1.0, &format!("vehicle.{name}.e"));
-            c.range(t.mu, 0.05, 2.0, &format!("vehicle.{name}.mu"));
-        }
-        c.range(v.steering.time_constant, 1e-4, 2.0, "vehicle.steering.time_constant");
-        c.range(v.steering.max_rate, 1e-3, 20.0, "vehicle.steering.max_rate");
-        c.range(v.steering.max_angle, 1e-3, 1.2, "vehicle.steering.max_angle");
+        check_vehicle(&mut c, &self.vehicle, "vehicle");
         let s = &self.simulation;
         c.range(s.dt, 1e-5, 0.05, "simulation.dt");
         c.range(s.control_period, 1e-4, 1.0, "simulation.control_period");
@@ -691,6 +825,24 @@ impl Scenario {
             c.range(v.speed, SPEED_RANGE[0], SPEED_RANGE[1], &format!("evaluation.validation[{i}].speed"));
             c.profile(&v.profile, &format!("evaluation.validation[{i}].profile"));
         }
+        for (i, t) in e.tests.iter().enumerate() {
+            let field = format!("evaluation.tests[{i}]");
+            c.check(!t.name.is_empty(), &format!("{field}.name"), "must not be empty");
+            if e.tests.iter().take(i).any(|o| o.name == t.name) {
+                c.fail(&format!("{field}.name"), &format!("duplicate test name `{}`", t.name));
+            }
+            c.range(t.speed, SPEED_RANGE[0], SPEED_RANGE[1], &format!("{field}.speed"));
+            c.profile(&t.profile, &format!("{field}.profile"));
+            if let Some(v) = &t.vehicle {
+                check_vehicle(&mut c, v, &format!("{field}.vehicle"));
+            }
+            if c.first.is_none()
+                && let Err((f, m)) = self.test_scenario(i)
+            {
+                c.fail(&f, &m);
+            }
+        }
+        c.check(e.tests.len() <= MAX_TESTS, "evaluation.tests", &format!("at most {MAX_TESTS} tests"));
         let t = &self.tasks;
         c.range(t.lookahead, 0.1, 50.0, "tasks.lookahead");
         c.range(t.test_fraction, 0.01, 0.9, "tasks.test_fraction");
@@ -853,6 +1005,140 @@ impl Scenario {
     pub fn section(&self, name: &str) -> Option<&SectionConfig> {
         self.road.sections.iter().find(|s| s.name == name)
     }
+
+    /// The scenario further test `i` drives: this one with the test's road (its stretch added
+    /// as a section when it is a range or the whole road) and car, its evaluation the test,
+    /// without further tests or validation drives. Also the test's name. Errors name the field.
+    pub fn test_scenario(&self, i: usize) -> Result<(Scenario, String), (String, String)> {
+        let field = format!("evaluation.tests[{i}]");
+        let t = self.evaluation.tests.get(i).ok_or_else(|| (field.clone(), "no such test".to_string()))?;
+        let mut road = t.road.clone().unwrap_or_else(|| self.road.clone());
+        let built = crate::road::Road::from_config(&road).map_err(|(f, m)| (format!("{field}.{f}"), m))?;
+        let section = match (&t.section, t.range) {
+            (Some(_), Some(_)) => {
+                return Err((format!("{field}.range"), "give a section or a range, not both".into()));
+            }
+            (Some(name), None) => {
+                if built.section(name).is_none() {
+                    let known: Vec<&str> = road.sections.iter().map(|s| s.name.as_str()).collect();
+                    let known = if known.is_empty() { "none".to_string() } else { known.join(", ") };
+                    return Err((
+                        format!("{field}.section"),
+                        format!("unknown section `{name}` of the test's road (known: {known})"),
+                    ));
+                }
+                name.clone()
+            }
+            (None, range) => {
+                let length = built.length();
+                let [start, end] = range.unwrap_or([0.0, length]);
+                if !(start.is_finite()
+                    && end.is_finite()
+                    && 0.0 <= start
+                    && start < end
+                    && end <= length + 1e-9)
+                {
+                    return Err((
+                        format!("{field}.range"),
+                        format!(
+                            "[{start}, {end}] must satisfy 0 <= start < end <= {length:.3} m (the road's length)"
+                        ),
+                    ));
+                }
+                let name = format!("{} (test)", t.name);
+                road.sections.retain(|s| s.name != name);
+                road.sections.push(SectionConfig { name: name.clone(), start, end: end.min(length) });
+                name
+            }
+        };
+        let evaluation = EvaluationConfig {
+            section,
+            speed: t.speed,
+            profile: t.profile.clone(),
+            validation: Vec::new(),
+            tests: Vec::new(),
+        };
+        let vehicle = t.vehicle.clone().unwrap_or_else(|| self.vehicle.clone());
+        Ok((Scenario { road, vehicle, evaluation, ..self.clone() }, t.name.clone()))
+    }
+}
+
+/// Expand vehicle presets in place: `vehicle = "name"`, or a `vehicle` table with
+/// `preset = "name"` and fields that override the preset's (tables merged key by key), at the
+/// top level and in each `[[evaluation.tests]]`. Returns whether any was expanded; an unknown
+/// name is an error on its field.
+fn expand_presets(doc: &mut toml::Table) -> Result<bool, (String, String)> {
+    let mut expanded = expand_vehicle(doc, "vehicle")?;
+    if let Some(toml::Value::Table(evaluation)) = doc.get_mut("evaluation")
+        && let Some(toml::Value::Array(tests)) = evaluation.get_mut("tests")
+    {
+        for (i, t) in tests.iter_mut().enumerate() {
+            if let toml::Value::Table(t) = t {
+                expanded |= expand_vehicle(t, &format!("evaluation.tests[{i}].vehicle"))?;
+            }
+        }
+    }
+    Ok(expanded)
+}
+
+/// [`expand_presets`] for the `vehicle` key of one table; `field` names it in errors.
+fn expand_vehicle(table: &mut toml::Table, field: &str) -> Result<bool, (String, String)> {
+    let (name, overrides) = match table.get("vehicle") {
+        Some(toml::Value::String(name)) => (name.clone(), toml::Table::new()),
+        Some(toml::Value::Table(t)) => match t.get("preset") {
+            Some(toml::Value::String(name)) => (name.clone(), t.clone()),
+            Some(_) => return Err((format!("{field}.preset"), "must be a preset name".into())),
+            None => return Ok(false),
+        },
+        _ => return Ok(false),
+    };
+    let Some(preset) = crate::vehicle::presets::preset(&name) else {
+        let known = crate::vehicle::presets::names();
+        return Err((field.to_string(), format!("unknown vehicle preset `{name}` (known: {known})")));
+    };
+    let mut value = toml::Value::try_from(preset).map_err(|e| (field.to_string(), e.to_string()))?;
+    merge(&mut value, toml::Value::Table(overrides));
+    table.insert("vehicle".into(), value);
+    Ok(true)
+}
+
+/// Overlay `over` on `base`: tables key by key (recursively), any other value replaces.
+fn merge(base: &mut toml::Value, over: toml::Value) {
+    match (base, over) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o,
+    }
+}
+
+/// Range checks of a car; `p` is its field path (`vehicle`, `evaluation.tests[0].vehicle`).
+fn check_vehicle(c: &mut Checker, v: &VehicleConfig, p: &str) {
+    c.range(v.mass, 1.0, 1e5, &format!("{p}.mass"));
+    c.range(v.yaw_inertia, 1.0, 1e6, &format!("{p}.yaw_inertia"));
+    c.range(v.cg_to_front, 0.1, 10.0, &format!("{p}.cg_to_front"));
+    c.range(v.cg_to_rear, 0.1, 10.0, &format!("{p}.cg_to_rear"));
+    c.range(v.cg_height, 0.0, 5.0, &format!("{p}.cg_height"));
+    c.range(v.track_front, 0.3, 5.0, &format!("{p}.track_front"));
+    c.range(v.track_rear, 0.3, 5.0, &format!("{p}.track_rear"));
+    c.range(v.drag_rho_cd_a, 0.0, 100.0, &format!("{p}.drag_rho_cd_a"));
+    c.range(v.rolling_resistance, 0.0, 0.5, &format!("{p}.rolling_resistance"));
+    for (name, t) in [("tyre_front", &v.tyre_front), ("tyre_rear", &v.tyre_rear)] {
+        c.range(t.b, 0.1, 100.0, &format!("{p}.{name}.b"));
+        c.range(t.c, 0.1, 3.0, &format!("{p}.{name}.c"));
+        c.range(t.e, -10.0, 1.0, &format!("{p}.{name}.e"));
+        c.range(t.mu, 0.05, 2.0, &format!("{p}.{name}.mu"));
+    }
+    c.range(v.steering.time_constant, 1e-4, 2.0, &format!("{p}.steering.time_constant"));
+    c.range(v.steering.max_rate, 1e-3, 20.0, &format!("{p}.steering.max_rate"));
+    c.range(v.steering.max_angle, 1e-3, 1.2, &format!("{p}.steering.max_angle"));
 }
 
 /// Collects the first failed check.
@@ -1044,6 +1330,9 @@ fn locate_array_element(text: &str, line: usize, index: usize) -> Option<(usize,
     }
     None
 }
+
+#[cfg(test)]
+mod road_tests;
 
 #[cfg(test)]
 mod tests {

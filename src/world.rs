@@ -13,6 +13,16 @@ use std::sync::Arc;
 pub struct World {
     pub scenario: Scenario,
     pub road: Arc<Road>,
+    /// The further tests (`[[evaluation.tests]]`), each a world of its own (its road, its
+    /// car) whose evaluation episode is the test; in the scenario's order.
+    pub tests: Arc<Vec<TestWorld>>,
+}
+
+/// One further test, made drivable.
+#[derive(Debug, Clone)]
+pub struct TestWorld {
+    pub name: String,
+    pub world: World,
 }
 
 /// The built-in baseline controllers, by name.
@@ -23,7 +33,14 @@ impl World {
     pub fn new(scenario: Scenario) -> Result<Self, String> {
         let road =
             Road::from_config(&scenario.road).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
-        Ok(World { scenario, road: Arc::new(road) })
+        let tests = (0..scenario.evaluation.tests.len())
+            .map(|i| {
+                let (test, name) =
+                    scenario.test_scenario(i).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
+                Ok(TestWorld { name, world: World::new(test)? })
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        Ok(World { scenario, road: Arc::new(road), tests: Arc::new(tests) })
     }
 
     /// A baseline controller by name: `pp` (pure pursuit) or `mpc` (dynamic MPC).
@@ -69,5 +86,11 @@ impl World {
     pub fn evaluate_baseline(&self, name: &str) -> Result<EpisodeMetrics, String> {
         let mut c = self.baseline(name)?;
         Ok(self.drive(self.evaluation_spec(), c.as_mut())?.metrics())
+    }
+
+    /// Metrics of a baseline on each further test, by test name (the baseline built for the
+    /// test's car).
+    pub fn evaluate_baseline_tests(&self, name: &str) -> Result<Vec<(String, EpisodeMetrics)>, String> {
+        self.tests.iter().map(|t| Ok((t.name.clone(), t.world.evaluate_baseline(name)?))).collect()
     }
 }

@@ -503,3 +503,50 @@ fn script_events_do_not_depend_on_the_thread_count() {
     assert!(text(&one).lines().count() == 5, "{}", text(&one));
     assert_eq!(text(&one), text(&run("3")));
 }
+
+/// quick.toml with a validation drive and two further tests (S1 slower; a stretch of an
+/// OpenDRIVE road with a CommonRoad car).
+fn quick_with_further_tests() -> World {
+    let xodr = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/xodr/esmini_curves.xodr");
+    let text = format!(
+        "{QUICK_TOML}\n[[evaluation.validation]]\nsection = \"S2\"\nspeed = 7.0\nprofile = \"constant\"\n\n\
+         [[evaluation.tests]]\nname = \"slow\"\nsection = \"S1\"\nspeed = 6.0\n\n\
+         [[evaluation.tests]]\nname = \"curves\"\nroad = {{ source = {{ xodr = \"{xodr}\" }} }}\nrange = [0.0, 150.0]\nspeed = 9.0\nvehicle = \"commonroad-bmw-320i\"\n"
+    );
+    World::new(Scenario::from_toml_str(&text, "quick.toml").unwrap()).unwrap()
+}
+
+/// The workbench drives the validation drives and further tests after each task in its slices
+/// (one control step per unit, never a whole drive in one slice), with the same numbers as
+/// `lpt experiment`'s protocol.
+#[test]
+fn further_tests_run_in_slices_with_the_experiments_numbers() {
+    let slices = |w: World| {
+        let mut wb = Workbench::new(w).unwrap();
+        exec(&mut wb, &["collect all"]);
+        wb.apply(cmd("learn all")).unwrap();
+        let mut calls = 0usize;
+        while !wb.advance(1) {
+            calls += 1;
+        }
+        (wb, calls)
+    };
+    let (plain, plain_calls) = slices(world());
+    let w = quick_with_further_tests();
+    let (wb, calls) = slices(w.clone());
+    let mut further_steps = 0;
+    for r in wb.results() {
+        let (expected, _, _) = run_method(&w, wb.tasks(), r.method, w.scenario.seed, &|_| {});
+        assert_eq!(r, &expected, "{}", r.method.name());
+        assert_eq!(r.tests.len(), wb.tasks().len());
+        assert!(r.tests.iter().all(|t| t.len() == 2));
+        further_steps += r.tests.iter().flatten().map(|t| t.metrics.steps).sum::<usize>();
+        further_steps += r.validation.iter().flatten().map(|m| m.steps).sum::<usize>();
+    }
+    // Same stream and learning; every further step took a slice of its own.
+    assert_eq!(plain.tasks(), wb.tasks());
+    assert!(
+        calls >= plain_calls + further_steps,
+        "{calls} slices, {plain_calls} without, {further_steps} further steps"
+    );
+}

@@ -56,6 +56,7 @@ pub fn run(a: ExperimentArgs) -> anyhow::Result<()> {
         out!("{}", outcome.results_text)?;
     }
     eprint!("{}", summary(&outcome.stream, &outcome.results, &outcome.baselines));
+    eprint!("{}", tests_summary(&world, &outcome.results, &outcome.baseline_tests));
     Ok(())
 }
 
@@ -135,6 +136,8 @@ pub struct Outcome {
     pub stream: TaskStream,
     pub results: Vec<MethodResult>,
     pub baselines: Vec<(String, EpisodeMetrics)>,
+    /// Per baseline, its drive on each further test (by test name).
+    pub baseline_tests: Vec<(String, Vec<(String, EpisodeMetrics)>)>,
     /// The text of `results.json`.
     pub results_text: String,
 }
@@ -158,6 +161,11 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
     let baselines: Vec<(String, EpisodeMetrics)> = crate::world::BASELINES
         .iter()
         .map(|n| world.evaluate_baseline(n).map(|m| (n.to_string(), m)))
+        .collect::<Result<_, _>>()
+        .map_err(anyhow::Error::msg)?;
+    let baseline_tests: Vec<(String, Vec<(String, EpisodeMetrics)>)> = crate::world::BASELINES
+        .iter()
+        .map(|n| world.evaluate_baseline_tests(n).map(|m| (n.to_string(), m)))
         .collect::<Result<_, _>>()
         .map_err(anyhow::Error::msg)?;
     let trace_k = trace::clamp_task(plan.trace_task, tasks.len());
@@ -211,6 +219,26 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
     fields.insert("scenario_hash".into(), world.scenario.seedless_hash().into());
     fields.insert("tasks".into(), tasks.len().into());
     fields.insert("methods_list".into(), methods.iter().map(|m| m.name()).collect::<Vec<_>>().into());
+    if !world.tests.is_empty() {
+        let names: Vec<String> = world.tests.iter().map(|t| t.name.clone()).collect();
+        fields.insert("tests_list".into(), names.clone().into());
+        for (r, name) in results.iter().zip(methods) {
+            if let Some(m) = fields.get_mut("methods").and_then(|m| m.get_mut(name.name())) {
+                m["tests"] = r.tests_json(&names);
+            }
+        }
+        let by_baseline: serde_json::Map<String, serde_json::Value> = baseline_tests
+            .iter()
+            .map(|(b, tests)| {
+                let t: serde_json::Map<String, serde_json::Value> = tests
+                    .iter()
+                    .map(|(n, m)| Ok((n.clone(), serde_json::to_value(m)?)))
+                    .collect::<serde_json::Result<_>>()?;
+                Ok((b.clone(), serde_json::Value::Object(t)))
+            })
+            .collect::<serde_json::Result<_>>()?;
+        fields.insert("baseline_tests".into(), by_baseline.into());
+    }
     let text = serde_json::to_string_pretty(&doc)? + "\n";
     let mut timing = serde_json::Map::new();
     for (r, t, _) in &runs {
@@ -227,7 +255,7 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
     write_atomic(&out.join(trace::file_name(trace_k)), trace::to_csv(&traces).as_bytes())
         .map_err(anyhow::Error::msg)?;
     write_atomic(&results_path, text.as_bytes()).map_err(anyhow::Error::msg)?;
-    Ok(Outcome { stream, results, baselines, results_text: text })
+    Ok(Outcome { stream, results, baselines, baseline_tests, results_text: text })
 }
 
 /// The warning of a memory whose `|a|` departs from its data's
@@ -307,6 +335,32 @@ fn write_csvs(
         write(&dir.join(format!("b_{}.csv", r.method.name())), &m)?;
     }
     Ok(())
+}
+
+/// The further tests printed at the end: each controller's drive (for a method, after the last
+/// task) on each test.
+fn tests_summary(
+    world: &World,
+    results: &[MethodResult],
+    baseline_tests: &[(String, Vec<(String, EpisodeMetrics)>)],
+) -> String {
+    let mut s = String::new();
+    let drive = |m: &EpisodeMetrics| match &m.failure {
+        None => format!("{:.3}", m.max_abs_ey),
+        Some(f) => format!("failed ({f})"),
+    };
+    for (i, t) in world.tests.iter().enumerate() {
+        let _ = write!(s, "test {}:", t.name);
+        for r in results {
+            let last = r.tests.last().and_then(|x| x.get(i));
+            let _ = write!(s, " {} {}", r.method.name(), last.map_or("-".into(), |c| drive(&c.metrics)));
+        }
+        for (b, tests) in baseline_tests {
+            let _ = write!(s, " | {b} {}", tests.get(i).map_or("-".into(), |(_, m)| drive(m)));
+        }
+        s.push('\n');
+    }
+    s
 }
 
 /// The table printed at the end.

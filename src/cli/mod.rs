@@ -38,6 +38,7 @@ mod plot;
 mod reproduce;
 mod run;
 mod scenario_check;
+mod scenario_import;
 mod sim;
 pub mod track;
 mod tui;
@@ -92,6 +93,9 @@ pub enum ScenarioAction {
         /// Scenario file (or a built-in name: `paper`, `paper-strict`, `paper-highest-eval`, `paper-strict-highest-eval`, `quick`).
         file: String,
     },
+    /// Write a complete scenario (the paper's settings) from a road file, with sections
+    /// proposed from curvature.
+    Import(scenario_import::ImportArgs),
 }
 
 /// Entry point; returns the process exit code.
@@ -149,6 +153,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Memory(a)) => memory::run(a),
         Some(Command::Scenario { action: ScenarioAction::Check { file } }) => scenario_check::run(&file),
+        Some(Command::Scenario { action: ScenarioAction::Import(a) }) => scenario_import::run(a),
     }
 }
 

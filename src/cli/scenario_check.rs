@@ -6,7 +6,7 @@ pub fn run(file: &str) -> anyhow::Result<()> {
     let world = super::load_world(Some(file))?;
     let s = &world.scenario;
     let road = &world.road;
-    outln!("scenario `{}` ({file}): ok, seed {}", s.name, s.seed)?;
+    outln!("scenario `{}` ({file}): ok, seed {}, scenario hash {}", s.name, s.seed, s.seedless_hash())?;
     outln!(
         "road: {:.1} m from {} waypoints ({} samples every {} m)",
         road.length(),
@@ -14,6 +14,17 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         road.samples().len(),
         road.step()
     )?;
+    if let Some(source) = &s.road.source {
+        let base = std::path::Path::new(file).parent().unwrap_or(std::path::Path::new(""));
+        outln!(
+            "  read from {}",
+            crate::road::source::read(source, base).map_err(anyhow::Error::msg)?.account
+        )?;
+    }
+    outln!("  min radius {:.1} m over the whole road", road.min_radius(0.0, road.length()))?;
+    if let Some(w) = &s.road.widths {
+        outln!("  drivable width: {}; off-road rule {:?}", width_range(w), s.failure.off_road)?;
+    }
     outln!("sections:")?;
     for sec in road.sections() {
         outln!(
@@ -25,7 +36,32 @@ pub fn run(file: &str) -> anyhow::Result<()> {
             road.min_radius(sec.start, sec.end)
         )?;
     }
+    for t in world.tests.iter() {
+        let (tw, spec) = (&t.world, t.world.evaluation_spec());
+        let sec =
+            tw.road.section(&spec.section).ok_or_else(|| anyhow::anyhow!("test {}: no section", t.name))?;
+        let own = tw.scenario.road.source.as_ref().and_then(|x| x.xodr.clone().or(x.csv.clone()));
+        outln!(
+            "test {}: {} {:.1} .. {:.1} m (length {:.1} m, min radius {:.1} m) at {} m/s ({}), car {}",
+            t.name,
+            own.map_or("this road".into(), |f| format!("road {f}")),
+            sec.start,
+            sec.end,
+            sec.end - sec.start,
+            tw.road.min_radius(sec.start, sec.end),
+            spec.speed,
+            spec.profile,
+            tw.scenario.vehicle.preset.as_deref().unwrap_or(if tw.scenario.vehicle == s.vehicle {
+                "this scenario's"
+            } else {
+                "typed"
+            })
+        )?;
+    }
     let v = &s.vehicle;
+    if let Some(p) = &v.preset {
+        outln!("vehicle preset `{p}` (with the scenario's overrides)")?;
+    }
     let bike = LinearBicycle::from_config(v);
     outln!(
         "vehicle: m {} kg, Iz {} kg m^2, a {} m, b {} m, h {} m, tracks {}/{} m",
@@ -72,4 +108,14 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         l.memory_eval.name()
     )?;
     Ok(())
+}
+
+/// `right min..max m, left min..max m` of per-waypoint widths.
+fn width_range(w: &[[f64; 2]]) -> String {
+    let range = |side: fn(&[f64; 2]) -> f64| {
+        let (lo, hi) =
+            w.iter().map(side).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+        format!("{lo:.2}..{hi:.2} m")
+    };
+    format!("right {}, left {}", range(|&[r, _]| r), range(|&[_, l]| l))
 }

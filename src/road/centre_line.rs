@@ -255,4 +255,35 @@ mod tests {
         let r = road.min_radius(0.0, lap);
         assert!((5.0..30.0).contains(&r), "min radius {r}");
     }
+
+    proptest::proptest! {
+        /// Generated tracks written in the TUM format (shortest round-trip decimals) read back
+        /// to the same points and widths, open or closed.
+        #[test]
+        fn generated_tum_files_read_back(
+            rows in proptest::collection::vec((-1e5f64..1e5, -1e5f64..1e5, 0.0f64..50.0, 0.0f64..50.0), 4..60),
+            closed: bool,
+        ) {
+            let mut text = String::from("# x_m,y_m,w_tr_right_m,w_tr_left_m\n");
+            for (x, y, r, l) in &rows {
+                text.push_str(&format!("{x},{y},{r},{l}\n"));
+            }
+            let c = read(&text, "g.csv", closed).unwrap();
+            let n = rows.len();
+            proptest::prop_assert_eq!(c.points.len(), n + c.overlap);
+            for (k, (x, y, r, l)) in rows.iter().enumerate() {
+                proptest::prop_assert_eq!(c.points[k], [*x, *y]);
+                proptest::prop_assert_eq!(c.widths.as_ref().unwrap()[k], [*r, *l]);
+            }
+            proptest::prop_assert_eq!(c.overlap > 0, closed);
+        }
+
+        /// Arbitrary text is read or refused with a located error, never a panic.
+        #[test]
+        fn arbitrary_text_never_panics(text in "[0-9eE.,+\\- #xym_a-z\n]{0,300}", closed: bool) {
+            if let Err(e) = read(&text, "r.csv", closed) {
+                proptest::prop_assert!(e.line >= 1 && e.column >= 1);
+            }
+        }
+    }
 }

@@ -18,6 +18,8 @@
 
 pub mod centre_line;
 pub mod opendrive;
+pub mod propose;
+pub mod source;
 
 use crate::scenario::RoadConfig;
 
@@ -69,6 +71,9 @@ pub struct Road {
     samples: Vec<RoadSample>,
     step: f64,
     sections: Vec<Section>,
+    /// Per table row, the drivable distance `[right, left]` of the road, m (when the road
+    /// has widths).
+    bounds: Option<Vec<[f64; 2]>>,
 }
 
 /// Windowed projection searches rows in `[hint - PROJECT_BEHIND, hint + PROJECT_AHEAD]`, m.
@@ -110,7 +115,22 @@ impl Road {
             }
             road.sections.push(Section { name: sc.name.clone(), start: sc.start, end: sc.end });
         }
+        if let Some(widths) = &cfg.widths {
+            validate_widths(widths, cfg.waypoints.len())?;
+            let knots = Spline::natural(&cfg.waypoints).knot_arc_lengths();
+            road.bounds =
+                Some(road.samples.iter().map(|row| interpolate_at(&knots, widths, row.s)).collect());
+        }
         Ok(road)
+    }
+
+    /// The drivable distance `[right, left]` of the road at `s`, m, linear between table rows;
+    /// `None` when the road has no widths.
+    pub fn drivable(&self, s: f64) -> Option<[f64; 2]> {
+        let bounds = self.bounds.as_ref()?;
+        let (k, f) = self.locate(s);
+        let (a, b) = (bounds[k], bounds[k + 1]);
+        Some([(1.0 - f) * a[0] + f * b[0], (1.0 - f) * a[1] + f * b[1]])
     }
 
     /// Build from waypoints alone (no sections), spacing `sample_step` metres.
@@ -128,7 +148,7 @@ impl Road {
     fn build(waypoints: &[[f64; 2]], step: f64) -> Result<Road, String> {
         let spline = Spline::natural(waypoints);
         let samples = spline.tabulate(step)?;
-        Ok(Road { samples, step, sections: Vec::new() })
+        Ok(Road { samples, step, sections: Vec::new(), bounds: None })
     }
 
     /// Total arc length, m.
@@ -326,6 +346,35 @@ fn validate_step(step: f64) -> Result<(), (String, String)> {
     }
 }
 
+/// One `[right, left]` pair per waypoint, each finite and in `[0, 1000]` m.
+fn validate_widths(widths: &[[f64; 2]], waypoints: usize) -> Result<(), (String, String)> {
+    if widths.len() != waypoints {
+        return Err(("road.widths".into(), format!("{} entries for {waypoints} waypoints", widths.len())));
+    }
+    for (i, w) in widths.iter().enumerate() {
+        if !w.iter().all(|v| v.is_finite() && (0.0..=1000.0).contains(v)) {
+            return Err((format!("road.widths[{i}]"), format!("{w:?}: each width must be in [0, 1000] m")));
+        }
+    }
+    Ok(())
+}
+
+/// `values` (one per knot at arc lengths `knots`, increasing) linearly interpolated at `s`,
+/// held constant beyond both ends.
+fn interpolate_at(knots: &[f64], values: &[[f64; 2]], s: f64) -> [f64; 2] {
+    let i = knots.partition_point(|k| *k <= s);
+    if i == 0 {
+        return values[0];
+    }
+    if i >= knots.len() {
+        return values[knots.len() - 1];
+    }
+    let (k0, k1) = (knots[i - 1], knots[i]);
+    let f = if k1 > k0 { (s - k0) / (k1 - k0) } else { 0.0 };
+    let (a, b) = (values[i - 1], values[i]);
+    [(1.0 - f) * a[0] + f * b[0], (1.0 - f) * a[1] + f * b[1]]
+}
+
 /// Largest waypoint coordinate magnitude, m (a road within 1000 km of the origin).
 pub const MAX_COORDINATE: f64 = 1e6;
 /// Most rows of the arc-length table (the road length over `sample_step`).
@@ -502,6 +551,18 @@ impl Spline {
             })
             .collect();
         Spline { segments }
+    }
+
+    /// Arc length at each waypoint (knot): `0, L_0, L_0 + L_1, ..`, with `L_i` the segment
+    /// lengths by the same quadrature as [`Spline::tabulate`].
+    fn knot_arc_lengths(&self) -> Vec<f64> {
+        let mut s = 0.0;
+        std::iter::once(0.0)
+            .chain(self.segments.iter().map(|g| {
+                s += g.arc_length(g.h);
+                s
+            }))
+            .collect()
     }
 
     /// Rows every `step` of arc length, plus one at the very end; heading unwrapped.

@@ -47,6 +47,10 @@ pub struct MethodResult {
     /// Per task, the scenario's validation drives (empty without any).
     #[serde(default)]
     pub validation: Vec<Vec<EpisodeMetrics>>,
+    /// Per task, the further tests (`[[evaluation.tests]]`) in the scenario's order; empty
+    /// when the scenario has none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tests: Vec<Vec<ClosedLoopRecord>>,
     /// Per task, what the episodic memory holds against the data
     /// ([`MemoryDiagnostics`]); empty without memory (and in saves before issue 16).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -62,6 +66,7 @@ impl MethodResult {
             closed_loop: Vec::new(),
             memory_size: Vec::new(),
             validation: Vec::new(),
+            tests: Vec::new(),
             memory: Vec::new(),
             stats: LearnerStats::default(),
         }
@@ -77,16 +82,17 @@ impl MethodResult {
 
     /// `Ok` when these are the results of `method` after learning one task per entry of
     /// `memory_sizes` (the learner's memory size after each) from a stream of `n_tasks`, with
-    /// `validation_drives` validation drives per test: the b matrix checked by
-    /// [`MetricsMatrix::check`], one closed-loop test (of its task) and one set of validation
-    /// drives per learned task, the same memory sizes. Else the refusal naming the field under
-    /// `path`. Metric values are not looked at.
+    /// `validation_drives` validation drives and `further_tests` further tests per test: the b
+    /// matrix checked by [`MetricsMatrix::check`], one closed-loop test (of its task), one set
+    /// of validation drives and (with further tests) one of further tests per learned task, the
+    /// same memory sizes. Else the refusal naming the field under `path`. Metric values are not
+    /// looked at.
     pub fn check_against(
         &self,
         method: Method,
         n_tasks: usize,
         memory_sizes: &[usize],
-        validation_drives: usize,
+        [validation_drives, further_tests]: [usize; 2],
         path: &str,
     ) -> Checked {
         let learned = memory_sizes.len();
@@ -137,30 +143,25 @@ impl MethodResult {
                 )
             })?;
         }
+        let expected = if further_tests == 0 { 0 } else { learned };
+        ensure(self.tests.len() == expected, || {
+            (format!("{path}.tests"), format!("{} entries, expected {expected}", self.tests.len()))
+        })?;
+        for (k, v) in self.tests.iter().enumerate() {
+            ensure(v.len() == further_tests && v.iter().all(|r| r.task == k), || {
+                (
+                    format!("{path}.tests[{k}]"),
+                    format!("{} tests, the scenario has {further_tests}, each of task {k}", v.len()),
+                )
+            })?;
+        }
         Ok(())
     }
 
     /// The `methods.NAME` object of `results.json`.
     pub fn to_json(&self) -> serde_json::Value {
         let t = self.b.len();
-        let cl: Vec<serde_json::Value> = self
-            .closed_loop
-            .iter()
-            .map(|c| {
-                serde_json::json!({
-                    "task": c.task,
-                    "completed": c.metrics.completed,
-                    "failure": c.metrics.failure,
-                    "mean_abs_ey": c.metrics.mean_abs_ey,
-                    "max_abs_ey": c.metrics.max_abs_ey,
-                    "rms_ey": c.metrics.rms_ey,
-                    "max_abs_epsi": c.metrics.max_abs_epsi,
-                    "mean_abs_steer_rate": c.metrics.mean_abs_steer_rate,
-                    "coverage": c.coverage,
-                    "coverage_max": c.coverage_max,
-                })
-            })
-            .collect();
+        let cl: Vec<serde_json::Value> = self.closed_loop.iter().map(ClosedLoopRecord::to_json).collect();
         let mut doc = serde_json::json!({
             "label": self.method.paper_label(),
             "b": self.b.rows(),
@@ -199,6 +200,45 @@ impl MethodResult {
         }
         doc
     }
+
+    /// The `tests` object of `results.json`: for each further test (by the names `names`, in
+    /// the scenario's order), its record after each task.
+    pub fn tests_json(&self, names: &[String]) -> serde_json::Value {
+        let by_name: serde_json::Map<String, serde_json::Value> = names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| {
+                let per_task =
+                    self.tests.iter().filter_map(|t| t.get(i)).map(ClosedLoopRecord::to_json).collect();
+                (name.clone(), serde_json::Value::Array(per_task))
+            })
+            .collect();
+        serde_json::Value::Object(by_name)
+    }
+
+    /// The further test `i` after each task.
+    pub fn test_records(&self, i: usize) -> impl Iterator<Item = &ClosedLoopRecord> {
+        self.tests.iter().filter_map(move |t| t.get(i))
+    }
+}
+
+impl ClosedLoopRecord {
+    /// One closed-loop test in `results.json`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let m = &self.metrics;
+        serde_json::json!({
+            "task": self.task,
+            "completed": m.completed,
+            "failure": m.failure,
+            "mean_abs_ey": m.mean_abs_ey,
+            "max_abs_ey": m.max_abs_ey,
+            "rms_ey": m.rms_ey,
+            "max_abs_epsi": m.max_abs_epsi,
+            "mean_abs_steer_rate": m.mean_abs_steer_rate,
+            "coverage": self.coverage,
+            "coverage_max": self.coverage_max,
+        })
+    }
 }
 
 /// One validation drive in `results.json`: outcome and tracking error.
@@ -235,17 +275,41 @@ fn policy_row(tasks: &[Task], policy: &Policy) -> Vec<f64> {
     tasks.iter().map(|t| policy.mse(&t.test)).collect()
 }
 
-/// The learner's policy on each of the scenario's validation drives.
-pub fn validate(world: &World, learner: &Learner) -> Vec<EpisodeMetrics> {
-    validate_with(world, &mut policy_controller(world, learner))
+/// The drives after a task beside the main closed-loop test.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FurtherDrives {
+    /// The scenario's validation drives.
+    pub validation: Vec<EpisodeMetrics>,
+    /// The further tests (`[[evaluation.tests]]`), with coverage.
+    pub tests: Vec<ClosedLoopRecord>,
 }
 
-fn validate_with(world: &World, ctrl: &mut PolicyController) -> Vec<EpisodeMetrics> {
-    world
+/// The policy on each of the scenario's validation drives and further tests (their coverage
+/// against the first `learned` tasks of `index`). The workbench drives the same episodes in
+/// its slices.
+fn further_with(
+    world: &World,
+    method: Method,
+    policy: &Policy,
+    learned: usize,
+    index: &CoverageIndex,
+) -> FurtherDrives {
+    let mut ctrl = controller_of(world, method, policy);
+    let validation = world
         .validation_specs()
         .into_iter()
-        .map(|spec| world.drive(spec, ctrl).expect("validation section exists").metrics())
-        .collect()
+        .map(|spec| world.drive(spec, &mut ctrl).expect("validation section exists").metrics())
+        .collect();
+    let tests = world
+        .tests
+        .iter()
+        .map(|t| {
+            let mut ctrl = controller_of(&t.world, method, policy);
+            let episode = t.world.drive(t.world.evaluation_spec(), &mut ctrl).expect("test section exists");
+            test_record(learned, &ctrl, index, &episode)
+        })
+        .collect();
+    FurtherDrives { validation, tests }
 }
 
 /// The record of a finished closed-loop test `episode` of `learner`'s policy, driven by
@@ -276,19 +340,20 @@ fn test_record(
     }
 }
 
-/// Push a test's b row, closed-loop record and validation drives, with the learner's memory
-/// size and statistics, into `result`. [`record`] and the workbench's test phase both end here.
+/// Push a test's b row, closed-loop record, validation drives and further tests, with the
+/// learner's memory size and statistics, into `result`. [`record`] and the workbench's test
+/// phase both end here.
 pub fn push_test(
     result: &mut MethodResult,
     learner: &Learner,
     tasks: &[Task],
     row: Vec<f64>,
     test: ClosedLoopRecord,
-    validation: Vec<EpisodeMetrics>,
+    further: FurtherDrives,
 ) {
     let checkpoint = Checkpoint::of(learner);
     let memory = checkpoint.memory_diagnostics(tasks);
-    checkpoint.push(result, Evaluation { row, test, validation, memory });
+    checkpoint.push(result, Evaluation { row, test, further, memory });
 }
 
 /// Record the evaluation after the learner's latest task into `result`: the b row and the
@@ -321,12 +386,13 @@ pub struct Checkpoint {
     pub stats: LearnerStats,
 }
 
-/// The evaluation after one task: the b row, the closed-loop test, the validation drives.
+/// The evaluation after one task: the b row, the closed-loop test, the validation drives and
+/// further tests.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Evaluation {
     pub row: Vec<f64>,
     pub test: ClosedLoopRecord,
-    pub validation: Vec<EpisodeMetrics>,
+    pub further: FurtherDrives,
     /// The memory's diagnostics; `None` without memory.
     pub memory: Option<MemoryDiagnostics>,
 }
@@ -364,14 +430,18 @@ impl Checkpoint {
         let episode = world.drive(world.evaluation_spec(), &mut ctrl).expect("evaluation section exists");
         let test = test_record(self.learned, &ctrl, index, &episode);
         let memory = self.memory_diagnostics(tasks);
-        Evaluation { row, test, validation: validate_with(world, &mut ctrl), memory }
+        let further = further_with(world, self.method, &self.policy, self.learned, index);
+        Evaluation { row, test, further, memory }
     }
 
     /// Append `evaluation` (of this checkpoint) to `result`.
     pub fn push(&self, result: &mut MethodResult, evaluation: Evaluation) {
         result.b.push_row(evaluation.row);
         result.closed_loop.push(evaluation.test);
-        result.validation.push(evaluation.validation);
+        result.validation.push(evaluation.further.validation);
+        if !evaluation.further.tests.is_empty() {
+            result.tests.push(evaluation.further.tests);
+        }
         result.memory_size.push(self.memory_size);
         // A result restored from a save before the diagnostics has none for its first tasks:
         // it stays without (its entries must match the tasks one to one).
@@ -533,11 +603,11 @@ mod tests {
             r.memory_size.push(4 * (k + 1));
             r.validation.push(vec![metrics.clone()]);
         }
-        let check = |r: &MethodResult| r.check_against(Method::Agem, 3, &[4, 8], 1, "r");
+        let check = |r: &MethodResult| r.check_against(Method::Agem, 3, &[4, 8], [1, 0], "r");
         assert_eq!(check(&r), Ok(()));
-        assert_eq!(r.check_against(Method::Naive, 3, &[4, 8], 1, "r").unwrap_err().0, "r.method");
-        assert_eq!(r.check_against(Method::Agem, 3, &[4], 1, "r").unwrap_err().0, "r.b.rows");
-        assert_eq!(r.check_against(Method::Agem, 3, &[4, 8], 0, "r").unwrap_err().0, "r.validation[0]");
+        assert_eq!(r.check_against(Method::Naive, 3, &[4, 8], [1, 0], "r").unwrap_err().0, "r.method");
+        assert_eq!(r.check_against(Method::Agem, 3, &[4], [1, 0], "r").unwrap_err().0, "r.b.rows");
+        assert_eq!(r.check_against(Method::Agem, 3, &[4, 8], [0, 0], "r").unwrap_err().0, "r.validation[0]");
         let mut bad = r.clone();
         bad.closed_loop[1].task = 0;
         assert_eq!(check(&bad).unwrap_err().0, "r.closed_loop[1].task");

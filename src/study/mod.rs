@@ -6,6 +6,7 @@
 
 pub mod coverage;
 pub mod experiment;
+pub mod further_tests;
 pub mod run_comparison;
 pub mod stats;
 pub mod summary;

@@ -56,6 +56,9 @@ pub struct MethodRecord {
     /// Per task, what the episodic memory holds against its data (absent without a memory).
     #[serde(default)]
     pub memory: Vec<MemoryRecord>,
+    /// Per further test (by name), its record after each task (absent without any).
+    #[serde(default)]
+    pub tests: BTreeMap<String, Vec<ClosedLoopEntry>>,
 }
 
 /// The part of `results.json`'s `methods.NAME.memory[k]` that the summary reads
@@ -81,6 +84,8 @@ pub struct QuantileRecord {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct BaselineRecord {
     pub completed: bool,
+    #[serde(default)]
+    pub failure: Option<String>,
     pub max_abs_ey: Option<f64>,
     pub mean_abs_ey: Option<f64>,
 }
@@ -96,6 +101,12 @@ pub struct SeedResults {
     pub methods_list: Vec<String>,
     pub methods: BTreeMap<String, MethodRecord>,
     pub baselines: BTreeMap<String, BaselineRecord>,
+    /// The further tests' names, in the scenario's order (absent without any).
+    #[serde(default)]
+    pub tests_list: Vec<String>,
+    /// Per baseline, its drive on each further test.
+    #[serde(default)]
+    pub baseline_tests: BTreeMap<String, BTreeMap<String, BaselineRecord>>,
 }
 
 impl SeedResults {
@@ -353,6 +364,9 @@ pub struct Summary {
     pub baselines: BTreeMap<String, BaselineSummary>,
     pub comparisons: Vec<Comparison>,
     pub timing: TimingSummary,
+    /// The further tests (`[[evaluation.tests]]`), when the scenario has any.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tests: Vec<super::further_tests::TestSummary>,
 }
 
 /// The rule text written into the summary.
@@ -379,7 +393,14 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
             ));
         }
         r.check_complete(methods).map_err(|e| format!("seed {}: {e}", r.seed))?;
+        if r.tests_list != first.tests_list {
+            return Err(format!(
+                "seed {}: further tests {:?} differ from seed {}'s",
+                r.seed, r.tests_list, first.seed
+            ));
+        }
     }
+    let tests = super::further_tests::summarise(&seeds, methods)?;
     let per_seed: BTreeMap<&str, Vec<SeedMetrics>> = methods
         .iter()
         .map(|m| {
@@ -481,6 +502,7 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
         baselines,
         comparisons,
         timing: TimingSummary { samples_per_second },
+        tests,
     })
 }
 
@@ -650,6 +672,7 @@ impl Summary {
                 n
             );
         }
+        s.push_str(&super::further_tests::to_markdown(&self.tests, n));
         if !self.comparisons.is_empty() {
             let _ = writeln!(s, "\n## Paired comparisons (Wilcoxon signed-rank, two-sided)\n");
             let _ = writeln!(
@@ -708,11 +731,17 @@ mod tests {
             closed_loop: (0..t).map(|k| entry(k, !fail_at.contains(&k), 0.1 * (k + 1) as f64)).collect(),
             validation: Vec::new(),
             memory: Vec::new(),
+            tests: BTreeMap::new(),
         }
     }
 
     fn seed(seed: u64, t: usize, scale: f64) -> SeedInput {
-        let base = BaselineRecord { completed: true, max_abs_ey: Some(0.04), mean_abs_ey: Some(0.005) };
+        let base = BaselineRecord {
+            completed: true,
+            failure: None,
+            max_abs_ey: Some(0.04),
+            mean_abs_ey: Some(0.005),
+        };
         SeedInput {
             results: SeedResults {
                 scenario: "s".into(),
@@ -726,9 +755,58 @@ mod tests {
                 ]
                 .into(),
                 baselines: [("pp".to_string(), base.clone()), ("mpc".to_string(), base)].into(),
+                tests_list: Vec::new(),
+                baseline_tests: BTreeMap::new(),
             },
             samples_per_second: Some([("naive".to_string(), 1000.0)].into()),
         }
+    }
+    /// A further test `road` on seed `s`: the methods' records (naive fails after the last task on
+    /// odd seeds) and the baselines' drives (mpc fails on every seed).
+    fn with_further_test(mut s: SeedInput) -> SeedInput {
+        let t = s.results.tasks;
+        let odd = s.results.seed % 2 == 1;
+        for (name, m) in s.results.methods.iter_mut() {
+            let fail_last = name == "naive" && odd;
+            let recs = (0..t).map(|k| entry(k, !(fail_last && k + 1 == t), 0.2)).collect();
+            m.tests.insert("road".into(), recs);
+        }
+        s.results.tests_list = vec!["road".into()];
+        let drive = |ok: bool| BaselineRecord {
+            completed: ok,
+            failure: (!ok).then(|| "sideslip beta 0.31".into()),
+            max_abs_ey: Some(0.5),
+            mean_abs_ey: Some(0.1),
+        };
+        s.results.baseline_tests = [
+            ("pp".to_string(), [("road".to_string(), drive(true))].into()),
+            ("mpc".to_string(), [("road".to_string(), drive(false))].into()),
+        ]
+        .into();
+        s
+    }
+
+    #[test]
+    fn further_tests_are_summarised_per_controller() {
+        let seeds: Vec<SeedInput> = (1..=4).map(|k| with_further_test(seed(k, 24, 1.0))).collect();
+        let methods = vec!["naive".to_string(), "agem".to_string()];
+        let s = summarise(&seeds, &methods).unwrap();
+        let t = &s.tests[0];
+        assert_eq!(t.name, "road");
+        assert_eq!(t.methods["naive"].completed_per_seed, [false, true, false, true]);
+        assert_eq!(t.methods["agem"].completed(), 4);
+        assert_eq!(t.baselines["mpc"].completed(), 0);
+        assert_eq!(t.baselines["pp"].max_abs_ey_completed.per_seed, vec![Some(0.5); 4]);
+        // Late completion of naive on an odd seed: 3 of the 4 tests after task 20 completed.
+        let late = t.methods["naive"].late_completion_rate.as_ref().unwrap();
+        assert_eq!(late.per_seed, vec![Some(0.75), Some(1.0), Some(0.75), Some(1.0)]);
+        let md = s.to_markdown();
+        assert!(md.contains("| road | naive | 2/4 |"), "{md}");
+        assert!(md.contains("| road | mpc | 0/4 | - |") && md.contains("sideslip x4"), "{md}");
+        // A seed without the test's records is refused by name.
+        let mut bad = seeds.clone();
+        bad[2].results.methods.get_mut("agem").unwrap().tests.clear();
+        assert!(summarise(&bad, &methods).unwrap_err().contains("lacks test `road`"));
     }
 
     #[test]

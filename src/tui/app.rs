@@ -7,7 +7,9 @@ use super::keymap::Action;
 use super::report::{self, EpisodeLabel, plural};
 use super::results::ResultRow;
 use super::terminal::AppLike;
-use super::view_model::{EpisodeStates, Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel};
+use super::view_model::{
+    EpisodeStates, FurtherTest, Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel,
+};
 use crate::workbench::{Command, Count, Event, RunStatus, Workbench};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -329,6 +331,14 @@ impl AppLike for WorkbenchApp {
             preview: None,
             runs,
             methods: wb.results().iter().map(MethodSeries::of_result).collect(),
+            further_tests: {
+                let names: Vec<String> = wb.world().tests.iter().map(|t| t.name.clone()).collect();
+                let selected = wb.selected_method();
+                wb.results()
+                    .iter()
+                    .find(|r| r.method == selected)
+                    .map_or_else(Vec::new, |r| FurtherTest::last_of(r, &names))
+            },
             memory: wb.memory(),
             memory_diagnostics: wb.memory_diagnostics(),
             results: wb

@@ -156,6 +156,7 @@ impl DemoData {
             preview: None,
             runs: self.runs.clone(),
             methods: self.methods.clone(),
+            further_tests: Vec::new(),
             memory: Some(&self.memory),
             memory_diagnostics: None,
             episode_states: Default::default(),

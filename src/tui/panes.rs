@@ -737,6 +737,14 @@ pub(crate) fn tasks(
     let block = theme.pane_block(Line::from(title), focused);
     let inner = block.inner(area);
     frame.render_widget(block, area);
+    // The selected method's further tests, one line under the charts (when the scenario has any).
+    let inner = if vm.further_tests.is_empty() {
+        inner
+    } else {
+        let [rest, line] = Layout::vertical([Constraint::Min(0), Constraint::Length(1)]).areas(inner);
+        frame.render_widget(Paragraph::new(further_tests_line(vm, theme)), line);
+        rest
+    };
     let (table_area, chart_b, chart_e, legend) = if inner.width >= 110 {
         let [t, c] = Layout::horizontal([Constraint::Min(58), Constraint::Percentage(45)]).areas(inner);
         let [b, e, l] =
@@ -805,6 +813,27 @@ pub(crate) fn tasks(
     let eb = bounds(0.0, (emax * 1.1).max(0.1));
     method_chart(frame, chart_e, " closed-loop max|e_y| [m] ", &e_series, xb, eb, labels(eb, 2), theme);
     rows
+}
+
+/// `tests after task 12: norisring 0.213 m | S1-slow off-road` (the selected method's, as the
+/// charts; a failed drive names its failure).
+fn further_tests_line(vm: &ViewModel, theme: Theme) -> Line<'static> {
+    let after = vm.further_tests.first().map_or(0, |t| t.after_task);
+    let mut spans = vec![Span::raw(format!(" tests after task {after}: "))];
+    for (i, t) in vm.further_tests.iter().enumerate() {
+        if i > 0 {
+            spans.push(Span::raw(" | "));
+        }
+        let (text, color) = match &t.failure {
+            None => (format!("{} {:.3} m", t.name, t.max_abs_ey), Color::Green),
+            Some(f) => {
+                let kind = f.split_whitespace().next().unwrap_or("failed");
+                (format!("{} {kind}", t.name), Color::Red)
+            }
+        };
+        spans.push(Span::styled(text, theme.fg(color)));
+    }
+    Line::from(spans)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -5,7 +5,7 @@ use super::demo::DemoData;
 use super::keymap::KEYMAP;
 use super::render::{TOO_SMALL, render};
 use super::state::{Pane, UiState};
-use super::view_model::{MethodSeries, Pose, TaskRow, ViewModel};
+use super::view_model::{FurtherTest, MethodSeries, Pose, TaskRow, ViewModel};
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 use ratatui::buffer::Buffer;
@@ -653,4 +653,36 @@ fn random_key_sessions_never_panic_and_replay_as_a_script() {
     let stopped =
         app.wb.events().iter().filter(|e| matches!(e, crate::workbench::Event::Stopped { .. })).count();
     eprintln!("{keys} keys, {frames} polls, {n} commands, {stopped} stopped jobs");
+}
+
+/// The Tasks pane lists the selected method's further tests after its last task: the error of
+/// a completed drive, the kind of failure of another (issue 19).
+#[test]
+fn tasks_pane_shows_the_further_tests() {
+    let d = demo();
+    let mut vm = d.view_model();
+    vm.further_tests = vec![
+        FurtherTest {
+            name: "norisring".into(),
+            after_task: 12,
+            completed: true,
+            max_abs_ey: 0.2134,
+            failure: None,
+        },
+        FurtherTest {
+            name: "S1-slow".into(),
+            after_task: 12,
+            completed: false,
+            max_abs_ey: 2.5,
+            failure: Some("off-road e_y -2.51 m".into()),
+        },
+    ];
+    for (w, h) in [(80, 24), (160, 48)] {
+        let t = text(&draw(w, h, &vm, &UiState { pane: Pane::Tasks, ..UiState::default() }));
+        let want = "tests after task 12: norisring 0.213 m | S1-slow off-road";
+        assert!(t.contains(want), "{w}x{h}:\n{t}");
+    }
+    vm.further_tests.clear();
+    let t = text(&draw(80, 24, &vm, &UiState { pane: Pane::Tasks, ..UiState::default() }));
+    assert!(!t.contains("tests after task"), "{t}");
 }

@@ -131,6 +131,35 @@ impl MethodSeries {
     }
 }
 
+/// One further test's drive, as the Tasks pane lists it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FurtherTest {
+    pub name: String,
+    /// The 1-based task after which it was driven.
+    pub after_task: usize,
+    pub completed: bool,
+    pub max_abs_ey: f64,
+    pub failure: Option<String>,
+}
+
+impl FurtherTest {
+    /// The further tests of `r` after its last learned task (`names` in the scenario's order).
+    pub fn last_of(r: &MethodResult, names: &[String]) -> Vec<FurtherTest> {
+        let Some(last) = r.tests.last() else { return Vec::new() };
+        names
+            .iter()
+            .zip(last)
+            .map(|(name, c)| FurtherTest {
+                name: name.clone(),
+                after_task: c.task + 1,
+                completed: c.metrics.completed,
+                max_abs_ey: c.metrics.max_abs_ey,
+                failure: c.metrics.failure.clone(),
+            })
+            .collect()
+    }
+}
+
 /// The current episode's visited states as a policy sees them, for the Memory scatter.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EpisodeStates {
@@ -219,6 +248,9 @@ pub struct ViewModel<'a> {
     pub runs: Vec<TaskRow>,
     /// Learning curves, one per method.
     pub methods: Vec<MethodSeries>,
+    /// The selected method's further tests (`[[evaluation.tests]]`) after its last learned
+    /// task: name, completed, max |e_y| (m), failure; empty without any.
+    pub further_tests: Vec<FurtherTest>,
     /// Episodic memory of the selected method (none for methods without memory).
     pub memory: Option<&'a EpisodicMemory>,
     /// What that memory holds against its data after the last test (none before one).

@@ -8,6 +8,7 @@
 pub mod bicycle;
 pub mod open_loop;
 pub mod plant;
+pub mod presets;
 pub mod speed;
 pub mod tyre;
 

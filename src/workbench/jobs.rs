@@ -31,14 +31,22 @@ use crate::episode::{Episode, EpisodeMetrics};
 use crate::learn::metrics;
 use crate::learn::policy_controller::PolicyController;
 use crate::learn::tasks::{RunSpec, episode_samples};
-use crate::study::experiment::{closed_loop_record, policy_controller, push_test, test_row, validate};
+use crate::study::experiment::{
+    ClosedLoopRecord, FurtherDrives, closed_loop_record, policy_controller, push_test, test_row,
+};
 use std::time::Instant;
 
 /// A closed-loop test of one learner's policy in progress.
 pub(super) struct TestRun {
     row: Vec<f64>,
+    /// The drive under way: the main test (stage 0), then each validation drive, then each
+    /// further test, one after the other in the slices.
     episode: Episode,
     controller: PolicyController,
+    stage: usize,
+    /// The main test's record, once driven.
+    main: Option<ClosedLoopRecord>,
+    further: FurtherDrives,
 }
 
 pub(super) enum LearnPhase {
@@ -300,7 +308,42 @@ impl Workbench {
         let row = test_row(&self.stream.tasks, l);
         let controller = policy_controller(&self.world, l);
         let episode = self.world.episode(self.world.evaluation_spec())?;
-        Ok((Box::new(TestRun { row, episode, controller }), self.stream.tasks.len().max(1)))
+        let run =
+            TestRun { row, episode, controller, stage: 0, main: None, further: FurtherDrives::default() };
+        Ok((Box::new(run), self.stream.tasks.len().max(1)))
+    }
+
+    /// Record the finished drive of `t` (learner `i`'s) and start the next: the validation
+    /// drives, then the further tests, as [`crate::study::experiment::Checkpoint::evaluate`]
+    /// drives them. `false` when every drive is done.
+    fn next_drive(&mut self, i: usize, t: &mut TestRun) -> std::result::Result<bool, String> {
+        let l = &self.learners[i];
+        let validation = self.world.validation_specs();
+        if t.stage == 0 || t.stage > validation.len() {
+            // As `experiment::record`: coverage against the tasks learned.
+            self.coverage.extend_to(&self.stream.tasks, l.learned);
+            let record = closed_loop_record(l, &t.controller, &self.coverage, &t.episode);
+            if t.stage == 0 {
+                self.last_test[i] = Some(record.metrics.clone());
+                t.main = Some(record);
+            } else {
+                t.further.tests.push(record);
+            }
+        } else {
+            t.further.validation.push(t.episode.metrics());
+        }
+        t.stage += 1;
+        let (world, spec) = match validation.get(t.stage - 1) {
+            Some(spec) => (&self.world, spec.clone()),
+            None => match self.world.tests.get(t.stage - 1 - validation.len()) {
+                Some(test) => (&test.world, test.world.evaluation_spec()),
+                None => return Ok(false),
+            },
+        };
+        t.controller = policy_controller(world, l);
+        crate::control::Controller::reset(&mut t.controller);
+        t.episode = world.episode(spec)?;
+        Ok(true)
     }
 
     /// Step a test; returns units used.
@@ -405,15 +448,28 @@ impl Workbench {
                             used,
                         );
                     }
-                    // As `experiment::record`.
+                    match self.next_drive(i, &mut t) {
+                        Ok(true) => {
+                            return (
+                                Some(Job::Learn {
+                                    done,
+                                    total,
+                                    task,
+                                    phase: LearnPhase::Test(i, Some(t)),
+                                    stop,
+                                }),
+                                used,
+                            );
+                        }
+                        Ok(false) => {}
+                        Err(e) => return self.fail_job(e),
+                    }
                     let l = &self.learners[i];
-                    self.coverage.extend_to(&self.stream.tasks, l.learned);
-                    let test = closed_loop_record(l, &t.controller, &self.coverage, &t.episode);
-                    self.last_test[i] = Some(test.metrics.clone());
-                    // Validation drives (when the scenario has any) run whole, in this slice.
-                    let validation = validate(&self.world, l);
+                    let Some(test) = t.main.take() else {
+                        return self.fail_job("the main test was not driven".into());
+                    };
                     let departed_before = self.results[i].memory.iter().any(|d| d.departs);
-                    push_test(&mut self.results[i], l, &self.stream.tasks, t.row, test, validation);
+                    push_test(&mut self.results[i], l, &self.stream.tasks, t.row, test, t.further);
                     if let Some(d) = self.results[i].memory.last().filter(|d| d.departs && !departed_before) {
                         self.events.push(Event::MemoryDeparts {
                             method: l.method.name().into(),

@@ -140,7 +140,7 @@ impl Workbench {
         ensure(s.learned <= tasks.len(), || {
             ("learned".into(), format!("{} tasks learned of {} collected", s.learned, tasks.len()))
         })?;
-        let drives = self.world.scenario.evaluation.validation.len();
+        let drives = [self.world.scenario.evaluation.validation.len(), self.world.tests.len()];
         for (i, ((l, r), fresh)) in s.learners.iter().zip(&s.results).zip(&self.learners).enumerate() {
             let learned = tasks.get(..s.learned).unwrap_or(tasks); // s.learned <= tasks.len(), above
             l.check_restored(fresh, learned, &format!("learners[{i}]"))?;
