@@ -8,6 +8,7 @@ pub mod cli;
 pub mod control;
 pub mod episode;
 pub mod excitation;
+pub mod interchange;
 pub mod learn;
 pub mod report;
 pub mod road;

@@ -28,6 +28,11 @@ pub struct TestWorld {
 /// The built-in baseline controllers, by name.
 pub const BASELINES: [&str; 2] = ["pp", "mpc"];
 
+/// A controller read from a file: `onnx:FILE` or `safetensors:FILE` (issue 20).
+pub fn is_file_controller(name: &str) -> bool {
+    ["onnx:", "safetensors:"].iter().any(|p| name.strip_prefix(p).is_some_and(|f| !f.is_empty()))
+}
+
 impl World {
     /// Build the road of a validated scenario. The error names the field.
     pub fn new(scenario: Scenario) -> Result<Self, String> {
@@ -43,13 +48,27 @@ impl World {
         Ok(World { scenario, road: Arc::new(road), tests: Arc::new(tests) })
     }
 
-    /// A baseline controller by name: `pp` (pure pursuit) or `mpc` (dynamic MPC).
+    /// A baseline controller by name: `pp` (pure pursuit), `mpc` (dynamic MPC), or a policy
+    /// from a file, `onnx:FILE` or `safetensors:FILE` ([`crate::control::onnx`]), with this
+    /// scenario's preview distance and the car's steering limit.
     pub fn baseline(&self, name: &str) -> Result<Box<dyn Controller>, String> {
         let s = &self.scenario;
+        let (lookahead, max_steer) = (s.tasks.lookahead, s.vehicle.steering.max_angle);
+        if let Some(path) = name.strip_prefix("onnx:") {
+            return Ok(Box::new(crate::control::onnx::OnnxController::load(path, lookahead, max_steer)?));
+        }
+        if let Some(path) = name.strip_prefix("safetensors:") {
+            let precision = s.learner.precision;
+            return Ok(Box::new(crate::control::onnx::safetensors_controller(
+                path, lookahead, max_steer, precision,
+            )?));
+        }
         match name {
             "pp" => Ok(Box::new(PurePursuit::new(&s.pure_pursuit, &s.vehicle))),
             "mpc" => Ok(Box::new(Mpc::new(&s.mpc, &s.vehicle))),
-            other => Err(format!("unknown controller `{other}` (expected pp or mpc)")),
+            other => {
+                Err(format!("unknown controller `{other}` (expected pp, mpc, onnx:FILE or safetensors:FILE)"))
+            }
         }
     }
 

@@ -33,6 +33,7 @@ macro_rules! out {
 mod collect;
 mod compare;
 mod experiment;
+mod export;
 mod memory;
 mod plot;
 mod reproduce;
@@ -79,6 +80,8 @@ pub enum Command {
     Memory(memory::MemoryArgs),
     /// SVG figures (B_k, closed-loop max |e_y|) of an experiment folder.
     Plot(plot::PlotArgs),
+    /// Export a learned policy of a save as ONNX or safetensors.
+    Export(export::ExportArgs),
     /// Scenario files.
     Scenario {
         #[command(subcommand)]
@@ -148,6 +151,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Collect(a)) => collect::run(a),
         Some(Command::Experiment(a)) => experiment::run(a),
         Some(Command::Plot(a)) => plot::run(a),
+        Some(Command::Export(a)) => export::run(a),
         Some(Command::Reproduce(a)) => reproduce::run(a),
         Some(Command::Compare(a)) => compare::run(a),
         Some(Command::Run(a)) => run::run(a),

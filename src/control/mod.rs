@@ -2,6 +2,7 @@
 //! The learned policy (in `learn`) implements the same trait.
 
 pub mod mpc;
+pub mod onnx;
 pub mod pure_pursuit;
 
 use crate::road::{Projection, Road};

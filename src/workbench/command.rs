@@ -16,6 +16,7 @@
 //!             | 'run'                          -- run the episode to its end
 //!             | 'stop'                         -- stop the running work at the next safe point
 //!             | 'save' PATH | 'load' PATH      -- snapshot (a name without '/' -> saves/NAME.json)
+//!             | 'export' METHOD PATH           -- the method's policy as .onnx or .safetensors
 //!             | 'assert' EXPR                  -- see [`super::assert`]
 //! count      := N (an integer >= 1) | 'all'
 //! ```
@@ -95,6 +96,8 @@ pub enum Command {
     Load(String),
     /// Check a condition; fails the script when false.
     Assert(Assertion),
+    /// Write a method's current policy as ONNX or safetensors (by the file's extension).
+    Export { method: String, path: String },
 }
 
 impl Command {
@@ -102,7 +105,7 @@ impl Command {
     pub const LEARN_ALL: Command = Command::Learn(Count::All);
 
     /// The vocabulary words, in the order of the grammar.
-    pub const WORDS: [&'static str; 13] = [
+    pub const WORDS: [&'static str; 14] = [
         "collect",
         "learn",
         "evaluate",
@@ -115,6 +118,7 @@ impl Command {
         "save",
         "load",
         "assert",
+        "export",
         "#",
     ];
 
@@ -133,6 +137,7 @@ impl Command {
             Command::Save(_) => "save",
             Command::Load(_) => "load",
             Command::Assert(_) => "assert",
+            Command::Export { .. } => "export",
         }
     }
 
@@ -222,6 +227,15 @@ impl Command {
                     Command::Load(arg(0).to_string())
                 }
             }
+            "export" => {
+                arity(2, 2, "export METHOD PATH")?;
+                Method::parse(arg(0)).map_err(at_arg(0))?;
+                check_path(arg(1)).map_err(at_arg(1))?;
+                if crate::interchange::Format::of_path(std::path::Path::new(arg(1))).is_none() {
+                    return Err(at_arg(1)(format!("`{}` must end in .onnx or .safetensors", arg(1))));
+                }
+                Command::Export { method: arg(0).to_string(), path: arg(1).to_string() }
+            }
             "assert" => {
                 let expr = code.trim_start()["assert".len()..].trim();
                 let at = words.get(1).map_or(1, |&(at, _)| column(at));
@@ -302,7 +316,7 @@ fn parse_speed(a: &str) -> Result<f64, String> {
 
 /// `pp`, `mpc` or a method name (whether the scenario has the method is known when it runs).
 fn check_controller_name(name: &str) -> Result<(), String> {
-    if BASELINES.contains(&name) || Method::parse(name).is_ok() {
+    if BASELINES.contains(&name) || Method::parse(name).is_ok() || crate::world::is_file_controller(name) {
         return Ok(());
     }
     let names: Vec<&str> = BASELINES.iter().copied().chain(Method::ALL.iter().map(|m| m.name())).collect();
@@ -343,6 +357,7 @@ impl fmt::Display for Command {
             Command::Save(p) => write!(f, "save {p}"),
             Command::Load(p) => write!(f, "load {p}"),
             Command::Assert(a) => write!(f, "assert {a}"),
+            Command::Export { method, path } => write!(f, "export {method} {path}"),
         }
     }
 }
@@ -407,6 +422,10 @@ mod tests {
             "assert B < 0.01",
             "assert agem-me.max_abs_ey <= 0.5",
             "assert agem.B < naive.B",
+            "export agem policy.onnx",
+            "export agem-me out/p.safetensors",
+            "episode S1 10 onnx:models/p.onnx",
+            "controller safetensors:p.safetensors",
         ];
         for l in lines {
             let c = Command::parse(l).unwrap().unwrap_or_else(|| panic!("{l}"));
@@ -449,6 +468,10 @@ mod tests {
             ("tick 1.5", "not a whole number"),
             ("tick 0", "N must be >= 1"),
             ("save", "usage: save PATH"),
+            ("export agem", "usage: export METHOD PATH"),
+            ("export agem p.bin", "export: `p.bin` must end in .onnx or .safetensors"),
+            ("export sgd p.onnx", "export: unknown method `sgd`"),
+            ("episode S1 10 onnx:", "unknown controller `onnx:`"),
             ("assert", "assert: expected"),
             ("assert B <", "assert"),
             ("assert speed > 3", "unknown metric `speed`"),

@@ -36,6 +36,10 @@ impl Workbench {
         if crate::world::BASELINES.contains(&name) {
             return Ok(());
         }
+        if crate::world::is_file_controller(name) {
+            // Loaded (and its model checked) now, so a bad file is refused by name.
+            return self.world.baseline(name).map(|_| ()).map_err(invalid);
+        }
         match Method::parse(name) {
             Ok(m) => self.method_index(m).map(|_| ()),
             Err(_) => Err(invalid(format!(
@@ -52,7 +56,7 @@ impl Workbench {
         name: &str,
         policy: Option<Policy>,
     ) -> Result<(Box<dyn Controller>, Option<Policy>)> {
-        if crate::world::BASELINES.contains(&name) {
+        if crate::world::BASELINES.contains(&name) || crate::world::is_file_controller(name) {
             return Ok((self.world.baseline(name).map_err(invalid)?, None));
         }
         let m = Method::parse(name).map_err(invalid)?;

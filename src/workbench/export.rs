@@ -1,4 +1,5 @@
-//! CSV export of an episodic memory (`lpt memory`).
+//! CSV export of an episodic memory (`lpt memory`), and the `export METHOD PATH` command (a
+//! policy as ONNX or safetensors, [`crate::interchange`]).
 //!
 //! Entries (`MEMORY_HEADER`): one row per entry, in memory order:
 //! `id,task,sample,x_ref,y_ref,vx,vy,r,delta,eval` (floats in Rust's shortest round-trip form,
@@ -89,5 +90,34 @@ pub fn log_path(out: &std::path::Path) -> std::path::PathBuf {
     match s.strip_suffix(".csv") {
         Some(stem) => format!("{stem}.log.csv").into(),
         None => format!("{s}.log.csv").into(),
+    }
+}
+
+impl super::Workbench {
+    /// `export METHOD PATH`: the method's current policy as ONNX or safetensors (by the
+    /// extension), with its metadata ([`crate::interchange::metadata`]).
+    pub(super) fn export_policy(&mut self, method: &str, path: &str) -> super::Result<()> {
+        let m = crate::learn::strategy::Method::parse(method).map_err(super::WorkbenchError::Invalid)?;
+        let learner = self
+            .learners
+            .get(self.method_index(m)?)
+            .ok_or_else(|| super::WorkbenchError::Invalid(format!("no learner `{method}`")))?;
+        let file = std::path::Path::new(path);
+        let format = crate::interchange::Format::of_path(file).ok_or_else(|| {
+            super::WorkbenchError::Invalid(format!("{path}: must end in .onnx or .safetensors"))
+        })?;
+        let origin = crate::interchange::Origin { method: m.name().into(), tasks: learner.learned };
+        let meta = crate::interchange::metadata(&self.world.scenario, &origin);
+        let bytes = crate::interchange::encode(&learner.policy, format, &meta);
+        super::save::write_atomic(file, &bytes).map_err(super::WorkbenchError::Save)?;
+        self.events.push(super::Event::Note {
+            message: format!(
+                "exported {} after task {} to {path} ({} bytes)",
+                m.name(),
+                learner.learned,
+                bytes.len()
+            ),
+        });
+        Ok(())
     }
 }

@@ -227,6 +227,7 @@ impl Workbench {
                 Ok(())
             }
             Command::Save(name) => self.save(&name),
+            Command::Export { method, path } => self.export_policy(&method, &path),
             Command::Load(name) => self.load(&name),
             Command::Assert(a) => {
                 let (expr, value) = self.check(&a)?;
