@@ -214,5 +214,71 @@ fn export_and_track_from_the_command_line() {
     let r = track_run(&format!("onnx:{}", out("none.onnx")));
     assert_eq!(r.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&r.stderr).contains("none.onnx: cannot read"));
+    baseline_in_experiment_and_reproduce(quick, &out("four.onnx"), &dir);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--baseline onnx:FILE`: the exported A-GEM policy driven beside PP and MPC in `lpt experiment`
+/// gives the A-GEM method's own closed-loop record after the last task (the same policy on the
+/// same episode), on the main test and the further ones; `lpt reproduce` reuses a seed folder
+/// only for the same file bytes.
+fn baseline_in_experiment_and_reproduce(quick: &str, four_onnx: &str, dir: &std::path::Path) {
+    let exp = dir.join("exp");
+    let spec = format!("onnx:{four_onnx}");
+    let args = ["experiment", "--scenario", quick, "--methods", "agem", "--baseline", &spec, "--quiet"];
+    let r = lpt(&[&args[..], &["--out", exp.to_str().unwrap()]].concat());
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(stderr.lines().any(|l| l.starts_with("onnx:four.onnx")), "{stderr}");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(exp.join("results.json")).unwrap()).unwrap();
+    let b = &doc["baselines"];
+    assert!(b["pp"].is_object() && b["mpc"].is_object(), "{b}");
+    let mine = &b["onnx:four.onnx"];
+    let agem = doc["methods"]["agem"]["closed_loop"].as_array().unwrap().last().unwrap().clone();
+    assert_eq!(mine["completed"], agem["completed"], "{mine} {agem}");
+    let (x, y) = (mine["max_abs_ey"].as_f64().unwrap(), agem["max_abs_ey"].as_f64().unwrap());
+    assert!((x - y).abs() < 1e-6, "file {x} vs method {y}");
+    let file = &doc["baseline_files"]["onnx:four.onnx"];
+    assert_eq!(file["bytes"].as_u64().unwrap(), std::fs::metadata(four_onnx).unwrap().len());
+    let tasks = doc["tasks"].as_u64().unwrap();
+    let trace = std::fs::read_to_string(exp.join(format!("trace_task_{tasks}.csv"))).unwrap();
+    assert!(trace.lines().any(|l| l.starts_with("onnx:four.onnx,")));
+    // reproduce: a seed folder made with this file is reused; with other bytes, recomputed.
+    let rep = dir.join("rep");
+    let reproduce = |spec: &str| {
+        let r = lpt(&[
+            "reproduce",
+            "--scenario",
+            quick,
+            "--seed-list",
+            "7",
+            "--methods",
+            "agem",
+            "--baseline",
+            spec,
+            "--quiet",
+            "--out",
+            rep.to_str().unwrap(),
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        String::from_utf8_lossy(&r.stderr).into_owned()
+    };
+    reproduce(&spec);
+    assert!(reproduce(&spec).contains("seed 7: reused"));
+    let other = dir.join("other").join("four.onnx");
+    std::fs::create_dir_all(other.parent().unwrap()).unwrap();
+    let w = world();
+    let p = Policy::from_config(&w.scenario.learner, &mut rand_chacha::ChaCha8Rng::seed_from_u64(9));
+    std::fs::write(&other, onnx::policy_model(&p, &onnx::contract(w.scenario.tasks.lookahead))).unwrap();
+    let again = reproduce(&format!("onnx:{}", other.display()));
+    assert!(again.contains("baseline `onnx:four.onnx` was another file"), "{again}");
+    let summary = std::fs::read_to_string(rep.join("summary.md")).unwrap();
+    assert!(summary.contains("| onnx:four.onnx |"), "{summary}");
+    // A file that is not a model is refused before anything is learned.
+    let r = lpt(
+        &[&args[..5], &["--baseline", "onnx:/nonexistent.onnx", "--out", exp.to_str().unwrap()]].concat()
+    );
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--baseline `onnx:/nonexistent.onnx`"));
 }

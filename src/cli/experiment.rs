@@ -8,6 +8,7 @@ use crate::learn::strategy::Method;
 use crate::learn::task_files::read_stream;
 use crate::learn::tasks::{TaskStream, collect};
 use crate::scenario::Scenario;
+use crate::study::baselines::{Baseline, baselines, files_json};
 use crate::study::experiment::{MethodResult, MethodTiming, results_json, run_method_observed};
 use crate::study::trace::{self, ControllerTrace};
 use crate::workbench::save::write_atomic;
@@ -34,6 +35,10 @@ pub struct ExperimentArgs {
     /// (1-based, clamped to the number of tasks).
     #[arg(long, value_name = "K", default_value_t = crate::study::summary::LATE_TASK)]
     pub trace_task: usize,
+    /// A policy from a file driven as a further fixed baseline beside PP and MPC, on the same
+    /// tests: `onnx:FILE` or `safetensors:FILE` (repeatable).
+    #[arg(long, value_name = "CONTROLLER")]
+    pub baseline: Vec<String>,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -48,8 +53,14 @@ pub struct ExperimentArgs {
 pub fn run(a: ExperimentArgs) -> anyhow::Result<()> {
     let world = a.scenario.world()?;
     let methods = methods_of(a.methods.as_deref(), &world.scenario)?;
-    let plan =
-        Plan { methods: &methods, tasks_dir: a.tasks.as_deref(), out: &a.out, trace_task: a.trace_task };
+    let baselines = baselines(&world, &a.baseline).map_err(anyhow::Error::msg)?;
+    let plan = Plan {
+        methods: &methods,
+        baselines: &baselines,
+        tasks_dir: a.tasks.as_deref(),
+        out: &a.out,
+        trace_task: a.trace_task,
+    };
     let bars = Bars { multi: MultiProgress::with_draw_target(draw_target(a.quiet)), bars: OnceLock::new() };
     let outcome = run_experiment(&world, &plan, &bars)?;
     if a.json {
@@ -124,6 +135,8 @@ impl Progress for Bars {
 /// What to run and where to write it.
 pub struct Plan<'a> {
     pub methods: &'a [Method],
+    /// PP, MPC and any policy files ([`crate::study::baselines::baselines`]).
+    pub baselines: &'a [Baseline],
     /// A collection written by `lpt collect`, instead of collecting.
     pub tasks_dir: Option<&'a Path>,
     pub out: &'a Path,
@@ -158,18 +171,20 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
     let collect_seconds = t0.elapsed().as_secs_f64();
     anyhow::ensure!(!stream.tasks.is_empty(), "the task stream has no kept task");
     let tasks = &stream.tasks;
-    let baselines: Vec<(String, EpisodeMetrics)> = crate::world::BASELINES
+    let baselines: Vec<(String, EpisodeMetrics)> = plan
+        .baselines
         .iter()
-        .map(|n| world.evaluate_baseline(n).map(|m| (n.to_string(), m)))
+        .map(|b| world.evaluate_baseline(&b.spec).map(|m| (b.key.clone(), m)))
         .collect::<Result<_, _>>()
         .map_err(anyhow::Error::msg)?;
-    let baseline_tests: Vec<(String, Vec<(String, EpisodeMetrics)>)> = crate::world::BASELINES
+    let baseline_tests: Vec<(String, Vec<(String, EpisodeMetrics)>)> = plan
+        .baselines
         .iter()
-        .map(|n| world.evaluate_baseline_tests(n).map(|m| (n.to_string(), m)))
+        .map(|b| world.evaluate_baseline_tests(&b.spec).map(|m| (b.key.clone(), m)))
         .collect::<Result<_, _>>()
         .map_err(anyhow::Error::msg)?;
     let trace_k = trace::clamp_task(plan.trace_task, tasks.len());
-    let mut traces = trace::baseline_traces(world).map_err(anyhow::Error::msg)?;
+    let mut traces = trace::baseline_traces(world, plan.baselines).map_err(anyhow::Error::msg)?;
 
     progress.started(tasks.len(), methods);
     type Run = (MethodResult, MethodTiming, Option<Result<ControllerTrace, String>>);
@@ -219,6 +234,9 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
     fields.insert("scenario_hash".into(), world.scenario.seedless_hash().into());
     fields.insert("tasks".into(), tasks.len().into());
     fields.insert("methods_list".into(), methods.iter().map(|m| m.name()).collect::<Vec<_>>().into());
+    if plan.baselines.iter().any(|b| b.file.is_some()) {
+        fields.insert("baseline_files".into(), files_json(plan.baselines));
+    }
     if !world.tests.is_empty() {
         let names: Vec<String> = world.tests.iter().map(|t| t.name.clone()).collect();
         fields.insert("tests_list".into(), names.clone().into());

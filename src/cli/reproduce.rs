@@ -5,6 +5,7 @@
 use super::experiment::{Plan, Progress, draw_target, methods_of, run_experiment};
 use crate::learn::strategy::Method;
 use crate::scenario::Scenario;
+use crate::study::baselines::{Baseline, baselines};
 use crate::study::summary::{LATE_TASK, SeedInput, SeedResults, parse_timing, summarise};
 use crate::study::trace;
 use crate::workbench::save::write_atomic;
@@ -30,6 +31,10 @@ pub struct ReproduceArgs {
     /// Comma-separated methods; default: the scenario's `learner.methods`.
     #[arg(long)]
     pub methods: Option<String>,
+    /// A policy from a file driven on every seed as a further fixed baseline beside PP and MPC:
+    /// `onnx:FILE` or `safetensors:FILE` (repeatable).
+    #[arg(long, value_name = "CONTROLLER", conflicts_with = "merge")]
+    pub baseline: Vec<String>,
     /// Threads of the pool that runs the seeds and, inside them, the methods (default: cores).
     #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,
@@ -80,8 +85,15 @@ pub fn seed_list(seeds: Option<u64>, list: Option<&str>) -> anyhow::Result<Vec<u
     Ok((1..=n).collect())
 }
 
-/// Why a seed folder cannot be reused (or `Ok` when it can).
-fn check_reusable(dir: &Path, seed: u64, hash: &str, methods: &[String]) -> Result<(), String> {
+/// Why a seed folder cannot be reused (or `Ok` when it can): it must be complete for
+/// `methods` and have driven the same bytes of every policy-file baseline.
+fn check_reusable(
+    dir: &Path,
+    seed: u64,
+    hash: &str,
+    methods: &[String],
+    baselines: &[Baseline],
+) -> Result<(), String> {
     let path = dir.join("results.json");
     let text = std::fs::read_to_string(&path).map_err(|e| format!("cannot read results.json ({e})"))?;
     let r = SeedResults::parse(&text).map_err(|e| format!("results.json is damaged ({e})"))?;
@@ -94,7 +106,18 @@ fn check_reusable(dir: &Path, seed: u64, hash: &str, methods: &[String]) -> Resu
             r.scenario_hash
         ));
     }
-    r.check_complete(methods).map_err(|e| format!("results.json is incomplete ({e})"))
+    r.check_complete(methods).map_err(|e| format!("results.json is incomplete ({e})"))?;
+    for b in baselines {
+        let Some(want) = &b.file else { continue };
+        match r.baseline_files.get(&b.key) {
+            None => return Err(format!("results.json has no baseline `{}`", b.key)),
+            Some(had) if (had.bytes, &had.fnv1a64) != (want.bytes, &want.fnv1a64) => {
+                return Err(format!("baseline `{}` was another file ({})", b.key, had.path));
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(())
 }
 
 /// One seed folder's `results.json` (required) and `timing.json` (optional: a warning names
@@ -148,6 +171,10 @@ fn compute(a: &ReproduceArgs) -> anyhow::Result<()> {
     let methods = methods_of(a.methods.as_deref(), &base)?;
     let names: Vec<String> = methods.iter().map(|m| m.name().to_string()).collect();
     let seeds = seed_list(a.seeds, a.seed_list.as_deref())?;
+    let baselines = {
+        let world = World::new(base.clone()).map_err(anyhow::Error::msg)?;
+        baselines(&world, &a.baseline).map_err(anyhow::Error::msg)?
+    };
     if let Some(f) = a.fig5_seed {
         anyhow::ensure!(seeds.contains(&f), "--fig5-seed {f}: not among the seeds {seeds:?}");
     }
@@ -166,7 +193,7 @@ fn compute(a: &ReproduceArgs) -> anyhow::Result<()> {
             todo.push(s);
             continue;
         }
-        match check_reusable(&dir, s, &hash, &names) {
+        match check_reusable(&dir, s, &hash, &names, &baselines) {
             Ok(()) => eprintln!("seed {s}: reused"),
             Err(why) => {
                 eprintln!("seed {s}: {}: {why}; recomputing", dir.display());
@@ -195,8 +222,13 @@ fn compute(a: &ReproduceArgs) -> anyhow::Result<()> {
             .map(|&s| {
                 let t0 = std::time::Instant::now();
                 let world = World::new(Scenario { seed: s, ..base.clone() }).map_err(anyhow::Error::msg)?;
-                let plan =
-                    Plan { methods: &methods, tasks_dir: None, out: &seed_dir(s), trace_task: a.fig5_task };
+                let plan = Plan {
+                    methods: &methods,
+                    baselines: &baselines,
+                    tasks_dir: None,
+                    out: &seed_dir(s),
+                    trace_task: a.fig5_task,
+                };
                 run_experiment(&world, &plan, &SeedProgress { bar: &bar })
                     .with_context(|| format!("seed {s}"))?;
                 bar.suspend(|| eprintln!("seed {s}: computed in {:.1} s", t0.elapsed().as_secs_f64()));
@@ -337,9 +369,8 @@ fn finish(
     let k = trace::clamp_task(a.fig5_task, input.results.tasks);
     match fig5_traces(dir, input, k, methods, scenario)? {
         Ok(mut traces) => {
-            traces.retain(|t| {
-                crate::world::BASELINES.contains(&t.controller.as_str()) || methods.contains(&t.controller)
-            });
+            traces
+                .retain(|t| summary.baselines.contains_key(&t.controller) || methods.contains(&t.controller));
             crate::report::seeds::fig5(&traces, methods, fig5_seed, k, &out.join("fig5_tracking.svg"))?
         }
         Err(why) => eprintln!("fig5: not drawn: {why}"),

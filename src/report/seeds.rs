@@ -6,6 +6,7 @@
 use super::{COLORS, b_axes, log_range, task_label};
 use crate::study::stats::median;
 use crate::study::summary::SeedInput;
+use crate::study::summary::baseline_names;
 use crate::study::trace::ControllerTrace;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -13,14 +14,16 @@ use std::path::Path;
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
-/// Colours of the baselines (pure pursuit grey, MPC black).
+/// Colours of the baselines (pure pursuit grey, MPC black, a policy from a file brown).
 const PP_COLOR: RGBColor = RGBColor(128, 128, 128);
 const MPC_COLOR: RGBColor = BLACK;
+const FILE_BASELINE_COLOR: RGBColor = RGBColor(140, 86, 75);
 
 fn color_of(name: &str, methods: &[String]) -> RGBColor {
     match name {
         "pp" => PP_COLOR,
         "mpc" => MPC_COLOR,
+        _ if crate::world::is_file_controller(name) => FILE_BASELINE_COLOR,
         _ => {
             let i = methods.iter().position(|m| m == name).unwrap_or(0);
             COLORS[i % COLORS.len()]
@@ -158,11 +161,12 @@ pub fn fig4(seeds: &[SeedInput], methods: &[String], path: &Path) -> anyhow::Res
                 .collect::<Vec<_>>(),
         );
     }
-    let baselines: Vec<(&str, f64)> = crate::world::BASELINES
-        .iter()
+    let baselines: Vec<(String, f64)> = baseline_names(seeds)
+        .into_iter()
         .filter_map(|b| {
-            let v: Vec<f64> = seeds.iter().filter_map(|s| s.results.baselines.get(*b)?.max_abs_ey).collect();
-            Some((*b, median(&v)?))
+            let v: Vec<f64> = seeds.iter().filter_map(|s| s.results.baselines.get(&b)?.max_abs_ey).collect();
+            let m = median(&v)?;
+            Some((b, m))
         })
         .collect();
     let hi =

@@ -104,7 +104,8 @@ pub fn summarise(seeds: &[&SeedInput], methods: &[String]) -> Result<Vec<TestSum
                 by_method.insert(m.clone(), DriveSummary::of(&drives, Some(Metric::new(late))));
             }
             let mut baselines = BTreeMap::new();
-            for b in crate::world::BASELINES {
+            for b in super::summary::baseline_names(seeds) {
+                let b = b.as_str();
                 let drives = seeds
                     .iter()
                     .map(|s| {

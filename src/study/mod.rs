@@ -1,9 +1,10 @@
 //! The study around the learner ([`crate::learn`]): the experiment protocol, which has every
 //! method learn the task stream and evaluates it after each task, and its `results.json`
-//! ([`experiment`]); the coverage of the test episode by the training states ([`coverage`]);
+//! ([`experiment`]); the fixed controllers it compares against ([`baselines`]); the coverage of the test episode by the training states ([`coverage`]);
 //! the controllers' traces ([`trace`]); summaries over seeds ([`summary`]) with their
 //! statistics ([`stats`]); and the comparison of two runs paired by seed ([`run_comparison`]).
 
+pub mod baselines;
 pub mod coverage;
 pub mod experiment;
 pub mod further_tests;

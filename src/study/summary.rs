@@ -107,6 +107,9 @@ pub struct SeedResults {
     /// Per baseline, its drive on each further test.
     #[serde(default)]
     pub baseline_tests: BTreeMap<String, BTreeMap<String, BaselineRecord>>,
+    /// The policy files driven as baselines (`--baseline onnx:FILE`), by key.
+    #[serde(default)]
+    pub baseline_files: BTreeMap<String, crate::study::baselines::FileIdentity>,
 }
 
 impl SeedResults {
@@ -146,6 +149,16 @@ impl SeedResults {
         }
         Ok(())
     }
+}
+
+/// The baselines every seed has, `pp` and `mpc` first, then any policy-file baselines
+/// (`--baseline`) in name order.
+pub fn baseline_names<S: std::borrow::Borrow<SeedInput>>(seeds: &[S]) -> Vec<String> {
+    let Some(first) = seeds.first() else { return Vec::new() };
+    let builtin = crate::world::BASELINES;
+    let in_all = |b: &str| seeds.iter().all(|s| s.borrow().results.baselines.contains_key(b));
+    let extra = first.borrow().results.baselines.keys().map(String::as_str).filter(|b| !builtin.contains(b));
+    builtin.into_iter().chain(extra).filter(|b| in_all(b)).map(String::from).collect()
 }
 
 /// `samples_per_second` per method from a `timing.json` text (`methods.NAME.samples_per_second`).
@@ -453,10 +466,10 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
         );
     }
     let mut baselines = BTreeMap::new();
-    for name in crate::world::BASELINES {
-        let recs: Vec<&BaselineRecord> = seeds.iter().map(|s| &s.results.baselines[name]).collect();
+    for name in baseline_names(&seeds) {
+        let recs: Vec<&BaselineRecord> = seeds.iter().map(|s| &s.results.baselines[&name]).collect();
         baselines.insert(
-            name.to_string(),
+            name,
             BaselineSummary {
                 max_abs_ey: Metric::new(recs.iter().map(|r| r.max_abs_ey).collect()),
                 mean_abs_ey: Metric::new(recs.iter().map(|r| r.mean_abs_ey).collect()),
@@ -757,6 +770,7 @@ mod tests {
                 baselines: [("pp".to_string(), base.clone()), ("mpc".to_string(), base)].into(),
                 tests_list: Vec::new(),
                 baseline_tests: BTreeMap::new(),
+                baseline_files: BTreeMap::new(),
             },
             samples_per_second: Some([("naive".to_string(), 1000.0)].into()),
         }

@@ -1,13 +1,14 @@
 //! Closed-loop traces of the evaluation episode after a given task (paper Fig. 5): pure pursuit,
-//! MPC and each method's policy, written as `trace_task_K.csv`
+//! MPC, any policy-file baseline, and each method's policy, written as `trace_task_K.csv`
 //! (`controller,t,s,e_y,e_psi,delta_cmd`, one row per control step) and read back for plotting.
 
+use super::baselines::{Baseline, builtin};
 use super::experiment::policy_controller;
 use crate::control::Controller;
 use crate::learn::learner::Learner;
 use crate::learn::strategy::Method;
 use crate::learn::tasks::Task;
-use crate::world::{BASELINES, World};
+use crate::world::World;
 use std::fmt::Write as _;
 
 /// One control step of a trace: time (s), arc length (m), lateral and heading error (m, rad),
@@ -49,9 +50,9 @@ pub fn drive(world: &World, name: &str, ctrl: &mut dyn Controller) -> Result<Con
     Ok(ControllerTrace { controller: name.to_string(), points })
 }
 
-/// The traces of the baselines (`pp`, `mpc`).
-pub fn baseline_traces(world: &World) -> Result<Vec<ControllerTrace>, String> {
-    BASELINES.iter().map(|n| drive(world, n, world.baseline(n)?.as_mut())).collect()
+/// The traces of the baselines (`pp`, `mpc`, and any policy file), named by their keys.
+pub fn baseline_traces(world: &World, baselines: &[Baseline]) -> Result<Vec<ControllerTrace>, String> {
+    baselines.iter().map(|b| drive(world, &b.key, world.baseline(&b.spec)?.as_mut())).collect()
 }
 
 /// The trace of a learner's current policy, named after its method.
@@ -71,7 +72,7 @@ pub fn traces_after_task(
 ) -> Result<Vec<ControllerTrace>, String> {
     use rayon::prelude::*;
     let k = clamp_task(k, tasks.len());
-    let mut out = baseline_traces(world)?;
+    let mut out = baseline_traces(world, &builtin())?;
     let policies: Vec<Result<ControllerTrace, String>> = methods
         .par_iter()
         .map(|m| {
