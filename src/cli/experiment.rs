@@ -390,9 +390,15 @@ fn summary(
     let t = stream.tasks.len();
     let mut s =
         format!("experiment: {} runs, {t} tasks ({} dropped)\n", stream.runs.len(), stream.runs.len() - t);
+    // The first column fits the longest name (a policy file's `onnx:NAME` can be long).
+    let w = results
+        .iter()
+        .map(|r| r.method.name().len())
+        .chain(baselines.iter().map(|b| b.0.len()))
+        .fold(9, usize::max);
     let _ = writeln!(
         s,
-        "{:<9} {:>11} {:>11} {:>11} {:>11} {:>10} {:>12}",
+        "{:<w$} {:>11} {:>11} {:>11} {:>11} {:>10} {:>12}",
         "method", "B_final", "BWT_final", "F_final", "max|e_y|", "completed", "best max|e_y|"
     );
     for r in results {
@@ -407,7 +413,7 @@ fn summary(
             .fold(f64::INFINITY, f64::min);
         let _ = writeln!(
             s,
-            "{:<9} {:>11.3e} {:>11.3e} {:>11.3e} {:>11} {:>6}/{:<3} {:>12.3}",
+            "{:<w$} {:>11.3e} {:>11.3e} {:>11.3e} {:>11} {:>6}/{:<3} {:>12.3}",
             r.method.name(),
             r.b.average_mse(k),
             r.b.backward_transfer(k).unwrap_or(0.0),
@@ -425,7 +431,7 @@ fn summary(
     for (name, m) in baselines {
         let _ = writeln!(
             s,
-            "{name:<9} {:>11} {:>11} {:>11} {:>11} {:>10}",
+            "{name:<w$} {:>11} {:>11} {:>11} {:>11} {:>10}",
             "-",
             "-",
             "-",
