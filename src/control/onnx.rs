@@ -7,8 +7,8 @@
 //! `tasks.lookahead` ahead on the reference road in the vehicle frame (exactly what a learned
 //! policy sees, [`crate::learn::policy_controller::observed_state`]); one output of one value,
 //! the road-wheel angle command in rad, which is clamped to the car's limit. A model that does
-//! not fit (other input count or shape, other output size, a non-finite output on a probe
-//! state) is refused when it is loaded, with the reason.
+//! not fit (other input count, declared type or shape, other output size, a non-finite weight
+//! or a non-finite output on a probe state) is refused when it is loaded, with the reason.
 
 use super::{Controller, Observation, SteerDecision};
 use crate::learn::dataset::STATE_DIM;
@@ -77,6 +77,9 @@ impl OnnxController {
                 ));
             }
         }
+        if let Some(graph) = &proto.graph {
+            check_declared_input(graph).map_err(|e| format!("{file}: {e}"))?;
+        }
         // A panic inside tract on a model it cannot handle becomes a refusal.
         let model =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| onnx.model_for_proto_model(&proto)))
@@ -136,6 +139,57 @@ impl OnnxController {
     }
 }
 
+/// The model's own declaration of its input, where it makes one: the graph inputs that are not
+/// initializers must be one float32 tensor (ONNX data type 1) of rank 2 whose dimensions, where
+/// fixed, are 1 (the batch: lpt feeds one state per control step) and 5 (the state). Without
+/// this a model declaring `[1, 6]` whose graph happens to run on 5 columns would be driven.
+fn check_declared_input(graph: &tract_onnx::pb::GraphProto) -> Result<(), String> {
+    use tract_onnx::pb::tensor_shape_proto::dimension::Value as Dim;
+    use tract_onnx::pb::type_proto::Value as Type;
+    let weights: std::collections::HashSet<&str> =
+        graph.initializer.iter().map(|t| t.name.as_str()).collect();
+    let inputs: Vec<_> = graph.input.iter().filter(|i| !weights.contains(i.name.as_str())).collect();
+    let [input] = inputs.as_slice() else {
+        return Err(format!(
+            "{} inputs; lpt drives a model of one input [1, {STATE_DIM}] float32 (the state)",
+            inputs.len()
+        ));
+    };
+    let Some(Type::TensorType(t)) = input.r#type.as_ref().and_then(|t| t.value.as_ref()) else {
+        return Ok(());
+    };
+    if t.elem_type != 1 {
+        return Err(format!(
+            "input `{}` has ONNX data type {}; lpt gives float32 (data type 1)",
+            input.name, t.elem_type
+        ));
+    }
+    let Some(shape) = &t.shape else { return Ok(()) };
+    let dims: Vec<String> = shape
+        .dim
+        .iter()
+        .map(|d| match &d.value {
+            Some(Dim::DimValue(v)) => v.to_string(),
+            Some(Dim::DimParam(p)) => p.clone(),
+            None => "?".into(),
+        })
+        .collect();
+    let fixed = |i: usize| match shape.dim.get(i).and_then(|d| d.value.as_ref()) {
+        Some(Dim::DimValue(v)) => Some(*v),
+        _ => None,
+    };
+    let fits =
+        dims.len() == 2 && fixed(0).is_none_or(|b| b == 1) && fixed(1).is_none_or(|n| n == STATE_DIM as i64);
+    if !fits {
+        return Err(format!(
+            "input `{}` is declared [{}]; lpt gives [1, {STATE_DIM}] (batch 1 or symbolic, then x_ref, y_ref, vx, vy, r)",
+            input.name,
+            dims.join(", ")
+        ));
+    }
+    Ok(())
+}
+
 impl Controller for OnnxController {
     fn name(&self) -> &str {
         &self.name
@@ -161,4 +215,62 @@ pub fn safetensors_controller(
     let mut read = crate::interchange::safetensors::read(&bytes, path)?;
     read.policy.mlp = read.policy.mlp.with_precision(precision);
     Ok(PolicyController { name: format!("safetensors:{path}"), policy: read.policy, lookahead, max_steer })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interchange::onnx::policy_model;
+    use crate::learn::dataset::Policy;
+    use crate::scenario::Scenario;
+    use rand::SeedableRng;
+    use tract_onnx::pb::tensor_shape_proto::dimension::Value as Dim;
+    use tract_onnx::pb::type_proto::Value as Type;
+
+    fn graph() -> tract_onnx::pb::GraphProto {
+        let s = Scenario::quick();
+        let p = Policy::from_config(&s.learner, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
+        let bytes = policy_model(&p, &[]);
+        tract_onnx::onnx().proto_model_for_read(&mut &bytes[..]).unwrap().graph.unwrap()
+    }
+
+    fn tensor_type(g: &mut tract_onnx::pb::GraphProto) -> &mut tract_onnx::pb::type_proto::Tensor {
+        match g.input[0].r#type.as_mut().unwrap().value.as_mut().unwrap() {
+            Type::TensorType(t) => t,
+        }
+    }
+
+    #[test]
+    fn the_declared_input_must_be_one_float32_state_of_five() {
+        assert_eq!(check_declared_input(&graph()), Ok(()));
+        // The batch fixed at 1 fits; at 8, or the state declared with 6 columns, does not.
+        for (at, v, fits) in [(0, 1, true), (0, 8, false), (1, 6, false)] {
+            let mut g = graph();
+            tensor_type(&mut g).shape.as_mut().unwrap().dim[at].value = Some(Dim::DimValue(v));
+            let got = check_declared_input(&g);
+            assert_eq!(got.is_ok(), fits, "dim {at} = {v}: {got:?}");
+            if !fits {
+                assert!(got.unwrap_err().contains("lpt gives [1, 5]"));
+            }
+        }
+        let mut g = graph();
+        tensor_type(&mut g).shape.as_mut().unwrap().dim.pop();
+        assert!(check_declared_input(&g).unwrap_err().contains("is declared [batch]"));
+        let mut g = graph();
+        tensor_type(&mut g).elem_type = 11;
+        assert!(check_declared_input(&g).unwrap_err().contains("data type 11"));
+        // An initializer listed among the inputs (older exporters) is not an input.
+        let mut g = graph();
+        let mut w = g.input[0].clone();
+        w.name = g.initializer[0].name.clone();
+        g.input.push(w.clone());
+        assert_eq!(check_declared_input(&g), Ok(()));
+        w.name = "second".into();
+        g.input.push(w);
+        assert!(check_declared_input(&g).unwrap_err().starts_with("2 inputs"));
+        // No declared type: tract's own analysis decides.
+        let mut g = graph();
+        g.input[0].r#type = None;
+        assert_eq!(check_declared_input(&g), Ok(()));
+    }
 }
