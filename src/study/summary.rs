@@ -8,7 +8,7 @@
 
 use super::stats::{Interval, Wilcoxon, interval95, median, wilcoxon_signed_rank};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
 /// The late regime starts after this many tasks (1-based index `> LATE_AFTER`).
@@ -465,8 +465,23 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
             },
         );
     }
+    let baseline_keys = baseline_names(&seeds);
+    for key in &baseline_keys {
+        let files: BTreeSet<(u64, &str)> = seeds
+            .iter()
+            .filter_map(|s| s.results.baseline_files.get(key))
+            .map(|f| (f.bytes, f.fnv1a64.as_str()))
+            .collect();
+        if files.len() > 1 {
+            return Err(format!(
+                "baseline `{key}` was {} different files across the seeds (baseline_files in results.json): \
+                 summarise seeds that drove the same file",
+                files.len()
+            ));
+        }
+    }
     let mut baselines = BTreeMap::new();
-    for name in baseline_names(&seeds) {
+    for name in baseline_keys {
         let recs: Vec<&BaselineRecord> = seeds.iter().map(|s| &s.results.baselines[&name]).collect();
         baselines.insert(
             name,
@@ -798,6 +813,37 @@ mod tests {
         ]
         .into();
         s
+    }
+
+    #[test]
+    fn a_file_baseline_is_summarised_when_every_seed_drove_the_same_file() {
+        let file = |hash: &str| crate::study::baselines::FileIdentity {
+            path: "mine.onnx".into(),
+            bytes: 100,
+            fnv1a64: hash.into(),
+        };
+        let with_file = |k: u64, hash: &str| {
+            let mut s = seed(k, 24, 1.0);
+            let rec = s.results.baselines["pp"].clone();
+            s.results.baselines.insert("onnx:mine.onnx".into(), rec);
+            s.results.baseline_files.insert("onnx:mine.onnx".into(), file(hash));
+            s
+        };
+        let methods = vec!["naive".to_string(), "agem".to_string()];
+        let seeds: Vec<SeedInput> = (1..=3).map(|k| with_file(k, "00ff")).collect();
+        assert_eq!(baseline_names(&seeds), ["pp", "mpc", "onnx:mine.onnx"]);
+        let s = summarise(&seeds, &methods).unwrap();
+        assert_eq!(s.baselines["onnx:mine.onnx"].completed_per_seed, [true; 3]);
+        assert!(s.to_markdown().contains("| onnx:mine.onnx |"));
+        // Not every seed drove it: left out of the summary.
+        let mut some = seeds.clone();
+        some.push(seed(4, 24, 1.0));
+        assert_eq!(baseline_names(&some), ["pp", "mpc"]);
+        // Two files under one name: refused.
+        let mut mixed = seeds;
+        mixed[1] = with_file(2, "0f0f");
+        let e = summarise(&mixed, &methods).unwrap_err();
+        assert!(e.contains("`onnx:mine.onnx` was 2 different files"), "{e}");
     }
 
     #[test]
