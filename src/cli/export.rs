@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct ExportArgs {
-    /// Save file (a name without `/` means `saves/NAME.json`).
+    /// Save file (a name without `/` means `saves/NAME.lptsave`, or an older `saves/NAME.json`).
     pub save: String,
     /// Method whose policy to export; default: the method selected in the save.
     #[arg(long)]
@@ -44,15 +44,14 @@ pub fn run(a: ExportArgs) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     let (policy, tasks) =
         policy_of(&wb, method, a.task).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let meta = interchange::metadata(&wb.world().scenario, &Origin { method: method.name().into(), tasks });
-    let bytes = interchange::encode(&policy, format, &meta);
-    crate::workbench::save::write_atomic(&a.out, &bytes).map_err(anyhow::Error::msg)?;
+    let origin = Origin { method: method.name().into(), tasks };
+    let written = interchange::write_file(&a.out, &policy, format, &wb.world().scenario, &origin)
+        .map_err(anyhow::Error::msg)?;
     outln!(
-        "{} policy after task {tasks} -> {} ({:?}, {} bytes, {:.1} ms)",
+        "{} policy after task {tasks} -> {} ({:?}, {written} bytes, {:.1} ms)",
         method.name(),
         a.out.display(),
         format,
-        bytes.len(),
         t0.elapsed().as_secs_f64() * 1e3
     )?;
     Ok(())
@@ -75,11 +74,7 @@ pub fn policy_of(wb: &Workbench, method: Method, task: Option<usize>) -> Result<
         }
         Some(k) => {
             let scenario = &wb.world().scenario;
-            let mut fresh = Learner::new(method, &scenario.learner, scenario.seed);
-            for i in 0..k {
-                fresh.learn_task(wb.tasks(), i);
-            }
-            Ok((fresh.policy, k))
+            Ok((Learner::after_tasks(method, &scenario.learner, scenario.seed, wb.tasks(), k).policy, k))
         }
     }
 }

@@ -61,3 +61,17 @@ pub fn encode(policy: &Policy, format: Format, metadata: &[(String, String)]) ->
         Format::Safetensors => safetensors::write(policy, metadata),
     }
 }
+
+/// Write `policy` of `scenario` to `path` in `format` with its [`metadata`], atomically
+/// ([`crate::workbench::save::write_atomic`]); the number of bytes written.
+pub fn write_file(
+    path: &std::path::Path,
+    policy: &Policy,
+    format: Format,
+    scenario: &Scenario,
+    origin: &Origin,
+) -> Result<usize, String> {
+    let bytes = encode(policy, format, &metadata(scenario, origin));
+    crate::workbench::save::write_atomic(path, &bytes)?;
+    Ok(bytes.len())
+}

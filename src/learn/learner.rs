@@ -398,6 +398,16 @@ impl Learner {
         self.job.is_none()
     }
 
+    /// A fresh learner that has learned `tasks[0..k]`, in order: deterministic, so it is the
+    /// learner any run of this method and seed had after task k.
+    pub fn after_tasks(method: Method, cfg: &LearnerConfig, seed: u64, tasks: &[Task], k: usize) -> Self {
+        let mut learner = Learner::new(method, cfg, seed);
+        for i in 0..k {
+            learner.learn_task(tasks, i);
+        }
+        learner
+    }
+
     /// Learn `tasks[index]` to the end.
     pub fn learn_task(&mut self, tasks: &[Task], index: usize) {
         self.begin_task(tasks, index);

@@ -75,13 +75,7 @@ pub fn traces_after_task(
     let mut out = baseline_traces(world, &builtin())?;
     let policies: Vec<Result<ControllerTrace, String>> = methods
         .par_iter()
-        .map(|m| {
-            let mut learner = Learner::new(*m, &world.scenario.learner, seed);
-            for i in 0..k {
-                learner.learn_task(tasks, i);
-            }
-            policy_trace(world, &learner)
-        })
+        .map(|m| policy_trace(world, &Learner::after_tasks(*m, &world.scenario.learner, seed, tasks, k)))
         .collect();
     for p in policies {
         out.push(p?);

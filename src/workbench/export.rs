@@ -107,15 +107,14 @@ impl super::Workbench {
             super::WorkbenchError::Invalid(format!("{path}: must end in .onnx or .safetensors"))
         })?;
         let origin = crate::interchange::Origin { method: m.name().into(), tasks: learner.learned };
-        let meta = crate::interchange::metadata(&self.world.scenario, &origin);
-        let bytes = crate::interchange::encode(&learner.policy, format, &meta);
-        super::save::write_atomic(file, &bytes).map_err(super::WorkbenchError::Save)?;
+        let written =
+            crate::interchange::write_file(file, &learner.policy, format, &self.world.scenario, &origin)
+                .map_err(super::WorkbenchError::Save)?;
         self.events.push(super::Event::Note {
             message: format!(
-                "exported {} after task {} to {path} ({} bytes)",
+                "exported {} after task {} to {path} ({written} bytes)",
                 m.name(),
-                learner.learned,
-                bytes.len()
+                learner.learned
             ),
         });
         Ok(())
