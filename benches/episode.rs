@@ -4,10 +4,10 @@
 //! with the MPC's closed-form shortcut (the default) and with clarabel at every step.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lpt::episode::EpisodeSpec;
-use lpt::learn::tasks::{drive_run, plan};
-use lpt::scenario::Scenario;
-use lpt::world::World;
+use lpt_collect::tasks::{drive_run, plan};
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_sim::episode::EpisodeSpec;
 use std::hint::black_box;
 
 fn episodes(c: &mut Criterion) {

@@ -8,17 +8,17 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use lpt::learn::adam::Adam;
-use lpt::learn::dataset::{FeatureScaling, MiniBatch, Policy, Sample};
-use lpt::learn::learner::Learner;
-use lpt::learn::memory::NeighbourSearch;
-use lpt::learn::mlp::{Mlp, Precision, Workspace};
-use lpt::learn::strategy::Method;
-use lpt::learn::tasks::collect_first;
-use lpt::scenario::Scenario;
-use lpt::study::coverage::CoverageIndex;
-use lpt::study::experiment::Checkpoint;
-use lpt::world::World;
+use lpt_collect::tasks::collect_first;
+use lpt_learn::adam::Adam;
+use lpt_learn::dataset::{FeatureScaling, MiniBatch, Policy, Sample};
+use lpt_learn::learner::Learner;
+use lpt_learn::memory::NeighbourSearch;
+use lpt_learn::mlp::{Mlp, Precision, Workspace};
+use lpt_learn::strategy::Method;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_study::coverage::CoverageIndex;
+use lpt_study::experiment::Checkpoint;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -5,8 +5,8 @@
 //! shortcut (which only the tracking state can take).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lpt::control::mpc::{Mpc, QpMode};
-use lpt::scenario::Scenario;
+use lpt_scenario::Scenario;
+use lpt_sim::control::mpc::{Mpc, QpMode};
 use std::hint::black_box;
 
 fn bench_mpc(c: &mut Criterion) {
@@ -52,12 +52,12 @@ fn bench_mpc(c: &mut Criterion) {
             });
             assert_eq!(mpc.fallbacks, 0, "{name}/{mode_name} fell back");
         }
-        // With the closed-form shortcut (issue 8): U* when feasible, clarabel otherwise.
+        // With the closed-form shortcut: U* when feasible, clarabel otherwise.
         let mut cfg = sc.mpc.clone();
         cfg.closed_form_shortcut = true;
         let mut mpc = Mpc::new(&cfg, &sc.vehicle);
         let mut i = 0u32;
-        let taken = mpc.solve(x0, vx, kappa, prev, dt).status == lpt::control::SolveStatus::ClosedForm;
+        let taken = mpc.solve(x0, vx, kappa, prev, dt).status == lpt_sim::control::SolveStatus::ClosedForm;
         assert_eq!(taken, name == "tracking", "{name}: shortcut taken = {taken}");
         group.bench_function(format!("{name}/shortcut"), |bch| {
             bch.iter(|| {

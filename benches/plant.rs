@@ -5,9 +5,9 @@
 //! steps/s = 1 / median.
 
 use criterion::{Criterion, Throughput};
-use lpt::scenario::Scenario;
-use lpt::vehicle::plant::{Plant, PlantInput, VehicleState};
-use lpt::vehicle::{SpeedController, SteerProfile, simulate_open_loop};
+use lpt_scenario::Scenario;
+use lpt_sim::vehicle::plant::{Plant, PlantInput, VehicleState};
+use lpt_sim::vehicle::{SpeedController, SteerProfile, simulate_open_loop};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -48,12 +48,12 @@ fn bench_step(c: &mut Criterion) {
 }
 
 fn bench_open_loop(c: &mut Criterion) {
-    let sc = Scenario::paper();
+    let sim = Scenario::paper().sim();
     let profile = SteerProfile::parse("step:0.05@1").unwrap();
     let mut g = c.benchmark_group("open_loop");
     g.sample_size(20);
     g.bench_function("step_10s_at_10mps", |b| {
-        b.iter(|| simulate_open_loop(black_box(&sc), 10.0, &profile, 10.0))
+        b.iter(|| simulate_open_loop(black_box(&sim), 10.0, &profile, 10.0))
     });
     g.finish();
 }

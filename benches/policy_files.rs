@@ -1,12 +1,12 @@
-//! Issue 20's costs: exporting a policy (ONNX, safetensors) and one control step's inference
+//! The costs of policy files: exporting a policy (ONNX, safetensors) and one control step's inference
 //! through tract against the in-process forward pass (the paper's 5-64-64-1 network, f32).
 //!   cargo bench --bench policy_files
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lpt::control::onnx::OnnxController;
-use lpt::interchange::{onnx, safetensors};
-use lpt::learn::dataset::Policy;
-use lpt::scenario::Scenario;
+use lpt_interchange::file_policy::OnnxController;
+use lpt_interchange::{onnx, safetensors};
+use lpt_learn::dataset::Policy;
+use lpt_scenario::Scenario;
 use rand::SeedableRng;
 use std::hint::black_box;
 

@@ -12,14 +12,14 @@
 //!   comparison.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lpt::episode::EpisodeMetrics;
-use lpt::learn::learner::Learner;
-use lpt::learn::strategy::Method;
-use lpt::learn::tasks::TaskStream;
-use lpt::scenario::Scenario;
-use lpt::study::experiment::MethodResult;
-use lpt::workbench::{Command, EpisodeSnapshot, MethodEvaluation, Snapshot, Workbench, save};
-use lpt::world::World;
+use lpt_collect::tasks::TaskStream;
+use lpt_learn::learner::Learner;
+use lpt_learn::strategy::Method;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_sim::episode::EpisodeMetrics;
+use lpt_study::experiment::MethodResult;
+use lpt_workbench::{Command, EpisodeSnapshot, MethodEvaluation, Snapshot, Workbench, save};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -86,7 +86,7 @@ fn write_v1(path: &std::path::Path, v1: &V1) {
     let mut file =
         format!("lpt-workbench-save 1 {} {:016x}\n", json.len(), save::fnv1a64(&json)).into_bytes();
     file.extend_from_slice(&json);
-    save::write_atomic(path, &file).unwrap();
+    lpt_base::files::write_atomic(path, &file).unwrap();
 }
 
 /// Read a version-1 file as lpt did before compact saves.

@@ -7,7 +7,7 @@ use lpt::tui::app::WorkbenchApp;
 use lpt::tui::demo::DemoData;
 use lpt::tui::terminal::AppLike;
 use lpt::tui::{UiState, render};
-use lpt::workbench::{Command, Count, Workbench};
+use lpt_workbench::{Command, Count, Workbench};
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 
@@ -47,7 +47,7 @@ fn frame(c: &mut Criterion) {
 /// job makes wait in the queue), a tick with a 20 ms budget, a draw. Prints the median and
 /// max frame interval and the longest input handling.
 fn frame_intervals_while_jobs_run() {
-    let mut wb = Workbench::from_scenario(lpt::scenario::Scenario::paper()).unwrap();
+    let mut wb = Workbench::from_scenario(lpt_scenario::Scenario::paper()).unwrap();
     wb.execute(Command::Collect(Count::N(4))).unwrap();
     let mut app = WorkbenchApp::new(wb);
     app.wb.apply(Command::Learn(Count::All)).unwrap();
@@ -57,7 +57,7 @@ fn frame_intervals_while_jobs_run() {
     }
     app.wb.apply(Command::Evaluate).unwrap();
     frame_intervals(&mut app, "evaluating", 2000);
-    let mut app = WorkbenchApp::new(Workbench::from_scenario(lpt::scenario::Scenario::paper()).unwrap());
+    let mut app = WorkbenchApp::new(Workbench::from_scenario(lpt_scenario::Scenario::paper()).unwrap());
     app.wb
         .apply(Command::Episode { section: "S1".into(), speed: 10.0, controller: Some("mpc".into()) })
         .unwrap();
@@ -66,7 +66,7 @@ fn frame_intervals_while_jobs_run() {
     frame_intervals(&mut app, "driving (mpc on S1)", 2000);
     // Collecting the whole stream on the worker pool (as `collect all` in the TUI); also the
     // wall time of the collection, to set beside `lpt collect`'s.
-    let mut app = WorkbenchApp::new(Workbench::from_scenario(lpt::scenario::Scenario::paper()).unwrap());
+    let mut app = WorkbenchApp::new(Workbench::from_scenario(lpt_scenario::Scenario::paper()).unwrap());
     let t0 = std::time::Instant::now();
     app.wb.apply(Command::Collect(Count::All)).unwrap();
     frame_intervals(&mut app, "collecting", usize::MAX);

@@ -5,10 +5,10 @@
 //! whole state.
 
 use criterion::{Criterion, criterion_group};
-use lpt::learn::tasks::{RunSpec, TaskStream, drive_run, plan};
-use lpt::scenario::{QUICK_TOML, Scenario};
-use lpt::workbench::{Command, Count, Workbench};
-use lpt::world::World;
+use lpt_collect::tasks::{RunSpec, TaskStream, drive_run, plan};
+use lpt_scenario::world::World;
+use lpt_scenario::{QUICK_TOML, Scenario};
+use lpt_workbench::{Command, Count, Workbench};
 use rayon::prelude::*;
 use std::time::Instant;
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 20's hand check: an exported policy in ONNX Runtime and in PyTorch gives lpt's steering.
+"""Hand check of policy export: an exported policy in ONNX Runtime and in PyTorch gives lpt's steering.
 
     lpt export SAVE --method agem --out agem.onnx
     lpt export SAVE --method agem --out agem.safetensors

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Choose the evaluated memory's rules by validation, never on the test section (issue 16;
-# the rule is benches/results/memory-rules/RULE.md, fixed before the runs).
+# Choose the evaluated memory's rules by validation, never on the test section
+# (the rule is benches/results/memory-rules/RULE.md, fixed before the runs).
 #
 # For every candidate below, write a scenario = scenarios/paper.toml plus the candidate's
 # learner settings plus the four validation drives of scripts/validation_sweep.sh (training

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""A policy trained outside lpt (issue 20's other direction): a PyTorch MLP with ReLU fitted to
+"""A policy trained outside lpt (policies in rather than out): a PyTorch MLP with ReLU fitted to
 the samples `lpt collect` writes, exported by torch.onnx.export, then driven by lpt.
 
     lpt collect --scenario quick --out col

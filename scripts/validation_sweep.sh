@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Choose the excitation of the experience by validation, never on the test section (issue 7).
+# Choose the excitation of the experience by validation, never on the test section.
 #
 # For every candidate setting below, write a scenario = scenarios/paper-strict.toml plus the
 # setting's [tasks.excitation] plus four closed-loop validation drives on the TRAINING sections

@@ -1,8 +1,8 @@
-//! Closed-loop behaviour on the default (paper) scenario: what issue 2 promises.
+//! Closed-loop behaviour on the default (paper) scenario: what the simulator core promises.
 
-use lpt::episode::EpisodeSpec;
-use lpt::scenario::Scenario;
-use lpt::world::World;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_sim::episode::EpisodeSpec;
 
 fn world() -> World {
     World::new(Scenario::paper()).unwrap()
@@ -82,15 +82,15 @@ fn episodes_are_deterministic() {
 
 /// Drives with the shortcut MPC and re-solves every step with clarabel alone.
 struct ShortcutCheck {
-    fast: lpt::control::mpc::Mpc,
-    exact: lpt::control::mpc::Mpc,
+    fast: lpt_sim::control::mpc::Mpc,
+    exact: lpt_sim::control::mpc::Mpc,
     closed_form: usize,
     clarabel: usize,
     worst_gap: f64,
     worst_kkt: f64,
 }
 
-impl lpt::control::Controller for ShortcutCheck {
+impl lpt_sim::control::Controller for ShortcutCheck {
     fn name(&self) -> &str {
         "mpc"
     }
@@ -98,9 +98,9 @@ impl lpt::control::Controller for ShortcutCheck {
         self.fast.reset();
         self.exact.reset();
     }
-    fn steer(&mut self, obs: &lpt::control::Observation) -> lpt::control::SteerDecision {
-        use lpt::control::SolveStatus;
-        use lpt::control::mpc::{constraint_adjoint, constraint_rows};
+    fn steer(&mut self, obs: &lpt_sim::control::Observation) -> lpt_sim::control::SteerDecision {
+        use lpt_sim::control::SolveStatus;
+        use lpt_sim::control::mpc::{constraint_adjoint, constraint_rows};
         let (x0, kappa) = self.fast.error_state(obs);
         let (vx, prev, dt) = (obs.state.vx, obs.prev_delta_cmd, obs.dt);
         let exact = self.exact.solve(x0, vx, &kappa, prev, dt);
@@ -128,12 +128,12 @@ impl lpt::control::Controller for ShortcutCheck {
             SolveStatus::Fallback => panic!("the shortcut MPC fell back"),
         }
         let delta_cmd = fast.u[0].clamp(-self.fast.cfg.max_steer, self.fast.cfg.max_steer);
-        lpt::control::SteerDecision { delta_cmd, preview: None, solve: None }
+        lpt_sim::control::SteerDecision { delta_cmd, preview: None, solve: None }
     }
 }
 
-/// Issue 8: when the unconstrained minimiser is feasible it is the QP's solution. On S1, S2,
-/// S3 at several speeds, every step: the shortcut's first move equals clarabel's within 1e-6
+/// The closed-form shortcut: when the unconstrained minimiser is feasible it is the QP's solution.
+/// On S1, S2, S3 at several speeds, every step: the shortcut's first move equals clarabel's within 1e-6
 /// rad, and where the shortcut is not taken clarabel's answer satisfies the KKT conditions.
 #[test]
 fn closed_form_shortcut_equals_clarabel_and_clarabel_satisfies_kkt() {
@@ -143,8 +143,8 @@ fn closed_form_shortcut_equals_clarabel_and_clarabel_satisfies_kkt() {
     let mut clarabel_only = cfg.clone();
     clarabel_only.closed_form_shortcut = false;
     let mut check = ShortcutCheck {
-        fast: lpt::control::mpc::Mpc::new(&cfg, &w.scenario.vehicle),
-        exact: lpt::control::mpc::Mpc::new(&clarabel_only, &w.scenario.vehicle),
+        fast: lpt_sim::control::mpc::Mpc::new(&cfg, &w.scenario.vehicle),
+        exact: lpt_sim::control::mpc::Mpc::new(&clarabel_only, &w.scenario.vehicle),
         closed_form: 0,
         clarabel: 0,
         worst_gap: 0.0,

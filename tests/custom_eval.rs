@@ -2,7 +2,7 @@
 //! "Adding a method"). Adding it to the built-ins is this file's type in
 //! `src/learn/memory/eval/` plus its line in `Eval::evaluator`.
 
-use lpt::learn::memory::{
+use lpt_learn::memory::{
     Decision, EpisodicMemory, Eval, EvalContext, Evaluator, MemoryConfig, MemoryFull, MemoryOffer, PointEval,
     RejectReason, Selection, State,
 };

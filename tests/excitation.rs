@@ -1,14 +1,15 @@
-//! Excitation of the experience (issue 7): the strict protocol is unchanged bit for bit, the
+//! Excitation of the experience: the strict protocol is unchanged bit for bit, the
 //! disturbances are seeded, labels are the executed commands, and kicks and noise show up in
 //! the logged runs as configured.
 
-use lpt::control::{Controller, Observation, SteerDecision};
-use lpt::learn::strategy::Method;
-use lpt::learn::task_files::{read_stream, write_stream};
-use lpt::learn::tasks::{collect, episode_samples, plan, run_episode_spec};
-use lpt::scenario::{ExcitationConfig, Scenario};
-use lpt::study::experiment::{results_json, run_method};
-use lpt::world::World;
+use lpt_collect::task_files::{read_stream, write_stream};
+use lpt_collect::tasks::{collect, episode_samples, plan, run_episode_spec};
+use lpt_learn::strategy::Method;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_sim::control::{Controller, Observation, SteerDecision};
+use lpt_sim::excitation::ExcitationConfig;
+use lpt_study::experiment::{results_json, run_method};
 
 /// The quick scenario with the given excitation.
 fn quick_with(excitation: ExcitationConfig) -> World {
@@ -59,11 +60,11 @@ fn excitation_off_reproduces_the_earlier_results_bit_for_bit() {
     // The golden file predates the MPC's closed-form shortcut (clarabel at every step) and
     // learner.precision (every pass in f64).
     s.mpc.closed_form_shortcut = false;
-    s.learner.precision = lpt::learn::real::Precision::F64;
-    // And the evaluated memory's rules before issue 16.
-    s.learner.memory_full = lpt::learn::memory::MemoryFull::HighestEval;
-    s.learner.memory_offer = lpt::learn::memory::OfferOrder::Stream;
-    s.learner.memory_eval = lpt::learn::memory::Eval::SteeringEffort;
+    s.learner.precision = lpt_learn::real::Precision::F64;
+    // And the evaluated memory's earlier rules.
+    s.learner.memory_full = lpt_learn::memory::MemoryFull::HighestEval;
+    s.learner.memory_offer = lpt_learn::memory::OfferOrder::Stream;
+    s.learner.memory_eval = lpt_learn::memory::Eval::SteeringEffort;
     let w = World::new(s).unwrap();
     let stream = collect(&w, true);
     let results: Vec<_> = [Method::Naive, Method::Agem, Method::AgemMe]
@@ -185,7 +186,7 @@ fn kicks_and_noise_appear_in_the_logged_runs_as_configured() {
 fn validation_drives_are_recorded_per_task_without_changing_the_results() {
     let plain = quick_with(ExcitationConfig::default());
     let mut s = plain.scenario.clone();
-    s.evaluation.validation = vec![lpt::scenario::ValidationDrive {
+    s.evaluation.validation = vec![lpt_sim::config::ValidationDrive {
         section: "S2".into(),
         speed: 7.25,
         profile: "sine:1:50".into(),

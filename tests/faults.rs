@@ -1,4 +1,4 @@
-//! Faults in the loop (issue 9), each injected through the public API: a training loss that
+//! Faults in the loop, each injected through the public API: a training loss that
 //! becomes NaN or explodes (poisoned task data), a policy whose weights are NaN, a plant state
 //! that becomes NaN (a kick of NaN metres), an MPC QP that cannot be solved (an infeasible
 //! previous command fed to the MPC); and the refusal to load a save of such a workbench.
@@ -6,19 +6,19 @@
 
 use lpt::cli::ScenarioChoice;
 use lpt::cli::track::{TrackArgs, track_json};
-use lpt::control::mpc::Mpc;
-use lpt::control::{Controller, Observation, SolveStatus, SteerDecision};
-use lpt::episode::{EpisodeMetrics, EpisodeSpec};
-use lpt::excitation::Disturbance;
-use lpt::learn::learner::{DivergenceCause, Learner};
-use lpt::learn::strategy::Method;
-use lpt::learn::tasks::{TaskStream, collect, drive_run, plan};
-use lpt::scenario::Scenario;
-use lpt::study::coverage::CoverageIndex;
-use lpt::study::experiment::{closed_loop_record, policy_controller, results_json, run_method};
 use lpt::tui::{AppLike, UiState, ViewModel, render};
-use lpt::workbench::{Command, Event, Metric, Workbench, WorkbenchError};
-use lpt::world::World;
+use lpt_collect::tasks::{TaskStream, collect, drive_run, plan};
+use lpt_learn::learner::{DivergenceCause, Learner};
+use lpt_learn::strategy::Method;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_sim::control::mpc::Mpc;
+use lpt_sim::control::{Controller, Observation, SolveStatus, SteerDecision};
+use lpt_sim::episode::{EpisodeMetrics, EpisodeSpec};
+use lpt_sim::excitation::Disturbance;
+use lpt_study::coverage::CoverageIndex;
+use lpt_study::experiment::{closed_loop_record, policy_controller, results_json, run_method};
+use lpt_workbench::{Command, Event, Metric, Workbench, WorkbenchError};
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 use std::path::PathBuf;
@@ -113,7 +113,7 @@ fn lpt_experiment_reports_an_exploding_loss_and_completes() {
     let mut poisoned = stream().clone();
     poisoned.tasks[1].train.samples[5].action = 1e10;
     let dir = tmp("exploding-tasks");
-    lpt::learn::task_files::write_stream(&dir, &poisoned).unwrap();
+    lpt_collect::task_files::write_stream(&dir, &poisoned).unwrap();
     let out = tmp("exploding-out");
     let run = std::process::Command::new(env!("CARGO_BIN_EXE_lpt"))
         .args(["experiment", "--scenario", "quick", "--methods", "naive,agem", "--quiet", "--tasks"])
@@ -257,7 +257,7 @@ fn a_save_with_nan_weights_is_refused_on_load() {
     let before = std::fs::read(&path).unwrap();
     let e = Workbench::load_file(&path).err().expect("refused");
     assert!(e.contains("stream.tasks[2].test.samples[0]"), "{e}");
-    let mut fixed = lpt::workbench::save::read(&path).unwrap();
+    let mut fixed = lpt_workbench::save::read(&path).unwrap();
     fixed.stream.tasks[2].test.samples[0].action = 0.0;
     let e = Workbench::from_snapshot(fixed).err().expect("refused");
     assert!(e.contains("learners[0].policy.mlp.params[3]"), "{e}");

@@ -1,9 +1,9 @@
-//! Generated scenarios (issue 9): the shipped scenarios mutated by [`common::mutate`] never panic
+//! Generated scenarios: the shipped scenarios mutated by [`common::mutate`] never panic
 //! the loader; a refused scenario names its place (`file:line:column: field`); an accepted one
 //! builds its world and its test episode.
 
-use lpt::scenario::Scenario;
-use lpt::world::World;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 

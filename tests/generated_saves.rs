@@ -1,4 +1,4 @@
-//! Generated saves (issue 9): a small save (the tiny scenario `tests/scripts/saves.toml`, two
+//! Generated saves: a small save (the tiny scenario `tests/scripts/saves.toml`, two
 //! tasks collected, one learned by `agem`, `agem-me` and `ewc`, an evaluation and an episode
 //! in progress) damaged at two levels.
 //!
@@ -19,7 +19,7 @@
 //! `tests/regressions/`.
 
 use flate2::Compression;
-use lpt::workbench::{Workbench, save};
+use lpt_workbench::{Workbench, save};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 use rmpv::Value;
@@ -268,7 +268,7 @@ fn the_base_save_loads_and_is_small() {
     assert!(b.file.len() < 64_000, "{} bytes", b.file.len());
     let wb = Workbench::from_snapshot(save::from_bytes(&b.file).unwrap()).unwrap();
     assert_eq!((wb.tasks().len(), wb.learned(), wb.episode_steps()), (2, 1, 5));
-    assert!(wb.memory_of(lpt::learn::strategy::Method::AgemMe).is_some_and(|m| !m.is_empty()));
+    assert!(wb.memory_of(lpt_learn::strategy::Method::AgemMe).is_some_and(|m| !m.is_empty()));
     assert!(wb.evaluation().is_some());
     // The document re-encoded as it is gives the same file: mutations change only what they change.
     assert_eq!(file_of(&b.doc), b.file);
@@ -327,7 +327,7 @@ fn refusals_name_the_field_by_its_path() {
         ("episode.policy", Box::new(set(Value::Nil)), "episode.policy"),
         ("episode.spec.speed", Box::new(set(Value::F64(-1.0))), "episode.spec"),
         ("learned", Box::new(set(Value::from(2))), "learners[0].learned"),
-        // Issue 18: values off their invariants, redundant fields that disagree.
+        // Checked invariants: values off their invariants, redundant fields that disagree.
         ("learners[1].adam.v[0]", Box::new(set(Value::F64(-1e-9))), "learners[1].adam.v[0]"),
         ("learners[1].adam.m[2]", Box::new(set(Value::F64(f64::NAN))), "learners[1].adam.m[2]"),
         ("learners[1].adam.beta1_pow", Box::new(set(Value::F64(0.5))), "learners[1].adam.beta1_pow"),

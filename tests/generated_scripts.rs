@@ -1,11 +1,11 @@
-//! Generated scripts (issue 9): the shipped scripts (`scenarios/*.lpt`, `tests/scripts/*.lpt`)
+//! Generated scripts: the shipped scripts (`scenarios/*.lpt`, `tests/scripts/*.lpt`)
 //! mutated by [`common::mutate`]. Parsing never panics; a refusal names the line, the column and
 //! the command (`SCRIPT:LINE:COLUMN: WORD: ...`, `usage: WORD ...` or `unknown command`) and is
 //! the refusal of that line alone. A script that parses round-trips through `Display`, and runs
 //! on a tiny scenario (every line, going on after a failure) without a panic; a command that
 //! fails is named by its line and word. Seeds are fixed, so every run tries the same cases.
 
-use lpt::workbench::{Command, Script, ScriptFailure};
+use lpt_workbench::{Command, Script, ScriptFailure};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 

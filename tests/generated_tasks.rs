@@ -1,15 +1,15 @@
-//! Generated task folders (issue 9): a small collected stream written by `write_stream`, one of
+//! Generated task folders: a small collected stream written by `write_stream`, one of
 //! its files (`tasks.json` or a CSV file) mutated by [`common::mutate`], read by `read_stream`
 //! (what `lpt experiment --tasks DIR` does). Never a panic; a refusal names the file and the
 //! place in it (`FILE:LINE[:COLUMN]`, serde's `line L column C`, or the JSON path `[i].field`);
 //! an accepted folder round-trips bit for bit and, now and then, a method learns its first task.
 
-use lpt::learn::learner::Learner;
-use lpt::learn::strategy::Method;
-use lpt::learn::task_files::{read_stream, write_stream};
-use lpt::learn::tasks::{TaskStream, collect};
-use lpt::scenario::Scenario;
-use lpt::world::World;
+use lpt_collect::task_files::{read_stream, write_stream};
+use lpt_collect::tasks::{TaskStream, collect};
+use lpt_learn::learner::Learner;
+use lpt_learn::strategy::Method;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 use std::path::{Path, PathBuf};

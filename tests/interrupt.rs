@@ -1,8 +1,8 @@
-//! Ctrl-C during `lpt run` (issue 9): the run ends at the next consistent point, as `stop`
+//! Ctrl-C during `lpt run`: the run ends at the next consistent point, as `stop`
 //! would, says where on stderr, exits with 130, and runs nothing after (no later save); a save
 //! written before is intact and loads.
 
-use lpt::workbench::Workbench;
+use lpt_workbench::Workbench;
 use std::io::{BufRead, BufReader, Read};
 use std::process::{Command, Stdio};
 

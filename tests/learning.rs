@@ -1,11 +1,11 @@
-//! The continual learner end to end on `scenarios/quick.toml` (issue 3).
+//! The continual learner end to end on `scenarios/quick.toml` (the continual-learning protocol).
 
-use lpt::learn::strategy::Method;
-use lpt::learn::task_files::{read_stream, write_stream};
-use lpt::learn::tasks::collect;
-use lpt::scenario::Scenario;
-use lpt::study::experiment::{results_json, run_method};
-use lpt::world::World;
+use lpt_collect::task_files::{read_stream, write_stream};
+use lpt_collect::tasks::collect;
+use lpt_learn::strategy::Method;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_study::experiment::{results_json, run_method};
 
 fn quick() -> World {
     World::new(Scenario::quick()).unwrap()
@@ -23,7 +23,7 @@ fn parallel_and_serial_collection_are_identical_and_files_round_trip() {
     let back = read_stream(&dir).unwrap();
     assert_eq!(back, par, "reading a collection back gives the same bits");
     // A tasks.json that disagrees with its CSV files, or holds a non-finite speed, is refused
-    // with the JSON path of the field (issue 9).
+    // with the JSON path of the field.
     let json = std::fs::read_to_string(dir.join("tasks.json")).unwrap();
     let t0 = &par.tasks[0];
     let n = t0.train.len() + t0.test.len();

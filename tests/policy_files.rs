@@ -1,16 +1,16 @@
-//! Policies out and in (issue 20): the exported ONNX run by tract gives the in-process policy's
+//! Policies out and in (ONNX, safetensors): the exported ONNX run by tract gives the in-process policy's
 //! steering; a policy driven as `onnx:FILE` reproduces the in-process episode; safetensors
 //! round-trips the weights bit for bit; `lpt export` (with `--task`) and `lpt track
 //! --controller onnx:FILE`; bad files refused with the reason.
 
-use lpt::control::onnx::OnnxController;
-use lpt::interchange::{self, Origin, onnx, safetensors};
-use lpt::learn::dataset::Policy;
-use lpt::learn::policy_controller::observed_states;
-use lpt::learn::strategy::Method;
-use lpt::scenario::{QUICK_TOML, Scenario};
-use lpt::study::experiment::{policy_controller, run_method};
-use lpt::world::World;
+use lpt_interchange::file_policy::OnnxController;
+use lpt_interchange::{Origin, onnx, safetensors};
+use lpt_learn::dataset::Policy;
+use lpt_learn::policy_controller::observed_states;
+use lpt_learn::strategy::Method;
+use lpt_scenario::world::World;
+use lpt_scenario::{QUICK_TOML, Scenario};
+use lpt_study::experiment::{policy_controller, run_method};
 use rand::{RngExt, SeedableRng};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -28,14 +28,14 @@ fn learned() -> &'static (World, Policy) {
     static L: OnceLock<(World, Policy)> = OnceLock::new();
     L.get_or_init(|| {
         let w = world();
-        let stream = lpt::learn::tasks::collect(&w, true);
+        let stream = lpt_collect::tasks::collect(&w, true);
         let (_, learner, _) = run_method(&w, &stream.tasks, Method::Agem, w.scenario.seed, &|_| {});
         (w, learner.policy)
     })
 }
 
 fn exported(w: &World, p: &Policy) -> OnnxController {
-    let meta = interchange::metadata(&w.scenario, &Origin { method: "agem".into(), tasks: 4 });
+    let meta = lpt_workbench::export::metadata(&w.scenario, &Origin { method: "agem".into(), tasks: 4 });
     let bytes = onnx::policy_model(p, &meta);
     OnnxController::from_bytes(
         &bytes,
@@ -65,7 +65,7 @@ fn onnx_gives_the_in_process_steering_on_random_states_and_an_s1_episode() {
     assert!(worst < 1e-6, "random states: worst difference {worst:e} rad");
     // Every state of an S1 episode the in-process policy drives.
     let mut ctrl =
-        policy_controller(w, &lpt::learn::learner::Learner::new(Method::Agem, &w.scenario.learner, 1));
+        policy_controller(w, &lpt_learn::learner::Learner::new(Method::Agem, &w.scenario.learner, 1));
     ctrl.policy = p.clone();
     let ep = w.drive(w.evaluation_spec(), &mut ctrl).unwrap();
     let states = observed_states(&w.road, w.scenario.tasks.lookahead, ep.trace());
@@ -85,7 +85,7 @@ fn safetensors_round_trips_bit_for_bit_and_drives_the_same_episode() {
     let (w, p) = learned();
     let bytes = safetensors::write(
         p,
-        &interchange::metadata(&w.scenario, &Origin { method: "agem".into(), tasks: 4 }),
+        &lpt_workbench::export::metadata(&w.scenario, &Origin { method: "agem".into(), tasks: 4 }),
     );
     let back = safetensors::read(&bytes, "p.safetensors").unwrap();
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -107,14 +107,14 @@ fn bad_onnx_files_are_refused_with_the_reason() {
     assert!(load("text", b"not onnx at all").contains("bad.onnx"));
     // A network of 4 inputs does not take the [1, 5] state.
     let four = Policy {
-        mlp: lpt::learn::mlp::Mlp::from_params(&[4, 3, 1], vec![0.1; 19]).unwrap(),
+        mlp: lpt_learn::mlp::Mlp::from_params(&[4, 3, 1], vec![0.1; 19]).unwrap(),
         scaling: p.scaling,
     };
     let e = load("four inputs", &onnx::policy_model(&four, &[]));
     assert!(e.contains("[1, 5]"), "{e}");
     // Two outputs.
     let two = Policy {
-        mlp: lpt::learn::mlp::Mlp::from_params(&[5, 3, 2], vec![0.1; 26]).unwrap(),
+        mlp: lpt_learn::mlp::Mlp::from_params(&[5, 3, 2], vec![0.1; 26]).unwrap(),
         scaling: p.scaling,
     };
     let e = load("two outputs", &onnx::policy_model(&two, &[]));

@@ -1,12 +1,12 @@
-//! Inputs that once panicked or hung (issue 9), kept as regression cases: every file in
+//! Inputs that once panicked or hung, kept as regression cases: every file in
 //! `tests/regressions/` must give a clean error that names the place. A scenario file's first
 //! line says which field the error must name: `# expect: FIELD`. A script (`script_*.lpt`,
 //! run on the tiny test scenario) says what its refusal must contain: `# expect: TEXT`. A save
 //! (`save_*.lptsave`, binary) is listed in [`SAVES`] with the place its refusal names or, for a
 //! save that is valid and once panicked a use of it, none: it loads and can be used.
 
-use lpt::scenario::Scenario;
-use lpt::workbench::{Script, ScriptFailure, Workbench};
+use lpt_scenario::Scenario;
+use lpt_workbench::{Script, ScriptFailure, Workbench};
 use std::path::PathBuf;
 
 mod common;
@@ -25,7 +25,7 @@ const SAVES: &[(&str, Option<&str>)] = &[
     ("save_results_empty.lptsave", Some("results")),
     ("save_results_short.lptsave", Some("results")),
     ("save_run_task_out_of_range.lptsave", Some("stream.runs[1].task")),
-    // Its memory entry's action of 1e308 is not the sample it names (issue 18: refused).
+    // Its memory entry's action of 1e308 is not the sample it names (refused: a checked invariant).
     ("save_tui_scatter_1e308.lptsave", Some("learners[1].memory.entries[0].action")),
 ];
 

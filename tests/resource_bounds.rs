@@ -1,4 +1,4 @@
-//! Bounded resources (issue 18): a compression bomb is refused at the decoding budget by a
+//! Bounded resources: a compression bomb is refused at the decoding budget by a
 //! process whose address space is limited to 1 GB (`ulimit -v`), under this version's header
 //! (which states the document's length) and under a version-4 header (which does not); a
 //! scenario asking for more than memory holds is refused by `lpt scenario check`, naming the
@@ -6,7 +6,7 @@
 
 use flate2::Compression;
 use flate2::write::ZlibEncoder;
-use lpt::workbench::save;
+use lpt_workbench::save;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::Command;
@@ -44,7 +44,7 @@ fn load_under_1gb(file: &std::path::Path) -> std::process::Output {
 
 #[test]
 fn a_compression_bomb_is_refused_within_1_gb() {
-    // 2 GiB of zeros in about 10 MB: what the inflater of issue 9 tried to allocate in full.
+    // 2 GiB of zeros in about 10 MB: what the inflater before the decoding budget tried to allocate in full.
     let payload = zeros_stream(2048);
     assert!(payload.len() < 12 << 20, "{} bytes", payload.len());
     let sum = save::fnv1a64(&payload);

@@ -1,4 +1,4 @@
-//! End to end (issue 19): `lpt experiment` and `lpt reproduce` on roads read from an OpenDRIVE
+//! End to end on other roads: `lpt experiment` and `lpt reproduce` on roads read from an OpenDRIVE
 //! file and from a centre-line CSV, with further tests on other roads and a preset car;
 //! `lpt scenario import` and `lpt scenario check` on real files; malformed road files refused
 //! with a located error and an exit code.

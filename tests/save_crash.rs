@@ -1,11 +1,11 @@
-//! Saves survive crashes (issue 9): `lpt run` on a script that saves three files over and over
+//! Saves survive crashes: `lpt run` on a script that saves three files over and over
 //! (saves of one to three tasks, before and after learning, with an episode, many in a row) is
 //! killed (SIGKILL) at a deterministic schedule of moments spread over the run. After each
 //! kill, every save file holds exactly a complete version that script wrote: the last one the
 //! run reported, or the one it was writing when killed; each loads; a temporary file a kill
 //! left behind never blocks a later save, which removes it. And loading never writes.
 
-use lpt::workbench::{Command, Workbench};
+use lpt_workbench::{Command, Workbench};
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};

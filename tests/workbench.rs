@@ -1,10 +1,10 @@
 //! The workbench: headless scripts end to end, saves (load and continue bit for bit, refusal of
 //! damaged files), slicing independence, the memory export.
 
-use lpt::scenario::{QUICK_TOML, Scenario};
-use lpt::study::experiment::run_method;
-use lpt::workbench::{Command, Count, Event, Workbench, WorkbenchError, save};
-use lpt::world::World;
+use lpt_scenario::world::World;
+use lpt_scenario::{QUICK_TOML, Scenario};
+use lpt_study::experiment::run_method;
+use lpt_workbench::{Command, Count, Event, Workbench, WorkbenchError, save};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -50,7 +50,7 @@ fn lpt_run(cwd: &Path, script: &str, extra: &[&str]) -> Output {
 }
 
 fn fnv(s: &str) -> u64 {
-    lpt::workbench::save::fnv1a64(s.as_bytes())
+    lpt_workbench::save::fnv1a64(s.as_bytes())
 }
 
 fn text(b: &[u8]) -> String {
@@ -114,11 +114,11 @@ fn quick_script_end_to_end_then_load_and_continue_is_bit_identical() {
     assert!(m.status.success(), "{}", text(&m.stderr));
     let entries = std::fs::read_to_string(&csv).unwrap();
     let mut lines = entries.lines();
-    assert_eq!(lines.next().unwrap(), lpt::workbench::export::MEMORY_HEADER);
+    assert_eq!(lines.next().unwrap(), lpt_workbench::export::MEMORY_HEADER);
     assert_eq!(lines.count(), 400, "agem keeps 100 samples per task");
     let log = std::fs::read_to_string(dir.join("mem.log.csv")).unwrap();
     let mut lines = log.lines();
-    assert_eq!(lines.next().unwrap(), lpt::workbench::export::LOG_HEADER);
+    assert_eq!(lines.next().unwrap(), lpt_workbench::export::LOG_HEADER);
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 400);
     assert!(rows.iter().all(|r| r.split(',').count() == 13 && r.contains(",inserted,")), "{}", rows[0]);
@@ -182,13 +182,13 @@ fn in_process_load_and_continue_matches_experiment_bit_for_bit() {
         let (expected, _, _) = run_method(&w, wb.tasks(), r.method, w.scenario.seed, &|_| {});
         assert_eq!(r, &expected, "{}", r.method.name());
     }
-    let stream = lpt::learn::tasks::collect(&w, true);
+    let stream = lpt_collect::tasks::collect(&w, true);
     assert_eq!(wb.tasks(), &stream.tasks[..]);
     assert_eq!(wb.runs(), &stream.runs[..]);
 }
 
 /// Trace rows without the wall-clock solve time (NaN for a policy, so never equal).
-fn key(trace: &[lpt::episode::TraceRow]) -> Vec<[u64; 6]> {
+fn key(trace: &[lpt_sim::episode::TraceRow]) -> Vec<[u64; 6]> {
     trace.iter().map(|r| [r.t, r.s, r.x, r.y, r.e_y, r.delta_cmd].map(f64::to_bits)).collect()
 }
 
@@ -414,7 +414,7 @@ fn parallel_workbench_collection_equals_serial() {
         while !framed.advance_for(std::time::Duration::from_millis(1)) {}
     }
     runs.push(framed);
-    let stream = lpt::learn::tasks::collect(&world(), true);
+    let stream = lpt_collect::tasks::collect(&world(), true);
     for (i, wb) in runs.iter().enumerate() {
         assert!(wb.snapshot_bytes() == serial.snapshot_bytes(), "case {i}: the state differs");
         assert_eq!(wb.events(), serial.events(), "case {i}");

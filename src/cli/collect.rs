@@ -1,7 +1,7 @@
 //! `lpt collect`: drive the task stream with MPC and write it to a folder.
 
-use crate::learn::task_files::write_stream;
-use crate::learn::tasks::collect;
+use lpt_collect::task_files::write_stream;
+use lpt_collect::tasks::collect;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

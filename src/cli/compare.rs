@@ -1,12 +1,12 @@
 //! `lpt compare A B`: two runs of `lpt reproduce` (or `--merge`d folders) paired by seed, for
-//! every method both ran and every metric of the summary ([`crate::study::run_comparison`]).
+//! every method both ran and every metric of the summary ([`lpt_study::run_comparison`]).
 //! Prints the Markdown table; `--out FILE` also writes the JSON document.
 
 use super::reproduce::load_run;
-use crate::study::run_comparison::compare_runs;
-use crate::study::summary::{SeedInput, summarise};
-use crate::workbench::save::write_atomic;
 use anyhow::Context;
+use lpt_base::files::write_atomic;
+use lpt_study::run_comparison::compare_runs;
+use lpt_study::summary::{SeedInput, summarise};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -21,7 +21,7 @@ pub struct CompareArgs {
 }
 
 /// The summary of the run in `dir`.
-fn summary_of(dir: &Path) -> anyhow::Result<crate::study::summary::Summary> {
+fn summary_of(dir: &Path) -> anyhow::Result<lpt_study::summary::Summary> {
     let (inputs, methods) = load_run(&[dir.to_path_buf()])?;
     let seeds: Vec<SeedInput> = inputs.into_iter().map(|(_, i)| i).collect();
     summarise(&seeds, &methods).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))

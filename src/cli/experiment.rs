@@ -3,18 +3,18 @@
 //! of the evaluation episode after one task). [`run_experiment`] is the body, shared with
 //! `lpt reproduce`.
 
-use crate::episode::EpisodeMetrics;
-use crate::learn::strategy::Method;
-use crate::learn::task_files::read_stream;
-use crate::learn::tasks::{TaskStream, collect};
-use crate::scenario::Scenario;
-use crate::study::baselines::{Baseline, baselines, files_json};
-use crate::study::experiment::{MethodResult, MethodTiming, results_json, run_method_observed};
-use crate::study::trace::{self, ControllerTrace};
-use crate::workbench::save::write_atomic;
-use crate::world::World;
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use lpt_base::files::write_atomic;
+use lpt_collect::task_files::read_stream;
+use lpt_collect::tasks::{TaskStream, collect};
+use lpt_learn::strategy::Method;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_sim::episode::EpisodeMetrics;
+use lpt_study::baselines::{Baseline, baselines, files_json};
+use lpt_study::experiment::{MethodResult, MethodTiming, results_json, run_method_observed};
+use lpt_study::trace::{self, ControllerTrace};
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -33,7 +33,7 @@ pub struct ExperimentArgs {
     pub tasks: Option<PathBuf>,
     /// Write `trace_task_K.csv`: the evaluation episode of PP, MPC and every policy after task K
     /// (1-based, clamped to the number of tasks).
-    #[arg(long, value_name = "K", default_value_t = crate::study::summary::LATE_TASK)]
+    #[arg(long, value_name = "K", default_value_t = lpt_study::summary::LATE_TASK)]
     pub trace_task: usize,
     /// A policy from a file driven as a further fixed baseline beside PP and MPC, on the same
     /// tests: `onnx:FILE` or `safetensors:FILE` (repeatable).
@@ -135,7 +135,7 @@ impl Progress for Bars {
 /// What to run and where to write it.
 pub struct Plan<'a> {
     pub methods: &'a [Method],
-    /// PP, MPC and any policy files ([`crate::study::baselines::baselines`]).
+    /// PP, MPC and any policy files ([`lpt_study::baselines::baselines`]).
     pub baselines: &'a [Baseline],
     /// A collection written by `lpt collect`, instead of collecting.
     pub tasks_dir: Option<&'a Path>,
@@ -277,7 +277,7 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
 }
 
 /// The warning of a memory whose `|a|` departs from its data's
-/// ([`crate::learn::memory::diagnostics`]), if it did after some task.
+/// ([`lpt_learn::memory::diagnostics`]), if it did after some task.
 pub fn memory_warning(r: &MethodResult) -> Option<String> {
     let (k, ks, n) = r.memory_departure()?;
     Some(format!(
@@ -285,7 +285,7 @@ pub fn memory_warning(r: &MethodResult) -> Option<String> {
          see methods.{}.memory in results.json",
         r.method.name(),
         k + 1,
-        crate::learn::memory::diagnostics::DEPARTS_KS,
+        lpt_learn::memory::diagnostics::DEPARTS_KS,
         r.memory.len(),
         r.method.name()
     ))
@@ -383,7 +383,7 @@ fn tests_summary(
 
 /// The table printed at the end.
 fn summary(
-    stream: &crate::learn::tasks::TaskStream,
+    stream: &lpt_collect::tasks::TaskStream,
     results: &[MethodResult],
     baselines: &[(String, EpisodeMetrics)],
 ) -> String {

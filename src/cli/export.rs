@@ -1,11 +1,11 @@
 //! `lpt export SAVE --method M [--task K] --format onnx|safetensors --out FILE`: a learned
-//! policy of a save as ONNX or safetensors ([`crate::interchange`]), written atomically.
+//! policy of a save as ONNX or safetensors ([`lpt_interchange`]), written atomically.
 
-use crate::interchange::{self, Format, Origin};
-use crate::learn::dataset::Policy;
-use crate::learn::learner::Learner;
-use crate::learn::strategy::Method;
-use crate::workbench::{Workbench, save};
+use lpt_interchange::{Format, Origin};
+use lpt_learn::dataset::Policy;
+use lpt_learn::learner::Learner;
+use lpt_learn::strategy::Method;
+use lpt_workbench::{Workbench, save};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -45,7 +45,7 @@ pub fn run(a: ExportArgs) -> anyhow::Result<()> {
     let (policy, tasks) =
         policy_of(&wb, method, a.task).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let origin = Origin { method: method.name().into(), tasks };
-    let written = interchange::write_file(&a.out, &policy, format, &wb.world().scenario, &origin)
+    let written = lpt_workbench::export::write_file(&a.out, &policy, format, &wb.world().scenario, &origin)
         .map_err(anyhow::Error::msg)?;
     outln!(
         "{} policy after task {tasks} -> {} ({:?}, {written} bytes, {:.1} ms)",

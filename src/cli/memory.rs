@@ -1,11 +1,11 @@
 //! `lpt memory`: export the episodic memory of a save as CSV (entries, and the decision log
-//! next to it as `OUT.log.csv`; columns in [`crate::workbench::export`]), and its
+//! next to it as `OUT.log.csv`; columns in [`lpt_workbench::export`]), and its
 //! diagnostics after every tested task as `OUT.diagnostics.json`
-//! ([`crate::learn::memory::diagnostics`]; an empty list when the save has none).
+//! ([`lpt_learn::memory::diagnostics`]; an empty list when the save has none).
 
-use crate::learn::strategy::Method;
-use crate::workbench::{Workbench, export, save};
 use anyhow::Context;
+use lpt_learn::strategy::Method;
+use lpt_workbench::{Workbench, export, save};
 use std::io::Write;
 use std::path::PathBuf;
 

@@ -4,8 +4,8 @@
 //! dispatch. Errors print `error: ...` on stderr and exit with code 1 (usage errors: 2; a run
 //! ended by Ctrl-C: 130).
 //!
-//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (issue 9's CI
-//! gate); each exception is an `#[expect(..., reason = "...")]` at its site.
+//! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (a CI gate
+//! checks it); each exception is an `#[expect(..., reason = "...")]` at its site.
 #![cfg_attr(
     not(test),
     deny(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)
@@ -44,8 +44,8 @@ mod sim;
 pub mod track;
 mod tui;
 
-use crate::scenario::Scenario;
 use clap::{Parser, Subcommand};
+use lpt_scenario::Scenario;
 use std::path::Path;
 
 #[derive(Parser, Debug)]
@@ -163,7 +163,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// Load a scenario: a file path, or the built-in names `paper` (the default), `paper-strict`,
 /// `paper-highest-eval` and `paper-strict-highest-eval` (`paper` and `paper-strict` with the
-/// evaluated memory's rules before issue 16) and `quick` ([`crate::scenario::built_in`]).
+/// evaluated memory's earlier rules) and `quick` ([`lpt_scenario::built_in`]).
 ///
 /// `name` is a path when it names a file, contains a `/` or ends in `.toml`; otherwise it is
 /// a built-in name, so a folder called `paper` never shadows the built-in scenario.
@@ -177,17 +177,17 @@ pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
     {
         return Ok(Scenario::load(path)?);
     }
-    match crate::scenario::built_in(name) {
+    match lpt_scenario::built_in(name) {
         Some((toml, origin)) => Ok(Scenario::from_toml_str(&toml, origin)?),
         None => anyhow::bail!(
             "{name}: no such scenario file (built-in names: {})",
-            crate::scenario::BUILT_IN_NAMES.join(", ")
+            lpt_scenario::BUILT_IN_NAMES.join(", ")
         ),
     }
 }
 
 /// Load a scenario and build its world.
-pub fn load_world(name: Option<&str>) -> anyhow::Result<crate::world::World> {
+pub fn load_world(name: Option<&str>) -> anyhow::Result<lpt_scenario::world::World> {
     ScenarioChoice { scenario: name.map(str::to_string), seed: None }.world()
 }
 
@@ -213,8 +213,8 @@ impl ScenarioChoice {
     }
 
     /// The chosen scenario with its road built.
-    pub fn world(&self) -> anyhow::Result<crate::world::World> {
+    pub fn world(&self) -> anyhow::Result<lpt_scenario::world::World> {
         let name = self.scenario.as_deref().unwrap_or("paper");
-        crate::world::World::new(self.load()?).map_err(|e| anyhow::anyhow!("{name}: {e}"))
+        lpt_scenario::world::World::new(self.load()?).map_err(|e| anyhow::anyhow!("{name}: {e}"))
     }
 }

@@ -13,7 +13,7 @@ pub struct PlotArgs {
 
 pub fn run(a: PlotArgs) -> anyhow::Result<()> {
     let out = a.out.unwrap_or_else(|| a.dir.clone());
-    crate::report::plot_results(&a.dir.join("results.json"), &out)?;
+    lpt_study::report::plot_results(&a.dir.join("results.json"), &out)?;
     outln!("plot: {} and {}", out.join("B_k.svg").display(), out.join("closed_loop.svg").display())?;
     Ok(())
 }

@@ -3,15 +3,15 @@
 //! `summary.md`) and drawn (Fig. 3-5). `--merge` summarises seed folders produced anywhere.
 
 use super::experiment::{Plan, Progress, draw_target, methods_of, run_experiment};
-use crate::learn::strategy::Method;
-use crate::scenario::Scenario;
-use crate::study::baselines::{Baseline, baselines};
-use crate::study::summary::{LATE_TASK, SeedInput, SeedResults, parse_timing, summarise};
-use crate::study::trace;
-use crate::workbench::save::write_atomic;
-use crate::world::World;
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use lpt_base::files::write_atomic;
+use lpt_learn::strategy::Method;
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_study::baselines::{Baseline, baselines};
+use lpt_study::summary::{LATE_TASK, SeedInput, SeedResults, parse_timing, summarise};
+use lpt_study::trace;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -357,8 +357,8 @@ fn finish(
     let mut sorted: Vec<&(PathBuf, SeedInput)> = inputs.iter().collect();
     sorted.sort_by_key(|(_, i)| i.results.seed);
     let seeds: Vec<SeedInput> = sorted.iter().map(|(_, i)| i.clone()).collect();
-    crate::report::seeds::fig3(&seeds, methods, &out.join("fig3_average_mse.svg"))?;
-    crate::report::seeds::fig4(&seeds, methods, &out.join("fig4_max_deviation.svg"))?;
+    lpt_study::report::seeds::fig3(&seeds, methods, &out.join("fig3_average_mse.svg"))?;
+    lpt_study::report::seeds::fig4(&seeds, methods, &out.join("fig4_max_deviation.svg"))?;
     let Some(fig5_seed) = a.fig5_seed.or(summary.seeds.first().copied()) else {
         bail!("no seed to draw Fig. 5 for");
     };
@@ -371,7 +371,7 @@ fn finish(
         Ok(mut traces) => {
             traces
                 .retain(|t| summary.baselines.contains_key(&t.controller) || methods.contains(&t.controller));
-            crate::report::seeds::fig5(&traces, methods, fig5_seed, k, &out.join("fig5_tracking.svg"))?
+            lpt_study::report::seeds::fig5(&traces, methods, fig5_seed, k, &out.join("fig5_tracking.svg"))?
         }
         Err(why) => eprintln!("fig5: not drawn: {why}"),
     }
@@ -405,7 +405,7 @@ fn fig5_traces(
     let seed = input.results.seed;
     eprintln!("fig5: {why}; recomputing the traces of seed {seed} after task {k}");
     let world = World::new(Scenario { seed, ..base.clone() }).map_err(anyhow::Error::msg)?;
-    let stream = crate::learn::tasks::collect(&world, true);
+    let stream = lpt_collect::tasks::collect(&world, true);
     let methods: Vec<Method> =
         methods.iter().map(|m| Method::parse(m)).collect::<Result<_, _>>().map_err(anyhow::Error::msg)?;
     let traces =

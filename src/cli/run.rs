@@ -1,14 +1,14 @@
-//! `lpt run`: execute a workbench script headless (see [`crate::workbench::command`] for the
-//! grammar and [`crate::workbench::assert`] for `assert`). One line per event on stdout (JSON
+//! `lpt run`: execute a workbench script headless (see [`lpt_workbench::command`] for the
+//! grammar and [`lpt_workbench::assert`] for `assert`). One line per event on stdout (JSON
 //! lines with `--json`); the first error stops the run with `SCRIPT:LINE: message` (exit 1;
 //! `SCRIPT:LINE:COLUMN: message` for a line that does not parse, before anything runs).
 //!
 //! Ctrl-C (SIGINT) ends the run at the next consistent point, as `stop` would (see
-//! [`crate::workbench::script`]): the `stopped ...` event says what was kept, stderr says
+//! [`lpt_workbench::script`]): the `stopped ...` event says what was kept, stderr says
 //! `interrupted (Ctrl-C): SCRIPT:LINE: ...`, no later command runs (so no later `save`), and
 //! the exit code is [`INTERRUPTED_EXIT`]. A second Ctrl-C exits at once with the same code.
 
-use crate::workbench::{Script, ScriptFailure, Workbench};
+use lpt_workbench::{Script, ScriptFailure, Workbench};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -65,7 +65,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     if a.json
         && let Err(f @ (ScriptFailure::Command { .. } | ScriptFailure::Interrupted { .. })) = &result
     {
-        let event = crate::workbench::Event::Failed { message: f.to_string() };
+        let event = lpt_workbench::Event::Failed { message: f.to_string() };
         let mut out = stdout.lock();
         let _ = writeln!(out, "{}", serde_json::to_string(&event)?);
         let _ = out.flush();

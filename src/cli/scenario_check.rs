@@ -1,6 +1,6 @@
 //! `lpt scenario check F`: validate a scenario and summarise it.
 
-use crate::vehicle::bicycle::LinearBicycle;
+use lpt_sim::vehicle::bicycle::LinearBicycle;
 
 pub fn run(file: &str) -> anyhow::Result<()> {
     let world = super::load_world(Some(file))?;
@@ -18,7 +18,7 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         let base = std::path::Path::new(file).parent().unwrap_or(std::path::Path::new(""));
         outln!(
             "  read from {}",
-            crate::road::source::read(source, base).map_err(anyhow::Error::msg)?.account
+            lpt_sim::road::source::read(source, base).map_err(anyhow::Error::msg)?.account
         )?;
     }
     outln!("  min radius {:.1} m over the whole road", road.min_radius(0.0, road.length()))?;

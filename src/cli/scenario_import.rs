@@ -1,10 +1,11 @@
 //! `lpt scenario import FILE --out scenario.toml`: a complete scenario from a road file (the
 //! paper's settings with this road), its sections proposed from curvature
-//! ([`crate::road::propose`]), checked before it is written.
+//! ([`lpt_sim::road::propose`]), checked before it is written.
 
-use crate::road::Road;
-use crate::scenario::{LaneSpec, PAPER_TOML, RoadSource, Scenario};
 use anyhow::Context;
+use lpt_scenario::{PAPER_TOML, Scenario};
+use lpt_sim::road::Road;
+use lpt_sim::road::{LaneSpec, RoadSource};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -48,7 +49,7 @@ pub fn run(a: ImportArgs) -> anyhow::Result<()> {
         anyhow::ensure!(a.road.is_none() && lane.is_none(), "--road and --lane apply to OpenDRIVE files");
         RoadSource { csv: Some(name), closed: a.closed, ..Default::default() }
     };
-    let read = crate::road::source::read(&source, &out_dir).map_err(anyhow::Error::msg)?;
+    let read = lpt_sim::road::source::read(&source, &out_dir).map_err(anyhow::Error::msg)?;
     let road = Road::from_waypoints(&read.points, 0.1).map_err(anyhow::Error::msg)?;
     // A closed track's first lap ends where its first point comes round again.
     let lap = match (read.lap_end, read.points.first()) {
@@ -56,13 +57,13 @@ pub fn run(a: ImportArgs) -> anyhow::Result<()> {
         _ => road.length(),
     };
     let lap = if lap > 1.0 { lap } else { road.length() };
-    let sections = crate::road::propose::propose(&road, lap);
+    let sections = lpt_sim::road::propose::propose(&road, lap);
     let stem = a.file.file_stem().map_or("imported".into(), |s| s.to_string_lossy().to_string());
     let text = scenario_text(&stem, &a.file, &source, &sections, &road)?;
     let out_name = a.out.display().to_string();
     let scenario = Scenario::from_toml_str(&text, &out_name)
         .with_context(|| "the imported scenario does not validate (nothing was written)")?;
-    crate::workbench::save::write_atomic(&a.out, text.as_bytes()).map_err(anyhow::Error::msg)?;
+    lpt_base::files::write_atomic(&a.out, text.as_bytes()).map_err(anyhow::Error::msg)?;
     outln!("wrote {out_name}: scenario `{}` on {}", scenario.name, read.account)?;
     for s in &sections {
         outln!(
@@ -83,7 +84,7 @@ fn scenario_text(
     name: &str,
     file: &Path,
     source: &RoadSource,
-    sections: &[crate::scenario::SectionConfig],
+    sections: &[lpt_sim::road::SectionConfig],
     road: &Road,
 ) -> anyhow::Result<String> {
     let (Some(start), Some(end)) = (PAPER_TOML.find("[road]"), PAPER_TOML.find("[vehicle]")) else {

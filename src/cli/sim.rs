@@ -1,7 +1,7 @@
 //! `lpt sim`: the plant open loop, for validating it against any other simulator.
 
-use crate::vehicle::open_loop::{OpenLoopRow, SteerProfile, simulate_open_loop};
 use anyhow::Context;
+use lpt_sim::vehicle::open_loop::{OpenLoopRow, SteerProfile, simulate_open_loop};
 use std::io::Write;
 
 #[derive(clap::Args, Debug)]
@@ -30,7 +30,7 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
         a.duration.is_finite() && a.duration > 0.0 && a.duration <= 3600.0,
         "--duration must be in (0, 3600] s"
     );
-    let rows = simulate_open_loop(&scenario, a.speed, &profile, a.duration);
+    let rows = simulate_open_loop(&scenario.sim(), a.speed, &profile, a.duration);
     let file =
         std::fs::File::create(&a.csv).with_context(|| format!("{}: cannot create", a.csv.display()))?;
     let mut w = std::io::BufWriter::new(file);

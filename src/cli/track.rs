@@ -1,7 +1,7 @@
 //! `lpt track`: one closed-loop episode with a baseline controller.
 
-use crate::episode::{Episode, EpisodeSpec, write_trace_csv};
 use anyhow::Context;
+use lpt_sim::episode::{Episode, EpisodeSpec, write_trace_csv};
 use std::io::Write;
 
 #[derive(clap::Args, Debug)]
@@ -69,7 +69,7 @@ pub fn run(a: TrackArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The `--json` document of a driven episode: its [`EpisodeMetrics`](crate::episode::EpisodeMetrics),
+/// The `--json` document of a driven episode: its [`EpisodeMetrics`](lpt_sim::episode::EpisodeMetrics),
 /// the run's section, speed, controller and profile, and, when the controller solved QPs, their
 /// times (`solve_us`) and counts by how each was solved (`solves`: `closed_form`, `clarabel`,
 /// `fallback`, the last equal to the metrics' `fallbacks`).

@@ -2,7 +2,7 @@
 
 use crate::tui::app::WorkbenchApp;
 use crate::tui::terminal::{TerminalGuard, install_panic_hook, run_app};
-use crate::workbench::{Command, Workbench};
+use lpt_workbench::{Command, Workbench};
 
 #[derive(clap::Args, Debug, Default)]
 pub struct TuiArgs {

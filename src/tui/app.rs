@@ -10,7 +10,7 @@ use super::terminal::AppLike;
 use super::view_model::{
     EpisodeStates, FurtherTest, Job, MethodSeries, Overlay, Pose, TaskRow, TaskStatus, ViewModel,
 };
-use crate::workbench::{Command, Count, Event, RunStatus, Workbench};
+use lpt_workbench::{Command, Count, Event, RunStatus, Workbench};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
@@ -448,9 +448,9 @@ impl AppLike for WorkbenchApp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::Scenario;
     use crate::tui::keymap::action_for;
     use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+    use lpt_scenario::Scenario;
 
     fn fresh() -> Workbench {
         Workbench::from_scenario(Scenario::quick()).unwrap()
@@ -515,10 +515,10 @@ mod tests {
 #[cfg(test)]
 mod command_line_tests {
     use super::*;
-    use crate::scenario::Scenario;
     use crate::tui::UiState;
     use crate::tui::terminal::{LoopConfig, ScriptedEvents, run_app_with};
     use crossterm::event::KeyCode;
+    use lpt_scenario::Scenario;
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
 
@@ -547,10 +547,10 @@ mod command_line_tests {
 #[cfg(test)]
 mod queue_tests {
     use super::*;
-    use crate::scenario::Scenario;
     use crate::tui::UiState;
     use crate::tui::terminal::{LoopConfig, ScriptedEvents, run_app_with};
     use crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers};
+    use lpt_scenario::Scenario;
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
 

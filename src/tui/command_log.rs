@@ -1,5 +1,5 @@
 //! The commands the TUI gave the workbench, kept as a script that reproduces its state:
-//! running [`CommandLog::script`] headless (`lpt run`, or [`crate::workbench::Script`]) on the
+//! running [`CommandLog::script`] headless (`lpt run`, or [`lpt_workbench::Script`]) on the
 //! same scenario gives the same [`Workbench::snapshot_bytes`].
 //!
 //! Only accepted commands are kept (a refused one changed nothing). Work that a `stop` cut
@@ -9,7 +9,7 @@
 //! before it did anything. A script has no other way to say where work stopped, and these
 //! commands reach the same state (collection commits runs in plan order whatever the timing).
 
-use crate::workbench::{Command, Count, Workbench};
+use lpt_workbench::{Command, Count, Workbench};
 
 /// The accepted commands, in order (see the module docs).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -104,7 +104,7 @@ impl CommandLog {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::Scenario;
+    use lpt_scenario::Scenario;
 
     fn apply(log: &mut CommandLog, wb: &mut Workbench, line: &str) {
         let cmd = Command::parse(line).unwrap().unwrap();

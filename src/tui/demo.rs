@@ -3,11 +3,11 @@
 //! so renders are reproducible).
 
 use super::view_model::{Job, MethodSeries, Overlay, TaskRow, TaskStatus, ViewModel};
-use crate::episode::{EpisodeSpec, TraceRow};
-use crate::learn::memory::{EpisodicMemory, Eval, MemoryConfig, Selection, State};
-use crate::road::Road;
-use crate::scenario::Scenario;
-use crate::world::World;
+use lpt_learn::memory::{EpisodicMemory, Eval, MemoryConfig, Selection, State};
+use lpt_scenario::Scenario;
+use lpt_scenario::world::World;
+use lpt_sim::episode::{EpisodeSpec, TraceRow};
+use lpt_sim::road::Road;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

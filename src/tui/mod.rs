@@ -23,6 +23,7 @@ pub mod report;
 pub mod results;
 pub mod state;
 pub mod terminal;
+mod theme;
 pub mod view_model;
 
 #[cfg(test)]

@@ -3,12 +3,12 @@
 //! costs the same for a short or a long trace.
 
 use super::numbers;
-use super::render::{Theme, series_glyph};
 use super::state::{SCATTER_AXES, UiState};
+use super::theme::{Theme, series_glyph};
 use super::view_model::{EpisodeStates, TaskStatus, ViewModel, follow_first};
-use crate::episode::TraceRow;
-use crate::learn::memory::diagnostics::{HISTOGRAM_EDGES, MemoryDiagnostics};
-use crate::learn::memory::{Entry, EpisodicMemory};
+use lpt_learn::memory::diagnostics::{HISTOGRAM_EDGES, MemoryDiagnostics};
+use lpt_learn::memory::{Entry, EpisodicMemory};
+use lpt_sim::episode::TraceRow;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
@@ -97,7 +97,7 @@ pub(crate) fn road(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, 
     let mut title = vec![Span::raw(" Road ")];
     if let Some(road) = vm.road {
         for (i, s) in road.sections().iter().enumerate() {
-            title.push(Span::styled(format!("{} ", s.name), theme.fg(super::render::PALETTE[i % 8])));
+            title.push(Span::styled(format!("{} ", s.name), theme.fg(super::theme::PALETTE[i % 8])));
         }
     }
     if ui.zoom {
@@ -209,7 +209,7 @@ pub(crate) fn road(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, 
                 }
             }
             for (i, (name, _, at)) in sections.iter().enumerate() {
-                ctx.print(at.0, at.1, Span::styled(name.clone(), theme.em(super::render::PALETTE[i % 8])));
+                ctx.print(at.0, at.1, Span::styled(name.clone(), theme.em(super::theme::PALETTE[i % 8])));
             }
             if let Some(p) = pose {
                 // Below the vehicle, clear of its triangle.
@@ -468,7 +468,7 @@ fn memory_table(
             cells.extend(e.state[skip..].iter().map(|v| numbers::fit(*v, 6, 2)));
             cells.push(numbers::fit(e.action, 7, 4));
             cells.push(numbers::fit_sci(e.eval, 8, 2));
-            Row::new(cells).style(theme.fg(super::render::PALETTE[e.task % 8]))
+            Row::new(cells).style(theme.fg(super::theme::PALETTE[e.task % 8]))
         })
         .collect();
     let widths: Vec<Constraint> = [4, 6, 6, 6, 6, 6, 7, 8]
@@ -766,7 +766,7 @@ pub(crate) fn tasks(
         let sel = if m.name == vm.method { Modifier::BOLD | Modifier::UNDERLINED } else { Modifier::empty() };
         spans.push(Span::styled(
             format!("{g}{} ", m.name),
-            theme.fg(super::render::PALETTE[i % 8]).add_modifier(sel),
+            theme.fg(super::theme::PALETTE[i % 8]).add_modifier(sel),
         ));
     }
     if vm.methods.is_empty() {
@@ -929,7 +929,7 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
                 _ => r.label.clone(),
             };
             // Shortened after a whole word to the room the label column gets.
-            let label = super::render::wrap_words(&label, label_w, 1).pop().unwrap_or_default();
+            let label = super::theme::wrap_words(&label, label_w, 1).pop().unwrap_or_default();
             let color = match r.status {
                 TaskStatus::Learned => Color::Green,
                 TaskStatus::Kept => Color::Cyan,

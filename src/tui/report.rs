@@ -3,7 +3,7 @@
 //! `mpc on S1 at 10 m/s: completed, max |e_y| 0.037 m ...`, `saved saves/tui.lptsave (9.2
 //! MB)`), never a bare `ok`. Tasks are counted from 1, as the paper and every screen do.
 
-use crate::workbench::Event;
+use lpt_workbench::Event;
 use std::time::Duration;
 
 /// The episode a drive ran on: controller, section, speed (m/s).
@@ -127,8 +127,8 @@ pub fn summarise(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::episode::EpisodeMetrics;
-    use crate::workbench::MethodEvaluation;
+    use lpt_sim::episode::EpisodeMetrics;
+    use lpt_workbench::MethodEvaluation;
 
     fn metrics(failure: Option<&str>) -> EpisodeMetrics {
         EpisodeMetrics {

@@ -4,7 +4,7 @@
 //! methods), and the closed-loop test of the evaluation episode. `v` toggles it; it opens by
 //! itself when an `evaluate` finishes.
 
-use super::render::Theme;
+use super::theme::Theme;
 use ratatui::Frame;
 use ratatui::layout::Rect;
 use ratatui::style::Color;
@@ -92,7 +92,7 @@ pub(crate) fn results_lines(rows: &[ResultRow], width: usize, theme: Theme) -> V
             Some((true, _, max, mean)) => format!("ok {max:.3}/{mean:.3}"),
             // Shortened after a whole word, never inside a number.
             Some((false, why, _, _)) => {
-                super::render::wrap_words(&format!("FAILED: {}", why.as_deref().unwrap_or("?")), test_w, 1)
+                super::theme::wrap_words(&format!("FAILED: {}", why.as_deref().unwrap_or("?")), test_w, 1)
                     .pop()
                     .unwrap_or_default()
             }
@@ -120,7 +120,7 @@ pub(crate) fn results_lines(rows: &[ResultRow], width: usize, theme: Theme) -> V
             LEVELS[0],
             LEVELS[LEVELS.len() - 1]
         );
-        lines.extend(super::render::wrap_words(&legend, width.max(1), 2).into_iter().map(Line::from));
+        lines.extend(super::theme::wrap_words(&legend, width.max(1), 2).into_iter().map(Line::from));
     }
     lines
 }

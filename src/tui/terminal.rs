@@ -17,7 +17,7 @@ use super::line_editor::{Edit, remember};
 use super::render::{Rendered, render};
 use super::state::UiState;
 use super::view_model::ViewModel;
-use crate::workbench::Command;
+use lpt_workbench::Command;
 use ratatui::Terminal;
 use ratatui::backend::{Backend, CrosstermBackend};
 use ratatui::crossterm::event::{self, Event, KeyCode, KeyEvent, KeyModifiers};

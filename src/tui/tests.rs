@@ -233,7 +233,7 @@ fn zoom_and_scroll_change_the_view() {
 fn extreme_memory_values_render() {
     // A loaded save may hold any finite value: memory states and EVAL scores at +-1e308 (the
     // canvas's span times its cell count once overflowed a cell position) and B_k at 1e308.
-    use crate::learn::memory::{EpisodicMemory, Eval, MemoryConfig, Selection};
+    use lpt_learn::memory::{EpisodicMemory, Eval, MemoryConfig, Selection};
     let mut mem = EpisodicMemory::new(MemoryConfig {
         capacity: 10,
         selection: Selection::Random { per_task: 10 },
@@ -281,7 +281,7 @@ fn degenerate_data_renders() {
     let mut row = d.mpc[0];
     row.e_y = f64::NAN;
     let rows = [row];
-    let mem = crate::learn::memory::EpisodicMemory::new(*d.memory.config()).unwrap();
+    let mem = lpt_learn::memory::EpisodicMemory::new(*d.memory.config()).unwrap();
     let vm = ViewModel {
         road: Some(&d.road),
         trace: &rows,
@@ -309,10 +309,10 @@ fn degenerate_data_renders() {
 
 #[test]
 fn real_quick_scenario_after_learning_renders() {
-    use crate::learn::strategy::Method;
-    use crate::study::experiment::run_method;
-    let world = crate::world::World::new(crate::scenario::Scenario::quick()).unwrap();
-    let stream = crate::learn::tasks::collect_first(&world, 3);
+    use lpt_learn::strategy::Method;
+    use lpt_study::experiment::run_method;
+    let world = lpt_scenario::world::World::new(lpt_scenario::Scenario::quick()).unwrap();
+    let stream = lpt_collect::tasks::collect_first(&world, 3);
     let (result, learner, _) = run_method(&world, &stream.tasks, Method::AgemMe, 1, &|_| {});
     let eval = world.evaluation_spec();
     let mut mpc = world.baseline("mpc").unwrap();
@@ -345,8 +345,8 @@ fn real_quick_scenario_after_learning_renders() {
 fn memory_scatter_overlays_the_episode_states() {
     use super::app::WorkbenchApp;
     use super::terminal::AppLike;
-    use crate::workbench::{Command, Workbench};
-    let mut wb = Workbench::from_scenario(crate::scenario::Scenario::quick()).unwrap();
+    use lpt_workbench::{Command, Workbench};
+    let mut wb = Workbench::from_scenario(lpt_scenario::Scenario::quick()).unwrap();
     let eval = wb.scenario().evaluation.clone();
     let episode = format!("episode {} {} agem-me", eval.section, eval.speed);
     for line in ["collect 2", "learn 2", "method agem-me", &episode, "run"] {
@@ -398,8 +398,8 @@ fn memory_scatter_overlays_the_episode_states() {
 fn learn_before_collect_names_the_key_and_messages_are_not_doubled() {
     use super::app::WorkbenchApp;
     use super::keymap::Action;
-    use crate::workbench::{Command, Count, Workbench};
-    let mut app = WorkbenchApp::new(Workbench::from_scenario(crate::scenario::Scenario::quick()).unwrap());
+    use lpt_workbench::{Command, Count, Workbench};
+    let mut app = WorkbenchApp::new(Workbench::from_scenario(lpt_scenario::Scenario::quick()).unwrap());
     for cmd in app.commands_for(Action::LearnAll) {
         app.apply(cmd);
     }
@@ -507,8 +507,8 @@ fn typed_command(rng: &mut impl rand::RngExt, dir: &str, busy: bool) -> String {
     }
     let line: String = text.into_iter().collect();
     // Saves and loads stay in the test's folder.
-    match crate::workbench::Command::parse(&line) {
-        Ok(Some(crate::workbench::Command::Save(p) | crate::workbench::Command::Load(p)))
+    match lpt_workbench::Command::parse(&line) {
+        Ok(Some(lpt_workbench::Command::Save(p) | lpt_workbench::Command::Load(p)))
             if !p.starts_with(&format!("{dir}/")) =>
         {
             "bogus".into()
@@ -527,8 +527,8 @@ fn random_key_sessions_never_panic_and_replay_as_a_script() {
     use super::app::WorkbenchApp;
     use super::keymap::Action;
     use super::terminal::{AppLike, LoopConfig, ScriptedEvents, run_app_with};
-    use crate::workbench::{Script, Workbench};
     use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
+    use lpt_workbench::{Script, Workbench};
     use rand::{RngExt, SeedableRng};
     use std::time::Duration;
 
@@ -568,7 +568,7 @@ fn random_key_sessions_never_panic_and_replay_as_a_script() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let dir_name = dir.display().to_string();
-    let quick = || Workbench::from_scenario(crate::scenario::Scenario::quick()).unwrap();
+    let quick = || Workbench::from_scenario(lpt_scenario::Scenario::quick()).unwrap();
     let mut app = WorkbenchApp::new(quick()).with_save_name(&format!("{dir_name}/tui.json"));
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     let mut terminal = Terminal::new(TestBackend::new(100, 30)).unwrap();
@@ -651,12 +651,12 @@ fn random_key_sessions_never_panic_and_replay_as_a_script() {
     assert!(replay.snapshot_bytes() == app.wb.snapshot_bytes(), "the replay differs:\n{log}");
     let _ = std::fs::remove_dir_all(&dir);
     let stopped =
-        app.wb.events().iter().filter(|e| matches!(e, crate::workbench::Event::Stopped { .. })).count();
+        app.wb.events().iter().filter(|e| matches!(e, lpt_workbench::Event::Stopped { .. })).count();
     eprintln!("{keys} keys, {frames} polls, {n} commands, {stopped} stopped jobs");
 }
 
 /// The Tasks pane lists the selected method's further tests after its last task: the error of
-/// a completed drive, the kind of failure of another (issue 19).
+/// a completed drive, the kind of failure of another.
 #[test]
 fn tasks_pane_shows_the_further_tests() {
     let d = demo();

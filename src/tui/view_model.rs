@@ -2,12 +2,12 @@
 //! and owned where it is a small summary. The application glue fills a [`ViewModel`] from the
 //! workbench for every frame; the render functions never see the workbench itself.
 
-use crate::episode::TraceRow;
-use crate::learn::memory::EpisodicMemory;
-use crate::learn::memory::diagnostics::MemoryDiagnostics;
-use crate::learn::tasks::{RunRecord, Task, TaskStream};
-use crate::road::Road;
-use crate::study::experiment::MethodResult;
+use lpt_collect::tasks::{RunRecord, Task, TaskStream};
+use lpt_learn::memory::EpisodicMemory;
+use lpt_learn::memory::diagnostics::MemoryDiagnostics;
+use lpt_sim::episode::TraceRow;
+use lpt_sim::road::Road;
+use lpt_study::experiment::MethodResult;
 
 /// Pose of the vehicle (and its arc length along the road).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -166,7 +166,7 @@ pub struct EpisodeStates {
     /// Per control step: `[x_ref, y_ref, vx, vy, r]` (physical units, as the memory holds
     /// them) and the steering command (rad).
     pub points: Vec<([f64; 5], f64)>,
-    /// Coverage p95 ([`crate::study::coverage`]) when a learned policy drives the episode.
+    /// Coverage p95 ([`lpt_study::coverage`]) when a learned policy drives the episode.
     pub coverage: Option<f64>,
     /// A learned policy drives the episode (else a baseline).
     pub policy: bool,

@@ -1,4 +1,4 @@
-//! The input mutator shared by the generated-input tests (issue 9): one or two mutations of a
+//! The input mutator shared by the generated-input tests: one or two mutations of a
 //! shipped text file (a scenario, a script, a task folder's files) of the kinds a hand edit or a
 //! damaged disk produces: a number replaced by an extreme (1e308, -0, NaN, inf, ...), a line
 //! deleted, duplicated or swapped with another, the text truncated, a byte flipped, a word

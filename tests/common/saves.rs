@@ -1,11 +1,11 @@
-//! Helpers of the save tests (issue 9): the tiny scenario `tests/scripts/saves.toml`, a
+//! Helpers of the save tests: the tiny scenario `tests/scripts/saves.toml`, a
 //! workbench on it driven by script lines, and the place a refused save names.
 
-use lpt::scenario::Scenario;
 use lpt::tui::app::WorkbenchApp;
 use lpt::tui::terminal::AppLike;
 use lpt::tui::{UiState, render};
-use lpt::workbench::{Command, Workbench};
+use lpt_scenario::Scenario;
+use lpt_workbench::{Command, Workbench};
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 

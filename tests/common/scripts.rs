@@ -2,9 +2,9 @@
 //! small network, coarse control) on which a whole shipped script runs in tens of
 //! milliseconds, and a runner that keeps every save and load inside a test's folder.
 
-use lpt::scenario::{QUICK_TOML, Scenario};
-use lpt::workbench::{Command, Script, ScriptFailure, Workbench};
-use lpt::world::World;
+use lpt_scenario::world::World;
+use lpt_scenario::{QUICK_TOML, Scenario};
+use lpt_workbench::{Command, Script, ScriptFailure, Workbench};
 use std::path::Path;
 use std::sync::OnceLock;
 

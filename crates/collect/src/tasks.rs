@@ -1,0 +1,380 @@
+//! The task stream (paper III-IV.A): MPC drives every planned run; failed runs are dropped
+//! with their reason; each kept run, relabelled (eq. 5) and split into train and test by
+//! contiguous blocks, is one task.
+//!
+//! The plan is every (section, speed, profile, repetition) of the scenario's `tasks.entries`,
+//! shuffled with the seed when `tasks.shuffle` is set; a run's id is its position in the
+//! stream. Each run starts with a seeded lateral offset in [-initial_offset, initial_offset]
+//! and, with `tasks.excitation`, a seeded heading offset, and may be disturbed by seeded kicks
+//! and steering noise while it drives ([`lpt_sim::excitation`]); all of it is recorded per run.
+//! Runs are independent and deterministic, so collecting them in parallel (rayon, results
+//! merged in id order) gives exactly the serial result.
+
+use super::dataset::{Dataset, Sample, split_blocks};
+use super::relabel::{LoggedStep, relabel_segments};
+use crate::config::TaskStreamConfig;
+use lpt_base::check::{Checked, ensure};
+use lpt_sim::episode::EpisodeSpec;
+use lpt_sim::excitation::{Disturbance, Kick};
+use lpt_sim::world::World;
+use rand::RngExt;
+use rand::seq::SliceRandom;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// One planned run of the stream.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    /// Position in the stream.
+    pub id: usize,
+    pub section: String,
+    pub speed: f64,
+    pub profile: String,
+    pub repetition: usize,
+    /// Initial lateral offset, m.
+    pub initial_offset: f64,
+    /// Initial heading offset, rad.
+    #[serde(default)]
+    pub initial_heading: f64,
+    /// Kicks and steering noise while driving (`None`: undisturbed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<Disturbance>,
+}
+
+/// A run after driving it: kept (a task) or dropped with the failure reason.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub spec: RunSpec,
+    pub kept: bool,
+    /// Failure reason of a dropped run.
+    pub reason: Option<String>,
+    /// Index of the task among kept runs.
+    pub task: Option<usize>,
+    /// What the disturbance did during the run.
+    #[serde(default)]
+    pub excitation: ExcitationLog,
+}
+
+/// The disturbance as it happened in one run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ExcitationLog {
+    /// Kicks applied, in time order.
+    pub kicks: Vec<Kick>,
+    /// Root mean square of the steering noise added, rad (0 without noise).
+    pub noise_rms: f64,
+}
+
+/// A driven run: its relabelled samples and what the disturbance did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DrivenRun {
+    pub samples: Vec<Sample>,
+    pub excitation: ExcitationLog,
+}
+
+/// A learning task: one kept run's relabelled samples, split into train and test.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Task {
+    /// Index among tasks (0-based).
+    pub index: usize,
+    /// The run it came from.
+    pub run: RunSpec,
+    pub train: Dataset,
+    pub test: Dataset,
+}
+
+impl Task {
+    /// Short label, e.g. `S2@7.5 sine:1.5:80`.
+    pub fn label(&self) -> String {
+        format!("{}@{} {}", self.run.section, self.run.speed, self.run.profile)
+    }
+}
+
+/// All runs of the stream and the tasks kept from them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskStream {
+    pub runs: Vec<RunRecord>,
+    pub tasks: Vec<Task>,
+}
+
+/// What collecting the task stream needs: the simulator world whose MPC drives the runs, the
+/// stream's settings and the master seed (a scenario's world is one).
+pub trait StreamSource: Sync {
+    /// The world the runs are driven in.
+    fn world(&self) -> &World;
+    /// The stream's settings.
+    fn stream(&self) -> &TaskStreamConfig;
+    /// The master seed every run's randomness derives from.
+    fn seed(&self) -> u64;
+}
+
+/// The runs the scenario plans, in stream order.
+pub fn plan(source: &impl StreamSource) -> Vec<RunSpec> {
+    let (tasks, seed) = (source.stream(), source.seed());
+    let mut combos = Vec::new();
+    for e in &tasks.entries {
+        for &speed in &e.speeds {
+            for profile in &e.profiles {
+                for repetition in 0..e.repetitions {
+                    combos.push((e.section.clone(), speed, profile.clone(), repetition));
+                }
+            }
+        }
+    }
+    if tasks.shuffle {
+        combos.shuffle(&mut lpt_base::seed::rng(seed, "task-order", 0));
+    }
+    combos
+        .into_iter()
+        .enumerate()
+        .map(|(id, (section, speed, profile, repetition))| {
+            let mut rng = lpt_base::seed::rng(seed, "run-offset", id as u64);
+            let initial_offset = tasks.initial_offset * (2.0 * rng.random::<f64>() - 1.0);
+            let ex = &tasks.excitation;
+            let initial_heading = if ex.initial_heading > 0.0 {
+                let mut rng = lpt_base::seed::rng(seed, "run-heading", id as u64);
+                ex.initial_heading * (2.0 * rng.random::<f64>() - 1.0)
+            } else {
+                0.0
+            };
+            let disturbance =
+                Disturbance::from_config(ex, lpt_base::seed::derive(seed, "run-excitation", id as u64));
+            RunSpec { id, section, speed, profile, repetition, initial_offset, initial_heading, disturbance }
+        })
+        .collect()
+}
+
+/// The episode a planned run drives.
+pub fn run_episode_spec(run: &RunSpec) -> EpisodeSpec {
+    EpisodeSpec {
+        section: run.section.clone(),
+        speed: run.speed,
+        profile: run.profile.clone(),
+        initial_offset: run.initial_offset,
+        initial_heading: run.initial_heading,
+        disturbance: run.disturbance,
+    }
+}
+
+/// The relabelled samples of a finished collection episode (the label is the executed
+/// command, noise included; the path breaks at every kick) and its excitation log: `Ok` when
+/// it completed, `Err(reason)` otherwise.
+pub fn episode_samples(
+    source: &impl StreamSource,
+    ep: &lpt_sim::episode::Episode,
+) -> Result<DrivenRun, String> {
+    if let Some(Err(f)) = ep.outcome() {
+        return Err(f.to_string());
+    }
+    let trace = ep.trace();
+    let log: Vec<LoggedStep> =
+        trace.iter().map(|r| LoggedStep { state: r.state(), delta_cmd: r.delta_cmd }).collect();
+    let breaks: Vec<usize> = trace.iter().enumerate().filter(|(_, r)| r.kicked).map(|(i, _)| i).collect();
+    let samples = relabel_segments(&log, &breaks, source.stream().lookahead)
+        .into_iter()
+        .map(|(state, action)| Sample { state, action })
+        .collect();
+    let noise_rms = if trace.is_empty() {
+        0.0
+    } else {
+        (trace.iter().map(|r| r.noise * r.noise).sum::<f64>() / trace.len() as f64).sqrt()
+    };
+    Ok(DrivenRun { samples, excitation: ExcitationLog { kicks: ep.kicks().to_vec(), noise_rms } })
+}
+
+/// Drive one run with a fresh MPC; `Ok` when it completed, `Err(reason)` otherwise.
+pub fn drive_run(source: &impl StreamSource, run: &RunSpec) -> Result<DrivenRun, String> {
+    let world = source.world();
+    let mut mpc = world.baseline("mpc")?;
+    let ep = world.drive(run_episode_spec(run), mpc.as_mut())?;
+    episode_samples(source, &ep)
+}
+
+impl TaskStream {
+    /// `Ok` when the stream is what collecting a prefix of `plan` gives: run `i` the planned
+    /// run `i`, the kept runs numbering the tasks in order (a dropped run has none), as many
+    /// tasks as kept runs, task `k` with index `k`, the spec of the run that made it and at
+    /// least 10 samples of which one or more for training (as a kept run has). Else the
+    /// refusal naming the field under `path`. Sample values are data and are not looked at.
+    pub fn check_against(&self, plan: &[RunSpec], path: &str) -> Checked {
+        ensure(self.runs.len() <= plan.len(), || {
+            (format!("{path}.runs"), format!("{} runs, the scenario plans {}", self.runs.len(), plan.len()))
+        })?;
+        let mut kept = 0;
+        for (i, (r, p)) in self.runs.iter().zip(plan).enumerate() {
+            let at = format!("{path}.runs[{i}]");
+            ensure(&r.spec == p, || {
+                (format!("{at}.spec"), format!("differs from the scenario's planned run {i}"))
+            })?;
+            let want = r.kept.then_some(kept);
+            ensure(r.task == want, || {
+                let is = r.task.map_or("no task".into(), |t| format!("task {t}"));
+                let must =
+                    want.map_or("a dropped run has none".into(), |t| format!("this kept run makes task {t}"));
+                (format!("{at}.task"), format!("{is}; {must}"))
+            })?;
+            if let Some(k) = want {
+                ensure(self.tasks.get(k).is_none_or(|t| t.run == r.spec), || {
+                    (
+                        format!("{path}.tasks[{k}].run"),
+                        format!("differs from run {i}, which it was kept from"),
+                    )
+                })?;
+                kept += 1;
+            }
+        }
+        ensure(self.tasks.len() == kept, || {
+            (format!("{path}.tasks"), format!("{} tasks for {kept} kept runs", self.tasks.len()))
+        })?;
+        for (k, t) in self.tasks.iter().enumerate() {
+            ensure(t.index == k, || {
+                (format!("{path}.tasks[{k}].index"), format!("{}, not its position {k}", t.index))
+            })?;
+            let (train, test) = (t.train.len(), t.test.len());
+            ensure(train >= 1 && train + test >= 10, || {
+                (
+                    format!("{path}.tasks[{k}].train"),
+                    format!(
+                        "{train} training and {test} test samples (a task has 10 or more, 1 or more for training)"
+                    ),
+                )
+            })?;
+            // Samples are finite, as a task folder's must be (a run whose state stops being
+            // finite fails, and a failed run is dropped).
+            for (part, data) in [("train", &t.train), ("test", &t.test)] {
+                let bad = data
+                    .samples
+                    .iter()
+                    .position(|x| !(x.action.is_finite() && x.state.iter().all(|v| v.is_finite())));
+                ensure(bad.is_none(), || {
+                    let j = bad.unwrap_or_default();
+                    (
+                        format!("{path}.tasks[{k}].{part}.samples[{j}]"),
+                        format!("{:?}: a sample is finite", data.samples[j]),
+                    )
+                })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// An empty stream.
+    pub fn new() -> Self {
+        TaskStream { runs: Vec::new(), tasks: Vec::new() }
+    }
+
+    /// Append one driven run: a completed run with at least 10 samples becomes the next task
+    /// (split into train and test by contiguous blocks); any other run is dropped with its reason.
+    pub fn push_run(&mut self, source: &impl StreamSource, spec: RunSpec, result: Result<DrivenRun, String>) {
+        let t = source.stream();
+        let (result, excitation) = match result {
+            Ok(run) => (Ok(run.samples), run.excitation),
+            Err(e) => (Err(e), ExcitationLog::default()),
+        };
+        match result {
+            Ok(samples) if samples.len() >= 10 => {
+                let (train_idx, test_idx) = split_blocks(samples.len(), t.test_fraction, t.test_blocks);
+                let pick = |idx: &[usize]| Dataset { samples: idx.iter().map(|&i| samples[i]).collect() };
+                let index = self.tasks.len();
+                self.runs.push(RunRecord {
+                    spec: spec.clone(),
+                    kept: true,
+                    reason: None,
+                    task: Some(index),
+                    excitation,
+                });
+                self.tasks.push(Task { index, run: spec, train: pick(&train_idx), test: pick(&test_idx) });
+            }
+            Ok(samples) => self.runs.push(RunRecord {
+                spec,
+                kept: false,
+                reason: Some(format!("too few samples ({})", samples.len())),
+                task: None,
+                excitation,
+            }),
+            Err(reason) => {
+                self.runs.push(RunRecord { spec, kept: false, reason: Some(reason), task: None, excitation })
+            }
+        }
+    }
+}
+
+impl Default for TaskStream {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Turn driven runs into the stream: keep completed runs as tasks, split by contiguous blocks.
+fn assemble(
+    source: &impl StreamSource,
+    runs: Vec<RunSpec>,
+    results: Vec<Result<DrivenRun, String>>,
+) -> TaskStream {
+    let mut stream = TaskStream::new();
+    for (spec, result) in runs.into_iter().zip(results) {
+        stream.push_run(source, spec, result);
+    }
+    stream
+}
+
+/// Collect the whole stream. `parallel` uses rayon; the result is identical either way.
+pub fn collect(source: &impl StreamSource, parallel: bool) -> TaskStream {
+    let runs = plan(source);
+    let results: Vec<_> = if parallel {
+        runs.par_iter().map(|r| drive_run(source, r)).collect()
+    } else {
+        runs.iter().map(|r| drive_run(source, r)).collect()
+    };
+    assemble(source, runs, results)
+}
+
+/// Collect only the first `n` planned runs (for stepping through the stream).
+pub fn collect_first(source: &impl StreamSource, n: usize) -> TaskStream {
+    let runs: Vec<RunSpec> = plan(source).into_iter().take(n).collect();
+    let results = runs.iter().map(|r| drive_run(source, r)).collect();
+    assemble(source, runs, results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stream of the quick scenario's first three planned runs: kept, dropped, kept.
+    fn stream() -> (Vec<RunSpec>, TaskStream) {
+        let world = crate::testing::QuickStream::new();
+        let plan = plan(&world);
+        let samples: Vec<Sample> = (0..20).map(|i| Sample { state: [i as f64; 5], action: 0.0 }).collect();
+        let mut s = TaskStream::new();
+        let driven = || Ok(DrivenRun { samples: samples.clone(), excitation: ExcitationLog::default() });
+        s.push_run(&world, plan[0].clone(), driven());
+        s.push_run(&world, plan[1].clone(), Err("off road".into()));
+        s.push_run(&world, plan[2].clone(), driven());
+        (plan, s)
+    }
+
+    #[test]
+    fn check_against_the_plan_names_the_field() {
+        let (plan, s) = stream();
+        assert_eq!(s.check_against(&plan, "s"), Ok(()));
+        assert_eq!(s.check_against(&plan[..2], "s").unwrap_err().0, "s.runs");
+        let refusal = |f: &dyn Fn(&mut TaskStream)| {
+            let mut bad = s.clone();
+            f(&mut bad);
+            bad.check_against(&plan, "s").unwrap_err().0
+        };
+        assert_eq!(refusal(&|b| b.runs[1].spec.speed = f64::NAN), "s.runs[1].spec");
+        assert_eq!(refusal(&|b| b.runs[0].task = None), "s.runs[0].task");
+        assert_eq!(refusal(&|b| b.runs[1].task = Some(1)), "s.runs[1].task");
+        assert_eq!(refusal(&|b| b.runs[2].kept = false), "s.runs[2].task");
+        assert_eq!(refusal(&|b| b.tasks[0].run = plan[2].clone()), "s.tasks[0].run");
+        assert_eq!(refusal(&|b| drop(b.tasks.pop())), "s.tasks");
+        assert_eq!(refusal(&|b| b.tasks[1].index = 0), "s.tasks[1].index");
+        assert_eq!(refusal(&|b| b.tasks[1].train.samples.clear()), "s.tasks[1].train");
+        // Samples are finite, in both parts.
+        assert_eq!(refusal(&|b| b.tasks[0].test.samples[0].action = f64::NAN), "s.tasks[0].test.samples[0]");
+        assert_eq!(
+            refusal(&|b| b.tasks[1].train.samples[2].state[4] = f64::INFINITY),
+            "s.tasks[1].train.samples[2]"
+        );
+    }
+}

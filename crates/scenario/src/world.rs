@@ -1,0 +1,111 @@
+//! A loaded scenario together with its simulator world: what every drive of an experiment
+//! needs. [`World`] dereferences to the simulator's [`lpt_sim::world::World`] (road, episodes,
+//! drives) and adds what needs the whole scenario: controllers read from files, and the task
+//! stream's settings and seed for collection ([`StreamSource`]).
+
+use crate::Scenario;
+use lpt_collect::config::TaskStreamConfig;
+use lpt_collect::tasks::StreamSource;
+use lpt_sim::control::Controller;
+use lpt_sim::episode::EpisodeMetrics;
+use std::sync::Arc;
+
+pub use lpt_sim::world::BASELINES;
+
+/// Scenario plus its simulator world, shared (cheaply cloned) by episodes.
+#[derive(Debug, Clone)]
+pub struct World {
+    pub scenario: Scenario,
+    /// The simulator world of the scenario's road and car.
+    pub sim: lpt_sim::world::World,
+    /// The further tests (`[[evaluation.tests]]`), each a world of its own (its road, its
+    /// car) whose evaluation episode is the test; in the scenario's order.
+    pub tests: Arc<Vec<TestWorld>>,
+}
+
+/// One further test, made drivable.
+#[derive(Debug, Clone)]
+pub struct TestWorld {
+    pub name: String,
+    pub world: World,
+}
+
+impl std::ops::Deref for World {
+    type Target = lpt_sim::world::World;
+    fn deref(&self) -> &Self::Target {
+        &self.sim
+    }
+}
+
+/// A controller read from a file: `onnx:FILE` or `safetensors:FILE`.
+pub fn is_file_controller(name: &str) -> bool {
+    ["onnx:", "safetensors:"].iter().any(|p| name.strip_prefix(p).is_some_and(|f| !f.is_empty()))
+}
+
+impl World {
+    /// Build the road (and each further test's world) of a validated scenario. The error
+    /// names the field.
+    pub fn new(scenario: Scenario) -> Result<Self, String> {
+        let tests = (0..scenario.evaluation.tests.len())
+            .map(|i| {
+                let (test, name) =
+                    scenario.test_scenario(i).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
+                Ok(TestWorld { name, world: World::new(test)? })
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        let sim_tests = tests
+            .iter()
+            .map(|t| lpt_sim::world::TestWorld { name: t.name.clone(), world: t.world.sim.clone() });
+        let sim = lpt_sim::world::World::with_tests(scenario.sim(), sim_tests.collect())?;
+        Ok(World { scenario, sim, tests: Arc::new(tests) })
+    }
+
+    /// A baseline controller by name: `pp` (pure pursuit), `mpc` (dynamic MPC), or a policy
+    /// from a file, `onnx:FILE` or `safetensors:FILE` ([`lpt_interchange::file_policy`]), with
+    /// this scenario's preview distance and the car's steering limit.
+    pub fn baseline(&self, name: &str) -> Result<Box<dyn Controller>, String> {
+        let s = &self.scenario;
+        let (lookahead, max_steer) = (s.tasks.lookahead, s.vehicle.steering.max_angle);
+        if let Some(path) = name.strip_prefix("onnx:") {
+            return Ok(Box::new(lpt_interchange::file_policy::OnnxController::load(
+                path, lookahead, max_steer,
+            )?));
+        }
+        if let Some(path) = name.strip_prefix("safetensors:") {
+            let precision = s.learner.precision;
+            return Ok(Box::new(lpt_interchange::file_policy::safetensors_controller(
+                path, lookahead, max_steer, precision,
+            )?));
+        }
+        match name {
+            "pp" | "mpc" => self.sim.baseline(name),
+            other => {
+                Err(format!("unknown controller `{other}` (expected pp, mpc, onnx:FILE or safetensors:FILE)"))
+            }
+        }
+    }
+
+    /// Metrics of a baseline on the evaluation episode.
+    pub fn evaluate_baseline(&self, name: &str) -> Result<EpisodeMetrics, String> {
+        let mut c = self.baseline(name)?;
+        Ok(self.drive(self.evaluation_spec(), c.as_mut())?.metrics())
+    }
+
+    /// Metrics of a baseline on each further test, by test name (the baseline built for the
+    /// test's car).
+    pub fn evaluate_baseline_tests(&self, name: &str) -> Result<Vec<(String, EpisodeMetrics)>, String> {
+        self.tests.iter().map(|t| Ok((t.name.clone(), t.world.evaluate_baseline(name)?))).collect()
+    }
+}
+
+impl StreamSource for World {
+    fn world(&self) -> &lpt_sim::world::World {
+        &self.sim
+    }
+    fn stream(&self) -> &TaskStreamConfig {
+        &self.scenario.tasks
+    }
+    fn seed(&self) -> u64 {
+        self.scenario.seed
+    }
+}

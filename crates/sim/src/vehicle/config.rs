@@ -1,0 +1,89 @@
+//! The car's settings (`[vehicle]` of a scenario, or a preset) and their checks.
+
+use lpt_base::settings::Checker;
+use serde::{Deserialize, Serialize};
+
+/// Vehicle body of the 3-DOF dual-track model.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleConfig {
+    /// Mass m, kg.
+    pub mass: f64,
+    /// Yaw moment of inertia Iz, kg m^2.
+    pub yaw_inertia: f64,
+    /// Distance CG to front axle a, m.
+    pub cg_to_front: f64,
+    /// Distance CG to rear axle b, m.
+    pub cg_to_rear: f64,
+    /// CG height h, m (load transfer).
+    pub cg_height: f64,
+    /// Front track width, m.
+    pub track_front: f64,
+    /// Rear track width, m.
+    pub track_rear: f64,
+    /// Aerodynamic drag: air density rho * drag coefficient Cd * frontal area A, kg/m.
+    pub drag_rho_cd_a: f64,
+    /// Rolling resistance coefficient (force = c_rr * Fz), dimensionless.
+    pub rolling_resistance: f64,
+    /// Front tyres (magic formula).
+    pub tyre_front: TyreConfig,
+    /// Rear tyres (magic formula).
+    pub tyre_rear: TyreConfig,
+    /// Steering actuator.
+    pub steering: SteeringConfig,
+    /// The preset these values started from (`vehicle = "name"`, [`crate::vehicle::presets`]);
+    /// absent for a car typed in full.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+}
+
+/// Pacejka magic-formula lateral tyre: Fy = D sin(C atan(B a - E (B a - atan(B a)))), D = mu Fz.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TyreConfig {
+    /// Stiffness factor B, 1/rad.
+    pub b: f64,
+    /// Shape factor C.
+    pub c: f64,
+    /// Curvature factor E.
+    pub e: f64,
+    /// Friction coefficient mu.
+    pub mu: f64,
+}
+
+/// Steering actuator: first-order lag, rate limit, saturation (road-wheel angle).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SteeringConfig {
+    /// Time constant of the lag, s.
+    pub time_constant: f64,
+    /// Maximum road-wheel angle rate, rad/s.
+    pub max_rate: f64,
+    /// Maximum road-wheel angle, rad.
+    pub max_angle: f64,
+}
+
+impl VehicleConfig {
+    /// Range checks of a car; `p` is its field path (`vehicle`, `evaluation.tests[0].vehicle`).
+    pub fn check(&self, c: &mut Checker, p: &str) {
+        let v = self;
+        c.range(v.mass, 1.0, 1e5, &format!("{p}.mass"));
+        c.range(v.yaw_inertia, 1.0, 1e6, &format!("{p}.yaw_inertia"));
+        c.range(v.cg_to_front, 0.1, 10.0, &format!("{p}.cg_to_front"));
+        c.range(v.cg_to_rear, 0.1, 10.0, &format!("{p}.cg_to_rear"));
+        c.range(v.cg_height, 0.0, 5.0, &format!("{p}.cg_height"));
+        c.range(v.track_front, 0.3, 5.0, &format!("{p}.track_front"));
+        c.range(v.track_rear, 0.3, 5.0, &format!("{p}.track_rear"));
+        c.range(v.drag_rho_cd_a, 0.0, 100.0, &format!("{p}.drag_rho_cd_a"));
+        c.range(v.rolling_resistance, 0.0, 0.5, &format!("{p}.rolling_resistance"));
+        for (name, t) in [("tyre_front", &v.tyre_front), ("tyre_rear", &v.tyre_rear)] {
+            c.range(t.b, 0.1, 100.0, &format!("{p}.{name}.b"));
+            c.range(t.c, 0.1, 3.0, &format!("{p}.{name}.c"));
+            c.range(t.e, -10.0, 1.0, &format!("{p}.{name}.e"));
+            c.range(t.mu, 0.05, 2.0, &format!("{p}.{name}.mu"));
+        }
+        c.range(v.steering.time_constant, 1e-4, 2.0, &format!("{p}.steering.time_constant"));
+        c.range(v.steering.max_rate, 1e-3, 20.0, &format!("{p}.steering.max_rate"));
+        c.range(v.steering.max_angle, 1e-3, 1.2, &format!("{p}.steering.max_angle"));
+    }
+}
