@@ -20,13 +20,21 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, OnceLock};
 
+/// The help of `--methods`: every method the registry knows, by name.
+pub fn methods_help() -> String {
+    format!(
+        "Comma-separated methods ({}); default: the scenario's `learner.methods`",
+        lpt_learn::strategy::Method::names()
+    )
+}
+
 #[derive(clap::Args, Debug)]
 pub struct ExperimentArgs {
     #[command(flatten)]
     pub scenario: super::ScenarioChoice,
-    /// Comma-separated methods (naive, agem, agem-me, gem, replay, ewc, joint); default: the
-    /// scenario's `learner.methods`.
-    #[arg(long)]
+    /// Comma-separated methods (the registry's: see `lpt_learn::strategy::Method::all`);
+    /// default: the scenario's `learner.methods`.
+    #[arg(long, help = methods_help())]
     pub methods: Option<String>,
     /// Reuse a collection written by `lpt collect` instead of collecting.
     #[arg(long, value_name = "DIR")]

@@ -14,10 +14,6 @@ pub const MAX_LAYERS: usize = 16;
 /// anchor, five copies of 8 bytes each.
 pub const MAX_PARAMETERS: usize = 1_000_000;
 
-/// GEM's stored gradients and its QP's matrix, (parameters + planned runs) x planned runs
-/// (paper: 2.5 x 10^5), 8 bytes each.
-pub const MAX_GEM_VALUES: usize = 50_000_000;
-
 /// Policy and continual-learning settings.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -70,6 +66,11 @@ pub struct LearnerConfig {
     pub action_scale: f64,
     /// Methods run by `lpt experiment` when `--methods` is not given.
     pub methods: Vec<String>,
+    /// The settings of methods that read their own (`[learner.method_settings.NAME]`, checked
+    /// by the method's [`Strategy::check_settings`](crate::strategies::Strategy::check_settings)).
+    /// Optional; not serialised when empty, so a scenario without it keeps its hash.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub method_settings: std::collections::BTreeMap<String, toml::Table>,
     /// A training step diverges when its loss exceeds this factor times the task's reference
     /// loss (or is not finite): the step is not applied and learning of the task ends
     /// ([`crate::learner`], "Divergence"). Optional, default
@@ -179,22 +180,6 @@ impl LearnerConfig {
             params <= MAX_PARAMETERS,
             "learner.hidden",
             &format!("a network of {params} parameters, at most {MAX_PARAMETERS}"),
-        );
-    }
-
-    /// The bound on what GEM stores for `planned_runs` tasks ([`MAX_GEM_VALUES`]) when it is
-    /// one of the methods.
-    pub fn check_store(&self, c: &mut Checker, planned_runs: usize) {
-        let (l, params, runs) = (self, self.network_parameters(), planned_runs);
-        let gem = l.methods.iter().any(|m| m == "gem");
-        let gem_values = (params as f64 + runs as f64) * runs as f64;
-        c.check(
-            !gem || gem_values <= MAX_GEM_VALUES as f64,
-            "learner.methods",
-            &format!(
-                "gem keeps one gradient per task and a QP over the tasks: ({params} parameters + \
-                 {runs} runs) x {runs} runs = {gem_values:.0} values, at most {MAX_GEM_VALUES}"
-            ),
         );
     }
 

@@ -232,6 +232,10 @@ pub struct Learner {
     rng: ChaCha8Rng,
     pub memory: Option<EpisodicMemory>,
     ewc: Option<EwcAnchor>,
+    /// The method's own state across tasks ([`Context::state_mut`]); none for the built-in
+    /// methods, so their saves are as they were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    state: Option<serde_json::Value>,
     /// Tasks learned so far.
     pub learned: usize,
     job: Option<TrainJob>,
@@ -257,6 +261,7 @@ impl Learner {
             rng: lpt_base::seed::rng(seed, &format!("learner:{}", method.name()), 0),
             memory,
             ewc: None,
+            state: None,
             learned: 0,
             job: None,
             stats: LearnerStats::default(),
@@ -319,7 +324,8 @@ impl Learner {
         if let Some(e) = &self.ewc {
             e.check_against(n, &at("ewc"))?;
         }
-        Ok(())
+        let offered = self.offered_tasks().len();
+        self.method.strategy().check_state(self.state.as_ref(), offered).map_err(|why| (at("state"), why))
     }
 
     /// What of the learner the strategy's hooks see.
@@ -332,6 +338,8 @@ impl Learner {
             stats: &mut self.stats,
             ewc: &mut self.ewc,
             scratch: &mut self.scratch,
+            settings: self.cfg.method_settings.get(self.method.name()),
+            state: &mut self.state,
         }
     }
 
@@ -539,7 +547,7 @@ mod tests {
         let clean = tasks(3);
         let mut poisoned = clean.clone();
         poisoned[1].train.samples[100].action = f64::NAN;
-        for method in Method::ALL {
+        for method in Method::BUILT_IN {
             let mut l = Learner::new(method, &config(), 11);
             l.learn_task(&poisoned, 0);
             let mut reference = l.clone();

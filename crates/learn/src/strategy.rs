@@ -1,6 +1,7 @@
 //! Continual-learning methods, selectable by name: [`Method`], what saves, scenario files and
 //! `results.json` name; what each does is its [`Strategy`], one file per method in
-//! [`super::strategies`] (which also says how to add one).
+//! [`super::strategies`] (which also says how to add one). Methods defined outside this crate
+//! join the built-in ones through [`register`] and are then named like them everywhere.
 //!
 //! | name      | paper    | update rule per minibatch step |
 //! |-----------|----------|--------------------------------|
@@ -12,10 +13,13 @@
 //! | `ewc`     |          | g + lambda F (theta - theta*) (diagonal Fisher, summed over tasks) |
 //! | `joint`   |          | g on batches drawn from all tasks seen so far (same step budget) |
 
-use super::strategies::{MemoryKind, Strategy, strategy};
-use serde::{Deserialize, Serialize};
+use super::strategies::{IN_CRATE, MemoryKind, Strategy, strategy};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::sync::RwLock;
 
-/// A continual-learning method.
+/// A continual-learning method: one of the built-in ones, or one registered from outside the
+/// crate ([`register`]). Saves store a built-in method by its variant name (`AgemMe`), a
+/// registered one as `{"Custom": NAME}`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum Method {
     Naive,
@@ -25,11 +29,122 @@ pub enum Method {
     Replay,
     Ewc,
     Joint,
+    /// A method registered with [`register`].
+    Custom(CustomMethod),
+}
+
+/// A method registered from outside the crate: its name and strategy (compared, ordered and
+/// saved by name).
+#[derive(Clone, Copy)]
+pub struct CustomMethod {
+    name: &'static str,
+    strategy: &'static dyn Strategy,
+}
+
+impl CustomMethod {
+    /// The registered strategy.
+    pub fn strategy(self) -> &'static dyn Strategy {
+        self.strategy
+    }
+}
+
+impl std::fmt::Debug for CustomMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "CustomMethod({:?})", self.name)
+    }
+}
+
+impl PartialEq for CustomMethod {
+    fn eq(&self, other: &Self) -> bool {
+        self.name == other.name
+    }
+}
+
+impl Eq for CustomMethod {}
+
+impl std::hash::Hash for CustomMethod {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        self.name.hash(state);
+    }
+}
+
+impl PartialOrd for CustomMethod {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for CustomMethod {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.name.cmp(other.name)
+    }
+}
+
+impl Serialize for CustomMethod {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name)
+    }
+}
+
+impl<'de> Deserialize<'de> for CustomMethod {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        registered(&name).ok_or_else(|| {
+            serde::de::Error::custom(format!("method `{name}` is not registered in this program"))
+        })
+    }
+}
+
+/// The methods registered from outside the crate, in registration order.
+static REGISTERED: RwLock<Vec<CustomMethod>> = RwLock::new(Vec::new());
+
+/// The methods beyond [`Method`]'s variants: this crate's ([`IN_CRATE`]), then those
+/// registered, in registration order.
+fn customs() -> Vec<CustomMethod> {
+    let in_crate = IN_CRATE.iter().map(|&strategy| CustomMethod { name: strategy.info().name, strategy });
+    let registered = REGISTERED.read().unwrap_or_else(|e| e.into_inner());
+    in_crate.chain(registered.iter().copied()).collect()
+}
+
+/// The method of this name beyond [`Method`]'s variants.
+fn registered(name: &str) -> Option<CustomMethod> {
+    customs().into_iter().find(|c| c.name == name)
+}
+
+/// Register a method defined outside this crate under its strategy's name (`info().name`):
+/// from then on [`Method::parse`], scenario files (`learner.methods`), `lpt experiment`'s
+/// results and saves know it like a built-in one. Registering a strategy of the same
+/// [`Info`](super::strategies::Info) again returns the method registered first; a name that is
+/// a built-in method's, another registered one's (with other info), or not made of lower-case
+/// letters, digits and `-` is refused.
+pub fn register(strategy: &'static dyn Strategy) -> Result<Method, String> {
+    let name = strategy.info().name;
+    let valid = !name.is_empty()
+        && name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-')
+        && !name.starts_with('-');
+    if !valid {
+        return Err(format!("method name `{name}`: use lower-case letters, digits and `-`"));
+    }
+    if Method::BUILT_IN.iter().any(|m| m.name() == name) || IN_CRATE.iter().any(|s| s.info().name == name) {
+        return Err(format!("method `{name}` is built in"));
+    }
+    let mut all = REGISTERED.write().unwrap_or_else(|e| e.into_inner());
+    if let Some(c) = all.iter().find(|c| c.name == name) {
+        let same = c.strategy.info() == strategy.info();
+        return if same {
+            Ok(Method::Custom(*c))
+        } else {
+            Err(format!("method `{name}` is already registered"))
+        };
+    }
+    let c = CustomMethod { name, strategy };
+    all.push(c);
+    Ok(Method::Custom(c))
 }
 
 impl Method {
-    /// Every method, in a stable order.
-    pub const ALL: [Method; 7] = [
+    /// The built-in methods, in a stable order.
+    pub const BUILT_IN: [Method; 7] = [
         Method::Naive,
         Method::Agem,
         Method::AgemMe,
@@ -39,12 +154,23 @@ impl Method {
         Method::Joint,
     ];
 
+    /// Every method: the built-in ones, then those registered, in registration order.
+    pub fn all() -> Vec<Method> {
+        Method::BUILT_IN.iter().copied().chain(customs().into_iter().map(Method::Custom)).collect()
+    }
+
+    /// The names of [`Method::all`], comma-separated (for help texts and errors).
+    pub fn names() -> String {
+        Method::all().iter().map(|m| m.name()).collect::<Vec<_>>().join(", ")
+    }
+
     /// The method's strategy (the registry [`strategy`]).
     pub fn strategy(self) -> &'static dyn Strategy {
         strategy(self)
     }
 
-    /// The name users type (`naive`, `agem`, `agem-me`, `gem`, `replay`, `ewc`, `joint`).
+    /// The name users type (`naive`, `agem`, `agem-me`, `gem`, `replay`, `ewc`, `joint`, or a
+    /// registered method's).
     pub fn name(self) -> &'static str {
         self.strategy().info().name
     }
@@ -56,10 +182,10 @@ impl Method {
 
     /// Parse a user-typed name.
     pub fn parse(text: &str) -> Result<Method, String> {
-        Method::ALL.iter().copied().find(|m| m.name() == text).ok_or_else(|| {
-            let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-            format!("unknown method `{text}` (expected one of {})", names.join(", "))
-        })
+        Method::all()
+            .into_iter()
+            .find(|m| m.name() == text)
+            .ok_or_else(|| format!("unknown method `{text}` (expected one of {})", Method::names()))
     }
 
     /// Parse a comma-separated list, keeping order, rejecting duplicates.
@@ -115,7 +241,7 @@ mod tests {
 
     #[test]
     fn names_round_trip_and_errors_list_the_choices() {
-        for m in Method::ALL {
+        for m in Method::BUILT_IN {
             assert_eq!(Method::parse(m.name()).unwrap(), m);
         }
         let err = Method::parse("sgd").unwrap_err();
@@ -125,5 +251,38 @@ mod tests {
             vec![Method::Naive, Method::Agem, Method::AgemMe]
         );
         assert!(Method::parse_list("agem,agem").is_err());
+    }
+
+    /// A strategy registered from outside: parsed by name, saved as `{"Custom": NAME}` and read
+    /// back to the same method; names of built-ins, duplicates and bad names refused.
+    #[test]
+    fn registered_methods_join_the_built_in_ones() {
+        use crate::strategies::Info;
+        /// A strategy of the plain gradient under a name and label.
+        struct Named(&'static str, &'static str);
+        impl Strategy for Named {
+            fn info(&self) -> Info {
+                Info { name: self.0, paper_label: self.1, relative_cost: 1 }
+            }
+        }
+        static PLAIN: Named = Named("plain-test", "plain");
+        let m = register(&PLAIN).unwrap();
+        assert_eq!(
+            register(&Named("plain-test", "plain")).unwrap(),
+            m,
+            "registering twice is the same method"
+        );
+        assert!(register(&Named("plain-test", "other")).unwrap_err().contains("already registered"));
+        assert!(register(&Named("Agem", "")).unwrap_err().contains("lower-case"));
+        assert!(register(&Named("agem", "")).unwrap_err().contains("built in"));
+        assert_eq!(Method::parse("plain-test"), Ok(m));
+        assert_eq!(m.paper_label(), "plain");
+        assert!(Method::all().contains(&m) && Method::names().contains("plain-test"));
+        let json = serde_json::to_string(&m).unwrap();
+        assert_eq!(json, r#"{"Custom":"plain-test"}"#);
+        assert_eq!(serde_json::from_str::<Method>(&json).unwrap(), m);
+        assert_eq!(serde_json::to_string(&Method::AgemMe).unwrap(), r#""AgemMe""#, "built-ins as before");
+        let unknown = serde_json::from_str::<Method>(r#"{"Custom":"nobody"}"#).unwrap_err().to_string();
+        assert!(unknown.contains("not registered"), "{unknown}");
     }
 }

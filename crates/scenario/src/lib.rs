@@ -224,11 +224,32 @@ impl Scenario {
         self.tasks.check(&mut c, &self.road, self.simulation.control_period);
         self.learner.check(&mut c, Method::parse);
         if !c.failed() {
+            self.check_method_settings(&mut c);
+        }
+        if !c.failed() {
             self.learner.check_size(&mut c);
             self.tasks.check_size(&mut c, &self.road, self.simulation.control_period);
-            self.learner.check_store(&mut c, self.planned_runs());
+            let (params, runs) = (self.network_parameters(), self.planned_runs());
+            for m in self.learner.methods.iter().filter_map(|name| Method::parse(name).ok()) {
+                m.strategy().check_resources(params, runs, &mut c);
+            }
         }
         c.done()
+    }
+
+    /// Each method's settings (`[learner.method_settings.NAME]`), checked by its strategy:
+    /// those of every listed method (also when it has none) and of every table given, whose
+    /// name must be a method's.
+    fn check_method_settings(&self, c: &mut Checker) {
+        let l = &self.learner;
+        let named = l.methods.iter().chain(l.method_settings.keys().filter(|k| !l.methods.contains(k)));
+        for name in named {
+            let field = format!("learner.method_settings.{name}");
+            match Method::parse(name) {
+                Ok(m) => m.strategy().check_settings(l.method_settings.get(name), c, &field),
+                Err(e) => c.fail(&field, &e),
+            }
+        }
     }
 
     /// The simulator's part of the scenario.

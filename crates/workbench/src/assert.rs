@@ -29,7 +29,7 @@
 //! task, a closed-loop metric before any test) fails the assertion with a message saying so.
 //!
 //! Checked when parsed: the operator, the metric names, `METHOD` among the method names
-//! ([`Method::ALL`]) and `NUMBER` finite. Checked when run: whether the scenario has the method.
+//! ([`Method::all`]) and `NUMBER` finite. Checked when run: whether the scenario has the method.
 //!
 //! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (a CI gate
 //! checks it); each exception is an `#[expect(..., reason = "...")]` at its site.

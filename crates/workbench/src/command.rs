@@ -30,7 +30,7 @@
 //! the wrong number of words, a count or a step number that is not a whole number >= 1, a
 //! speed outside the scenario range [`SPEED_RANGE`] (0.5 to 60 m/s; not a number, NaN and
 //! infinities are refused), a method or controller name outside the vocabulary (`pp`, `mpc`,
-//! [`Method::ALL`]), a save path naming a folder or holding a control character, or an
+//! [`Method::all`]), a save path naming a folder or holding a control character, or an
 //! `assert` that does not parse (see [`super::assert`]). The error is
 //! [`ScriptError`] (`LINE:COLUMN: message`). What depends on the scenario and the state (a
 //! section name, a method missing from `learner.methods`, more runs than are left, a missing
@@ -322,7 +322,7 @@ fn check_controller_name(name: &str) -> Result<(), String> {
     {
         return Ok(());
     }
-    let names: Vec<&str> = BASELINES.iter().copied().chain(Method::ALL.iter().map(|m| m.name())).collect();
+    let names: Vec<&str> = BASELINES.iter().copied().chain(Method::all().iter().map(|m| m.name())).collect();
     Err(format!("unknown controller `{name}` (expected one of {})", names.join(", ")))
 }
 

@@ -2,9 +2,14 @@
 
 use super::{Context, Info, MemoryKind, Strategy};
 use crate::projection::gem_project;
+use lpt_base::settings::Checker;
 
 /// Ridge added to GEM's dual QP for numerical safety.
 const GEM_RIDGE: f64 = 1e-6;
+
+/// GEM's stored gradients and its QP's matrix, (parameters + planned runs) x planned runs
+/// (paper: 2.5 x 10^5), 8 bytes each: the most a scenario may plan for.
+pub const MAX_GEM_VALUES: usize = 50_000_000;
 
 /// GEM: g on the current minibatch, then one gradient g_t per memory task t (on
 /// `max(memory_batch / n_tasks, 8)` of its entries, the rows of G) and, when some
@@ -30,6 +35,18 @@ impl Strategy for Gem {
             project(ctx);
         }
         loss
+    }
+    /// GEM keeps one gradient per task and a QP over the tasks: at most [`MAX_GEM_VALUES`].
+    fn check_resources(&self, params: usize, runs: usize, c: &mut Checker) {
+        let gem_values = (params as f64 + runs as f64) * runs as f64;
+        c.check(
+            gem_values <= MAX_GEM_VALUES as f64,
+            "learner.methods",
+            &format!(
+                "gem keeps one gradient per task and a QP over the tasks: ({params} parameters + \
+                 {runs} runs) x {runs} runs = {gem_values:.0} values, at most {MAX_GEM_VALUES}"
+            ),
+        );
     }
 }
 
