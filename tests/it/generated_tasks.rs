@@ -1,5 +1,5 @@
 //! Generated task folders: a small collected stream written by `write_stream`, one of
-//! its files (`tasks.json` or a CSV file) mutated by [`common::mutate`], read by `read_stream`
+//! its files (`tasks.json` or a CSV file) mutated by [`crate::common::mutate`], read by `read_stream`
 //! (what `lpt experiment --tasks DIR` does). Never a panic; a refusal names the file and the
 //! place in it (`FILE:LINE[:COLUMN]`, serde's `line L column C`, or the JSON path `[i].field`);
 //! an accepted folder round-trips bit for bit and, now and then, a method learns its first task.
@@ -16,8 +16,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-mod common;
-use common::mutate::{apply_two, mutation};
+use crate::common::mutate::{apply_two, mutation};
 
 /// The quick scenario's stream with every task cut to its first 40 training and 15 test
 /// samples (small files, so mutations hit headers, rows and the JSON alike), written once.

@@ -12,8 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant, SystemTime};
 
-mod common;
-use common::saves::{SCENARIO_PATH, bench, cmd};
+use crate::common::saves::{SCENARIO_PATH, bench, cmd};
 
 /// Moments at which a run is killed, spread evenly over the duration of a whole run.
 const KILL_POINTS: usize = 48;

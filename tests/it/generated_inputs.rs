@@ -1,4 +1,4 @@
-//! Generated scenarios: the shipped scenarios mutated by [`common::mutate`] never panic
+//! Generated scenarios: the shipped scenarios mutated by [`crate::common::mutate`] never panic
 //! the loader; a refused scenario names its place (`file:line:column: field`); an accepted one
 //! builds its world and its test episode.
 
@@ -7,13 +7,12 @@ use lpt_scenario::world::World;
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 
-mod common;
-use common::mutate::{apply_two, mutation};
+use crate::common::mutate::{apply_two, mutation};
 
 const SHIPPED: [(&str, &str); 3] = [
-    ("paper.toml", include_str!("../scenarios/paper.toml")),
-    ("paper-strict.toml", include_str!("../scenarios/paper-strict.toml")),
-    ("quick.toml", include_str!("../scenarios/quick.toml")),
+    ("paper.toml", include_str!("../../scenarios/paper.toml")),
+    ("paper-strict.toml", include_str!("../../scenarios/paper-strict.toml")),
+    ("quick.toml", include_str!("../../scenarios/quick.toml")),
 ];
 
 proptest! {

@@ -77,7 +77,7 @@ fn excitation_off_reproduces_the_earlier_results_bit_for_bit() {
     // Through text, as the file was written (floats round-trip exactly).
     let new: serde_json::Value = serde_json::from_str(&serde_json::to_string(&doc).unwrap()).unwrap();
     let golden: serde_json::Value =
-        serde_json::from_str(include_str!("golden/quick_strict_results.json")).unwrap();
+        serde_json::from_str(include_str!("../golden/quick_strict_results.json")).unwrap();
     assert_contains(&golden, &new, "results");
 }
 

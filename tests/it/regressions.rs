@@ -9,8 +9,7 @@ use lpt_scenario::Scenario;
 use lpt_workbench::{Script, ScriptFailure, Workbench};
 use std::path::PathBuf;
 
-mod common;
-use common::saves::{named_place, use_it};
+use crate::common::saves::{named_place, use_it};
 
 /// Each regression save and the place in the saved document its refusal must name (`None`:
 /// the save is valid, loads, and using it does not panic). Found by `tests/generated_saves.rs`:
@@ -68,7 +67,7 @@ fn regression_scripts_are_refused_with_their_line() {
         let expect = text.lines().next().and_then(|l| l.strip_prefix("# expect: ")).expect("# expect: TEXT");
         let name = path.display().to_string();
         let failure = match Script::parse(&name, &text) {
-            Ok(script) => common::scripts::run_tiny(script, &dir).1.expect_err("a regression script fails"),
+            Ok(script) => crate::common::scripts::run_tiny(script, &dir).1.expect_err("a regression script fails"),
             Err(f) => f,
         };
         let line = match &failure {

@@ -26,8 +26,7 @@ use rmpv::Value;
 use std::io::Write;
 use std::sync::OnceLock;
 
-mod common;
-use common::saves::{bench, exec, named_place, use_it};
+use crate::common::saves::{bench, exec, named_place, use_it};
 
 /// The base save: its file bytes, its document as a value and where its floats are.
 struct Base {

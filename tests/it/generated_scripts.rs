@@ -1,5 +1,5 @@
 //! Generated scripts: the shipped scripts (`scenarios/*.lpt`, `tests/scripts/*.lpt`)
-//! mutated by [`common::mutate`]. Parsing never panics; a refusal names the line, the column and
+//! mutated by [`crate::common::mutate`]. Parsing never panics; a refusal names the line, the column and
 //! the command (`SCRIPT:LINE:COLUMN: WORD: ...`, `usage: WORD ...` or `unknown command`) and is
 //! the refusal of that line alone. A script that parses round-trips through `Display`, and runs
 //! on a tiny scenario (every line, going on after a failure) without a panic; a command that
@@ -9,12 +9,11 @@ use lpt_workbench::{Command, Script, ScriptFailure};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 
-mod common;
-use common::mutate::{apply_two, mutation};
-use common::scripts::run_tiny_every_line;
+use crate::common::mutate::{apply_two, mutation};
+use crate::common::scripts::run_tiny_every_line;
 
 const SHIPPED: [(&str, &str); 2] =
-    [("paper.lpt", include_str!("../scenarios/paper.lpt")), ("quick.lpt", include_str!("scripts/quick.lpt"))];
+    [("paper.lpt", include_str!("../../scenarios/paper.lpt")), ("quick.lpt", include_str!("../scripts/quick.lpt"))];
 
 fn config(cases: u32, seed: u64) -> ProptestConfig {
     ProptestConfig {

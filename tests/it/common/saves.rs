@@ -11,7 +11,7 @@ use ratatui::backend::TestBackend;
 
 /// The tiny scenario of the save tests (three 40 m tasks, a 5-8-1 network, small memories).
 pub const SCENARIO_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scripts/saves.toml");
-pub const SCENARIO: &str = include_str!("../scripts/saves.toml");
+pub const SCENARIO: &str = include_str!("../../scripts/saves.toml");
 
 /// A fresh workbench on the tiny scenario, collecting serially (in the test's own thread).
 pub fn bench() -> Workbench {
