@@ -12,8 +12,10 @@ use proptest::test_runner::RngSeed;
 use crate::common::mutate::{apply_two, mutation};
 use crate::common::scripts::run_tiny_every_line;
 
-const SHIPPED: [(&str, &str); 2] =
-    [("paper.lpt", include_str!("../../scenarios/paper.lpt")), ("quick.lpt", include_str!("../scripts/quick.lpt"))];
+const SHIPPED: [(&str, &str); 2] = [
+    ("paper.lpt", include_str!("../../scenarios/paper.lpt")),
+    ("quick.lpt", include_str!("../scripts/quick.lpt")),
+];
 
 fn config(cases: u32, seed: u64) -> ProptestConfig {
     ProptestConfig {

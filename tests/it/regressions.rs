@@ -67,7 +67,9 @@ fn regression_scripts_are_refused_with_their_line() {
         let expect = text.lines().next().and_then(|l| l.strip_prefix("# expect: ")).expect("# expect: TEXT");
         let name = path.display().to_string();
         let failure = match Script::parse(&name, &text) {
-            Ok(script) => crate::common::scripts::run_tiny(script, &dir).1.expect_err("a regression script fails"),
+            Ok(script) => {
+                crate::common::scripts::run_tiny(script, &dir).1.expect_err("a regression script fails")
+            }
             Err(f) => f,
         };
         let line = match &failure {

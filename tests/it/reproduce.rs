@@ -327,7 +327,8 @@ fn compare_pairs_two_runs_by_seed() {
     let shared = reproduced();
     let f64_dir = tmp("compare-f64");
     let scenario = f64_dir.join("quick_f64.toml");
-    let text = include_str!("../../scenarios/quick.toml").replace("precision = \"f32\"", "precision = \"f64\"");
+    let text =
+        include_str!("../../scenarios/quick.toml").replace("precision = \"f32\"", "precision = \"f64\"");
     std::fs::write(&scenario, text).unwrap();
     let run = f64_dir.join("run");
     ok(&["reproduce", "--scenario", s(&scenario), "--seeds", "2", "--out", s(&run), "--quiet"]);
