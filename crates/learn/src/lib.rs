@@ -16,6 +16,7 @@ pub mod neighbour_grid;
 pub mod policy_controller;
 pub mod projection;
 pub mod real;
+pub mod registry;
 pub mod strategies;
 pub mod strategy;
 pub mod testing;

@@ -14,8 +14,8 @@
 //! | `joint`   |          | g on batches drawn from all tasks seen so far (same step budget) |
 
 use super::strategies::{IN_CRATE, MemoryKind, Strategy, strategy};
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
-use std::sync::RwLock;
+use crate::registry::{Kind, Registered, Registry, kind};
+use serde::{Deserialize, Serialize};
 
 /// A continual-learning method: one of the built-in ones, or one registered from outside the
 /// crate ([`register`]). Saves store a built-in method by its variant name (`AgemMe`), a
@@ -33,82 +33,18 @@ pub enum Method {
     Custom(CustomMethod),
 }
 
-/// A method registered from outside the crate: its name and strategy (compared, ordered and
-/// saved by name).
-#[derive(Clone, Copy)]
-pub struct CustomMethod {
-    name: &'static str,
-    strategy: &'static dyn Strategy,
-}
+/// A method beyond [`Method`]'s variants: this crate's ([`IN_CRATE`]) or one registered
+/// from outside ([`register`]); compared, ordered and saved by name.
+pub type CustomMethod = Registered<dyn Strategy>;
 
-impl CustomMethod {
-    /// The registered strategy.
-    pub fn strategy(self) -> &'static dyn Strategy {
-        self.strategy
-    }
-}
+kind!(dyn Strategy, "method", {
+    let in_crate = IN_CRATE.iter().map(|&s| Registered::new(s.info().name, s)).collect();
+    (in_crate, Method::BUILT_IN.iter().map(|m| m.name()).collect())
+});
 
-impl std::fmt::Debug for CustomMethod {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "CustomMethod({:?})", self.name)
-    }
-}
-
-impl PartialEq for CustomMethod {
-    fn eq(&self, other: &Self) -> bool {
-        self.name == other.name
-    }
-}
-
-impl Eq for CustomMethod {}
-
-impl std::hash::Hash for CustomMethod {
-    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
-        self.name.hash(state);
-    }
-}
-
-impl PartialOrd for CustomMethod {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for CustomMethod {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.name.cmp(other.name)
-    }
-}
-
-impl Serialize for CustomMethod {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(self.name)
-    }
-}
-
-impl<'de> Deserialize<'de> for CustomMethod {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let name = String::deserialize(d)?;
-        registered(&name).ok_or_else(|| {
-            serde::de::Error::custom(format!("method `{name}` is not registered in this program"))
-        })
-    }
-}
-
-/// The methods registered from outside the crate, in registration order.
-static REGISTERED: RwLock<Vec<CustomMethod>> = RwLock::new(Vec::new());
-
-/// The methods beyond [`Method`]'s variants: this crate's ([`IN_CRATE`]), then those
-/// registered, in registration order.
-fn customs() -> Vec<CustomMethod> {
-    let in_crate = IN_CRATE.iter().map(|&strategy| CustomMethod { name: strategy.info().name, strategy });
-    let registered = REGISTERED.read().unwrap_or_else(|e| e.into_inner());
-    in_crate.chain(registered.iter().copied()).collect()
-}
-
-/// The method of this name beyond [`Method`]'s variants.
-fn registered(name: &str) -> Option<CustomMethod> {
-    customs().into_iter().find(|c| c.name == name)
+/// The registry of methods beyond [`Method`]'s variants.
+fn methods() -> &'static Registry<dyn Strategy> {
+    <dyn Strategy as Kind>::registry()
 }
 
 /// Register a method defined outside this crate under its strategy's name (`info().name`):
@@ -118,28 +54,7 @@ fn registered(name: &str) -> Option<CustomMethod> {
 /// a built-in method's, another registered one's (with other info), or not made of lower-case
 /// letters, digits and `-` is refused.
 pub fn register(strategy: &'static dyn Strategy) -> Result<Method, String> {
-    let name = strategy.info().name;
-    let valid = !name.is_empty()
-        && name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-')
-        && !name.starts_with('-');
-    if !valid {
-        return Err(format!("method name `{name}`: use lower-case letters, digits and `-`"));
-    }
-    if Method::BUILT_IN.iter().any(|m| m.name() == name) || IN_CRATE.iter().any(|s| s.info().name == name) {
-        return Err(format!("method `{name}` is built in"));
-    }
-    let mut all = REGISTERED.write().unwrap_or_else(|e| e.into_inner());
-    if let Some(c) = all.iter().find(|c| c.name == name) {
-        let same = c.strategy.info() == strategy.info();
-        return if same {
-            Ok(Method::Custom(*c))
-        } else {
-            Err(format!("method `{name}` is already registered"))
-        };
-    }
-    let c = CustomMethod { name, strategy };
-    all.push(c);
-    Ok(Method::Custom(c))
+    methods().register(strategy.info().name, strategy, |a, b| a.info() == b.info()).map(Method::Custom)
 }
 
 impl Method {
@@ -156,7 +71,7 @@ impl Method {
 
     /// Every method: the built-in ones, then those registered, in registration order.
     pub fn all() -> Vec<Method> {
-        Method::BUILT_IN.iter().copied().chain(customs().into_iter().map(Method::Custom)).collect()
+        Method::BUILT_IN.iter().copied().chain(methods().all().into_iter().map(Method::Custom)).collect()
     }
 
     /// The names of [`Method::all`], comma-separated (for help texts and errors).

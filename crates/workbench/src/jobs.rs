@@ -371,189 +371,206 @@ impl Workbench {
         deadline: Option<Instant>,
     ) -> (Option<Job>, usize) {
         match job {
-            Job::Drive { remaining, mut done } => {
-                let Some(e) = self.episode.as_mut() else { return (None, 1) };
-                let want = remaining.map_or(budget, |r| r.min(budget));
-                let mut used = 0;
-                let mut ended = e.episode.is_done();
-                while used < want && !ended {
-                    ended = e.step();
-                    used += 1;
-                }
-                done += used;
-                let remaining = remaining.map(|r| r - used);
-                if ended || remaining == Some(0) {
-                    if remaining.is_some() {
-                        self.push_tick(done);
-                    }
-                    if ended {
-                        let e = self.episode.as_ref().expect("episode");
-                        self.events.push(Event::EpisodeEnded {
-                            controller: e.controller_name.clone(),
-                            metrics: e.episode.metrics(),
-                        });
-                    }
-                    (None, used.max(1))
-                } else {
-                    (Some(Job::Drive { remaining, done }), used.max(1))
-                }
-            }
+            Job::Drive { remaining, done } => self.step_drive(remaining, done, budget),
             Job::Collect { done, total, runs: Collecting::Serial(current) } => {
                 self.step_collect_serial(done, total, current, budget)
             }
             Job::Collect { done, total, runs: Collecting::Pool(pool) } => {
                 self.step_collect_pool(done, total, pool, budget, deadline)
             }
-            Job::Learn { done, total, task, phase, stop } => match phase {
-                LearnPhase::Train(i) => {
-                    let l = &mut self.learners[i];
-                    if !l.busy() && l.learned == task {
-                        l.begin_task(&self.stream.tasks, task);
-                    }
-                    let (before, diverged) = (l.stats.steps, l.stats.diverged.len());
-                    let finished = l.advance(&self.stream.tasks, budget);
-                    let used = ((l.stats.steps - before) as usize).max(1);
-                    if let Some(d) = l.stats.diverged.get(diverged) {
-                        self.events.push(Event::LearningDiverged {
-                            method: l.method.name().to_string(),
-                            task: d.task,
-                            step: d.step,
-                            loss: d.loss,
-                            cause: d.cause.to_string(),
-                        });
-                    }
-                    let next = if finished {
-                        if i + 1 < self.learners.len() {
-                            LearnPhase::Train(i + 1)
-                        } else {
-                            LearnPhase::Test(0, None)
-                        }
-                    } else {
-                        LearnPhase::Train(i)
-                    };
-                    (Some(Job::Learn { done, total, task, phase: next, stop }), used)
+            Job::Learn { done, total, task, phase, stop } => {
+                self.step_learn(done, total, task, phase, stop, budget)
+            }
+            Job::Evaluate { next, current, evals } => self.step_evaluate(next, current, evals, budget),
+        }
+    }
+
+    /// [`Self::step_job`] for a drive: up to `budget` control steps of the current episode.
+    fn step_drive(
+        &mut self,
+        remaining: Option<usize>,
+        mut done: usize,
+        budget: usize,
+    ) -> (Option<Job>, usize) {
+        let Some(e) = self.episode.as_mut() else { return (None, 1) };
+        let want = remaining.map_or(budget, |r| r.min(budget));
+        let mut used = 0;
+        let mut ended = e.episode.is_done();
+        while used < want && !ended {
+            ended = e.step();
+            used += 1;
+        }
+        done += used;
+        let remaining = remaining.map(|r| r - used);
+        if ended || remaining == Some(0) {
+            if remaining.is_some() {
+                self.push_tick(done);
+            }
+            if ended {
+                let e = self.episode.as_ref().expect("episode");
+                self.events.push(Event::EpisodeEnded {
+                    controller: e.controller_name.clone(),
+                    metrics: e.episode.metrics(),
+                });
+            }
+            (None, used.max(1))
+        } else {
+            (Some(Job::Drive { remaining, done }), used.max(1))
+        }
+    }
+
+    /// [`Self::step_job`] for learning: `budget` training steps of learner `i` in
+    /// [`LearnPhase::Train`], then its test row of the task.
+    fn step_learn(
+        &mut self,
+        done: usize,
+        total: usize,
+        task: usize,
+        phase: LearnPhase,
+        stop: bool,
+        budget: usize,
+    ) -> (Option<Job>, usize) {
+        match phase {
+            LearnPhase::Train(i) => {
+                let l = &mut self.learners[i];
+                if !l.busy() && l.learned == task {
+                    l.begin_task(&self.stream.tasks, task);
                 }
-                LearnPhase::Test(i, None) => match self.begin_test(i) {
-                    Ok((t, used)) => (
+                let (before, diverged) = (l.stats.steps, l.stats.diverged.len());
+                let finished = l.advance(&self.stream.tasks, budget);
+                let used = ((l.stats.steps - before) as usize).max(1);
+                if let Some(d) = l.stats.diverged.get(diverged) {
+                    self.events.push(Event::LearningDiverged {
+                        method: l.method.name().to_string(),
+                        task: d.task,
+                        step: d.step,
+                        loss: d.loss,
+                        cause: d.cause.to_string(),
+                    });
+                }
+                let next = if finished {
+                    if i + 1 < self.learners.len() {
+                        LearnPhase::Train(i + 1)
+                    } else {
+                        LearnPhase::Test(0, None)
+                    }
+                } else {
+                    LearnPhase::Train(i)
+                };
+                (Some(Job::Learn { done, total, task, phase: next, stop }), used)
+            }
+            LearnPhase::Test(i, None) => match self.begin_test(i) {
+                Ok((t, used)) => {
+                    (Some(Job::Learn { done, total, task, phase: LearnPhase::Test(i, Some(t)), stop }), used)
+                }
+                Err(e) => self.fail_job(e),
+            },
+            LearnPhase::Test(i, Some(mut t)) => {
+                let used = Self::step_test(&mut t, budget);
+                if !t.episode.is_done() {
+                    return (
                         Some(Job::Learn { done, total, task, phase: LearnPhase::Test(i, Some(t)), stop }),
                         used,
-                    ),
-                    Err(e) => self.fail_job(e),
-                },
-                LearnPhase::Test(i, Some(mut t)) => {
-                    let used = Self::step_test(&mut t, budget);
-                    if !t.episode.is_done() {
+                    );
+                }
+                match self.next_drive(i, &mut t) {
+                    Ok(true) => {
                         return (
                             Some(Job::Learn { done, total, task, phase: LearnPhase::Test(i, Some(t)), stop }),
                             used,
                         );
                     }
-                    match self.next_drive(i, &mut t) {
-                        Ok(true) => {
-                            return (
-                                Some(Job::Learn {
-                                    done,
-                                    total,
-                                    task,
-                                    phase: LearnPhase::Test(i, Some(t)),
-                                    stop,
-                                }),
-                                used,
-                            );
-                        }
-                        Ok(false) => {}
-                        Err(e) => return self.fail_job(e),
-                    }
-                    let l = &self.learners[i];
-                    let Some(test) = t.main.take() else {
-                        return self.fail_job("the main test was not driven".into());
-                    };
-                    let departed_before = self.results[i].memory.iter().any(|d| d.departs);
-                    push_test(&mut self.results[i], l, &self.stream.tasks, t.row, test, t.further);
-                    if let Some(d) = self.results[i].memory.last().filter(|d| d.departs && !departed_before) {
-                        self.events.push(Event::MemoryDeparts {
-                            method: l.method.name().into(),
-                            task: l.learned.saturating_sub(1),
-                            ks: d.action_ks_low.unwrap_or(f64::NAN),
-                            memory_median: d.abs_action.p50,
-                            data_median: d.data_abs_action.p50,
-                        });
-                    }
-                    if i + 1 < self.learners.len() {
-                        return (
-                            Some(Job::Learn {
-                                done,
-                                total,
-                                task,
-                                phase: LearnPhase::Test(i + 1, None),
-                                stop,
-                            }),
-                            used,
-                        );
-                    }
-                    self.learned = task + 1;
-                    let methods = (0..self.learners.len())
-                        .map(|j| {
-                            let m = self.last_test[j].clone().expect("just tested");
-                            self.method_evaluation(j, None, &m)
-                        })
-                        .collect();
-                    self.events.push(Event::Learned {
-                        task,
-                        tasks: self.stream.tasks.len(),
-                        label: self.stream.tasks[task].label(),
-                        methods,
+                    Ok(false) => {}
+                    Err(e) => return self.fail_job(e),
+                }
+                let l = &self.learners[i];
+                let Some(test) = t.main.take() else {
+                    return self.fail_job("the main test was not driven".into());
+                };
+                let departed_before = self.results[i].memory.iter().any(|d| d.departs);
+                push_test(&mut self.results[i], l, &self.stream.tasks, t.row, test, t.further);
+                if let Some(d) = self.results[i].memory.last().filter(|d| d.departs && !departed_before) {
+                    self.events.push(Event::MemoryDeparts {
+                        method: l.method.name().into(),
+                        task: l.learned.saturating_sub(1),
+                        ks: d.action_ks_low.unwrap_or(f64::NAN),
+                        memory_median: d.abs_action.p50,
+                        data_median: d.data_abs_action.p50,
                     });
-                    let done = done + 1;
-                    if done >= total || stop {
-                        if stop && done < total {
-                            self.events.push(Event::Stopped { what: format!("learn after {done} tasks") });
-                        }
-                        (None, used)
-                    } else {
-                        (
-                            Some(Job::Learn {
-                                done,
-                                total,
-                                task: task + 1,
-                                phase: LearnPhase::Train(0),
-                                stop,
-                            }),
-                            used,
-                        )
-                    }
                 }
-            },
-            Job::Evaluate { next, current, mut evals } => match current {
-                None => {
-                    if next >= self.learners.len() {
-                        let (methods, tests): (Vec<_>, Vec<_>) = evals.into_iter().unzip();
-                        for (slot, test) in self.last_test.iter_mut().zip(tests) {
-                            *slot = Some(test);
-                        }
-                        self.events.push(Event::Evaluate {
-                            learned: self.learned,
-                            tasks: self.stream.tasks.len(),
-                            methods: methods.clone(),
-                        });
-                        self.evaluation = Some(methods);
-                        return (None, 0);
-                    }
-                    match self.begin_test(next) {
-                        Ok((t, used)) => (Some(Job::Evaluate { next, current: Some(t), evals }), used),
-                        Err(e) => self.fail_job(e),
-                    }
+                if i + 1 < self.learners.len() {
+                    return (
+                        Some(Job::Learn { done, total, task, phase: LearnPhase::Test(i + 1, None), stop }),
+                        used,
+                    );
                 }
-                Some(mut t) => {
-                    let used = Self::step_test(&mut t, budget);
-                    if !t.episode.is_done() {
-                        return (Some(Job::Evaluate { next, current: Some(t), evals }), used);
+                self.learned = task + 1;
+                let methods = (0..self.learners.len())
+                    .map(|j| {
+                        let m = self.last_test[j].clone().expect("just tested");
+                        self.method_evaluation(j, None, &m)
+                    })
+                    .collect();
+                self.events.push(Event::Learned {
+                    task,
+                    tasks: self.stream.tasks.len(),
+                    label: self.stream.tasks[task].label(),
+                    methods,
+                });
+                let done = done + 1;
+                if done >= total || stop {
+                    if stop && done < total {
+                        self.events.push(Event::Stopped { what: format!("learn after {done} tasks") });
                     }
-                    let metrics = t.episode.metrics();
-                    evals.push((self.method_evaluation(next, Some(&t.row), &metrics), metrics));
-                    (Some(Job::Evaluate { next: next + 1, current: None, evals }), used)
+                    (None, used)
+                } else {
+                    (
+                        Some(Job::Learn { done, total, task: task + 1, phase: LearnPhase::Train(0), stop }),
+                        used,
+                    )
                 }
-            },
+            }
+        }
+    }
+
+    /// [`Self::step_job`] for an evaluation: learner `next`'s test runs, one learner after
+    /// another.
+    fn step_evaluate(
+        &mut self,
+        next: usize,
+        current: Option<Box<TestRun>>,
+        mut evals: Vec<(MethodEvaluation, EpisodeMetrics)>,
+        budget: usize,
+    ) -> (Option<Job>, usize) {
+        match current {
+            None => {
+                if next >= self.learners.len() {
+                    let (methods, tests): (Vec<_>, Vec<_>) = evals.into_iter().unzip();
+                    for (slot, test) in self.last_test.iter_mut().zip(tests) {
+                        *slot = Some(test);
+                    }
+                    self.events.push(Event::Evaluate {
+                        learned: self.learned,
+                        tasks: self.stream.tasks.len(),
+                        methods: methods.clone(),
+                    });
+                    self.evaluation = Some(methods);
+                    return (None, 0);
+                }
+                match self.begin_test(next) {
+                    Ok((t, used)) => (Some(Job::Evaluate { next, current: Some(t), evals }), used),
+                    Err(e) => self.fail_job(e),
+                }
+            }
+            Some(mut t) => {
+                let used = Self::step_test(&mut t, budget);
+                if !t.episode.is_done() {
+                    return (Some(Job::Evaluate { next, current: Some(t), evals }), used);
+                }
+                let metrics = t.episode.metrics();
+                evals.push((self.method_evaluation(next, Some(&t.row), &metrics), metrics));
+                (Some(Job::Evaluate { next: next + 1, current: None, evals }), used)
+            }
         }
     }
 

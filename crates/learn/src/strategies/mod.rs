@@ -62,7 +62,7 @@ pub static IN_CRATE: &[&'static dyn Strategy] = &[];
 /// The strategy of `method` (the registry: one line per method).
 pub fn strategy(method: Method) -> &'static dyn Strategy {
     match method {
-        Method::Custom(c) => c.strategy(),
+        Method::Custom(c) => c.item(),
         Method::Naive => &naive::Naive,
         Method::Agem => &agem::Agem,
         Method::AgemMe => &agem_me::AgemMe,

@@ -8,8 +8,9 @@
 //! built-in evaluator, each in its own file; [`Eval::evaluator`] is the registry.
 //!
 //! Adding an EVAL: a new file here with a type implementing [`Evaluator`] (or [`PointEval`]),
-//! a variant of [`Eval`] and its line in [`Eval::evaluator`] and [`Eval::ALL`]. Any
-//! evaluator, also one defined outside this crate, can be passed to
+//! a variant of [`Eval`] and its line in [`Eval::evaluator`] and [`Eval::ALL`]; or, in another
+//! crate, the type there and one call of [`register`]: the scenario then names it
+//! `memory_eval = { custom = "NAME" }`. Any evaluator can also be passed to
 //! [`EpisodicMemory::offer_task_with`](super::EpisodicMemory::offer_task_with).
 
 mod label_deviation;
@@ -23,6 +24,7 @@ pub use zero::Zero;
 use serde::{Deserialize, Serialize};
 
 use super::State;
+use crate::registry::{Kind, Registered, kind};
 
 /// What an evaluator may use besides the samples: the memory's similarity test
 /// `sum_k (s_k - s'_k)^2 / scales_k^2 <= eta`.
@@ -35,7 +37,7 @@ pub struct EvalContext {
 }
 
 /// Scores the offered samples of one task; lower is better.
-pub trait Evaluator {
+pub trait Evaluator: Sync {
     /// `EVAL` of every sample of `samples` (one task's offered data, in data order), one score
     /// per sample. A score that is not finite makes the memory reject its sample.
     fn score_task(&self, samples: &[(State, f64)], ctx: &EvalContext) -> Vec<f64>;
@@ -47,13 +49,27 @@ pub trait PointEval {
     fn eval(&self, state: &State, action: f64) -> f64;
 }
 
-impl<T: PointEval> Evaluator for T {
+impl<T: PointEval + Sync> Evaluator for T {
     fn score_task(&self, samples: &[(State, f64)], _ctx: &EvalContext) -> Vec<f64> {
         samples.iter().map(|(s, a)| self.eval(s, *a)).collect()
     }
 }
 
-/// The built-in evaluators, by the name `learner.memory_eval` takes.
+/// An EVAL registered from outside the crate ([`register`]).
+pub type CustomEval = Registered<dyn Evaluator>;
+
+kind!(dyn Evaluator, "EVAL", (Vec::new(), Eval::ALL.iter().map(|e| e.name()).collect()));
+
+/// Register an EVAL defined outside this crate under `name`: a scenario then chooses it as
+/// `memory_eval = { custom = "NAME" }`, and saves name it so. The first evaluator registered
+/// under a name stands; a built-in one's name, or one not made of lower-case letters, digits and
+/// `-`, is refused.
+pub fn register(name: &'static str, evaluator: &'static dyn Evaluator) -> Result<Eval, String> {
+    <dyn Evaluator as Kind>::registry().register(name, evaluator, |_, _| true).map(Eval::Custom)
+}
+
+/// The evaluators, by the name `learner.memory_eval` takes (a registered one as
+/// `{ custom = NAME }`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Eval {
@@ -65,6 +81,8 @@ pub enum Eval {
     /// [`LabelDeviation`]: the squared distance of a sample's label from the mean label of its
     /// eta-neighbourhood in the task's data (robust to noisy labels).
     LabelDeviation,
+    /// An evaluator registered with [`register`].
+    Custom(CustomEval),
 }
 
 impl Eval {
@@ -77,6 +95,7 @@ impl Eval {
             Eval::SteeringEffort => &SteeringEffort,
             Eval::Zero => &Zero,
             Eval::LabelDeviation => &LabelDeviation,
+            Eval::Custom(c) => c.item(),
         }
     }
 
@@ -86,6 +105,7 @@ impl Eval {
             Eval::SteeringEffort => "steering-effort",
             Eval::Zero => "zero",
             Eval::LabelDeviation => "label-deviation",
+            Eval::Custom(c) => c.name(),
         }
     }
 }

@@ -11,7 +11,9 @@
 //! | `coverage` | evict one of the closest pair of entries if the sample lies farther from the memory than they lie from each other | entries spread over the state space (a greedy max-min spacing) |
 //!
 //! Adding a rule: a file here with a type implementing [`FullRule`], a variant of
-//! [`MemoryFull`] and its line in [`MemoryFull::rule`].
+//! [`MemoryFull`] and its line in [`MemoryFull::rule`]; or, in another crate, the type there
+//! and one call of [`register`]: the scenario then names it
+//! `memory_full = { custom = "NAME" }`.
 
 mod balanced;
 mod coverage;
@@ -28,6 +30,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::{Entry, RejectReason, ReplaceCause, State};
+use crate::registry::{Kind, Registered, kind};
 
 /// The novel sample offered to a full memory.
 #[derive(Clone, Copy, Debug)]
@@ -69,7 +72,7 @@ pub enum FullDecision {
 }
 
 /// A rule for novel samples offered to a full evaluated memory.
-pub trait FullRule {
+pub trait FullRule: Sync {
     /// Does [`decide`](Self::decide) read [`FullContext::density`]? (It costs a nearest-
     /// neighbour table kept up to date through the update.)
     fn needs_density(&self) -> bool {
@@ -80,7 +83,20 @@ pub trait FullRule {
     fn decide(&self, ctx: &mut FullContext<'_>, novel: &Novel) -> FullDecision;
 }
 
-/// The built-in rules, by the name `learner.memory_full` takes.
+/// A full-memory rule registered from outside the crate ([`register`]).
+pub type CustomRule = Registered<dyn FullRule>;
+
+kind!(dyn FullRule, "full-memory rule", (Vec::new(), MemoryFull::ALL.iter().map(|r| r.name()).collect()));
+
+/// Register a full-memory rule defined outside this crate under `name`: a scenario then
+/// chooses it as `memory_full = { custom = "NAME" }`, and saves name it so. The first rule
+/// registered under a name stands (registering the name again returns it); a built-in rule's
+/// name, or one not made of lower-case letters, digits and `-`, is refused.
+pub fn register(name: &'static str, rule: &'static dyn FullRule) -> Result<MemoryFull, String> {
+    <dyn FullRule as Kind>::registry().register(name, rule, |_, _| true).map(MemoryFull::Custom)
+}
+
+/// The rules, by the name `learner.memory_full` takes (a registered one as `{ custom = NAME }`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum MemoryFull {
@@ -91,6 +107,8 @@ pub enum MemoryFull {
     Balanced,
     /// [`Coverage`].
     Coverage,
+    /// A rule registered with [`register`].
+    Custom(CustomRule),
 }
 
 impl MemoryFull {
@@ -103,6 +121,7 @@ impl MemoryFull {
             MemoryFull::HighestEval => &HighestEval,
             MemoryFull::Balanced => &Balanced,
             MemoryFull::Coverage => &Coverage,
+            MemoryFull::Custom(c) => c.item(),
         }
     }
 
@@ -112,6 +131,7 @@ impl MemoryFull {
             MemoryFull::HighestEval => "highest-eval",
             MemoryFull::Balanced => "balanced",
             MemoryFull::Coverage => "coverage",
+            MemoryFull::Custom(c) => c.name(),
         }
     }
 }
