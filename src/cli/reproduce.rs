@@ -29,8 +29,7 @@ pub struct ReproduceArgs {
     #[arg(long, value_name = "LIST")]
     pub seed_list: Option<String>,
     /// Comma-separated methods; default: the scenario's `learner.methods`.
-    #[arg(help = super::experiment::methods_help())]
-    #[arg(long)]
+    #[arg(long, help = super::experiment::methods_help())]
     pub methods: Option<String>,
     /// A policy from a file driven on every seed as a further fixed baseline beside PP and MPC:
     /// `onnx:FILE` or `safetensors:FILE` (repeatable).

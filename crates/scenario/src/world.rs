@@ -53,10 +53,7 @@ impl World {
                 Ok(TestWorld { name, world: World::new(test)? })
             })
             .collect::<Result<Vec<_>, String>>()?;
-        let sim_tests = tests
-            .iter()
-            .map(|t| lpt_sim::world::TestWorld { name: t.name.clone(), world: t.world.sim.clone() });
-        let sim = lpt_sim::world::World::with_tests(scenario.sim(), sim_tests.collect())?;
+        let sim = lpt_sim::world::World::new(scenario.sim())?;
         Ok(World { scenario, sim, tests: Arc::new(tests) })
     }
 
@@ -87,8 +84,7 @@ impl World {
 
     /// Metrics of a baseline on the evaluation episode.
     pub fn evaluate_baseline(&self, name: &str) -> Result<EpisodeMetrics, String> {
-        let mut c = self.baseline(name)?;
-        Ok(self.drive(self.evaluation_spec(), c.as_mut())?.metrics())
+        self.evaluate(self.baseline(name)?.as_mut())
     }
 
     /// Metrics of a baseline on each further test, by test name (the baseline built for the

@@ -8,45 +8,23 @@ use crate::episode::{Episode, EpisodeMetrics, EpisodeSpec};
 use crate::road::Road;
 use std::sync::Arc;
 
-/// Settings plus road, shared (cheaply cloned) by episodes.
+/// Settings plus road, shared (cheaply cloned) by episodes. (A further test's world is built
+/// from [`SimConfig::test_config`]; the scenario's world keeps them.)
 #[derive(Debug, Clone)]
 pub struct World {
     pub config: SimConfig,
     pub road: Arc<Road>,
-    /// The further tests (`[[evaluation.tests]]`), each a world of its own (its road, its
-    /// car) whose evaluation episode is the test; in the settings' order.
-    pub tests: Arc<Vec<TestWorld>>,
-}
-
-/// One further test, made drivable.
-#[derive(Debug, Clone)]
-pub struct TestWorld {
-    pub name: String,
-    pub world: World,
 }
 
 /// The built-in baseline controllers, by name.
 pub const BASELINES: [&str; 2] = ["pp", "mpc"];
 
 impl World {
-    /// Build the road (and each further test's world) of checked settings. The error names
-    /// the field.
+    /// Build the road of checked settings. The error names the field.
     pub fn new(config: SimConfig) -> Result<Self, String> {
-        let tests = (0..config.evaluation.tests.len())
-            .map(|i| {
-                let (test, name) =
-                    config.test_config(i).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
-                Ok(TestWorld { name, world: World::new(test)? })
-            })
-            .collect::<Result<Vec<_>, String>>()?;
-        Self::with_tests(config, tests)
-    }
-
-    /// Build the road of checked settings, with further tests built by the caller.
-    pub fn with_tests(config: SimConfig, tests: Vec<TestWorld>) -> Result<Self, String> {
         let road =
             Road::from_config(&config.road).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
-        Ok(World { config, road: Arc::new(road), tests: Arc::new(tests) })
+        Ok(World { config, road: Arc::new(road) })
     }
 
     /// A built-in baseline controller by name: `pp` (pure pursuit) or `mpc` (dynamic MPC),
@@ -89,9 +67,8 @@ impl World {
             .collect()
     }
 
-    /// Metrics of a built-in baseline on the evaluation episode.
-    pub fn evaluate_baseline(&self, name: &str) -> Result<EpisodeMetrics, String> {
-        let mut c = self.baseline(name)?;
-        Ok(self.drive(self.evaluation_spec(), c.as_mut())?.metrics())
+    /// Metrics of `controller` on the evaluation episode (from a fresh controller state).
+    pub fn evaluate(&self, controller: &mut dyn Controller) -> Result<EpisodeMetrics, String> {
+        Ok(self.drive(self.evaluation_spec(), controller)?.metrics())
     }
 }
