@@ -12,7 +12,7 @@ use lpt_collect::tasks::collect_first;
 use lpt_learn::adam::Adam;
 use lpt_learn::dataset::{FeatureScaling, MiniBatch, Policy, Sample};
 use lpt_learn::learner::Learner;
-use lpt_learn::memory::NeighbourSearch;
+use lpt_learn::memory::{EpisodicMemory, EvalContext, Evaluator, MemoryFull, NeighbourSearch, Selection};
 use lpt_learn::mlp::{Mlp, Precision, Workspace};
 use lpt_learn::strategy::Method;
 use lpt_scenario::Scenario;
@@ -120,7 +120,7 @@ fn bench_method_steps(c: &mut Criterion) {
     let mut g = c.benchmark_group("memory");
     g.throughput(Throughput::Elements(last.train.len() as u64));
     let eval = memory.config().eval;
-    for search in [NeighbourSearch::Grid, NeighbourSearch::Scan] {
+    for search in [NeighbourSearch::Index, NeighbourSearch::Scan] {
         g.bench_function(format!("offer_task_evaluated_{}_entries_{search:?}", memory.len()), |b| {
             b.iter_batched(
                 || memory.clone(),
@@ -132,6 +132,16 @@ fn bench_method_steps(c: &mut Criterion) {
             )
         });
     }
+    // The EVAL alone: scoring the last task's samples (label-deviation: each sample's
+    // neighbourhood within eta).
+    let samples: Vec<([f64; 5], f64)> = last.train.samples.iter().map(|s| (s.state, s.action)).collect();
+    let Selection::Evaluated { eta, scales, .. } = memory.config().selection else {
+        panic!("agem-me evaluates")
+    };
+    let ctx = EvalContext { eta, scales };
+    g.bench_function(format!("score_task_{}_samples_{}", samples.len(), eval.name()), |b| {
+        b.iter(|| black_box(eval.score_task(&samples, &ctx)))
+    });
     // A full memory (capacity entries of spread-out random states) offered 2700 more.
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut full = learner.memory.clone().expect("agem-me has a memory");
@@ -141,7 +151,7 @@ fn bench_method_steps(c: &mut Criterion) {
         k += 1;
     }
     let offered = data(&mut rng, 2700);
-    for search in [NeighbourSearch::Grid, NeighbourSearch::Scan] {
+    for search in [NeighbourSearch::Index, NeighbourSearch::Scan] {
         g.bench_function(format!("offer_task_evaluated_full_{}_entries_{search:?}", full.len()), |b| {
             b.iter_batched(
                 || full.clone(),
@@ -152,6 +162,24 @@ fn bench_method_steps(c: &mut Criterion) {
             )
         });
     }
+    // The same under the `coverage` full rule (its nearest entries and closest pair).
+    let mut config = *full.config();
+    if let Selection::Evaluated { full, .. } = &mut config.selection {
+        *full = MemoryFull::Coverage;
+    }
+    let mut spread = EpisodicMemory::new(config).expect("a valid memory");
+    let mut k = 1000;
+    while spread.len() < world.scenario.learner.memory_capacity {
+        spread.offer_task(k, data(&mut rng, 2700).as_slice());
+        k += 1;
+    }
+    g.bench_function(format!("offer_task_evaluated_full_{}_entries_coverage", spread.len()), |b| {
+        b.iter_batched(
+            || spread.clone(),
+            |mut m| black_box(m.offer_task(k, offered.as_slice()).decisions.len()),
+            criterion::BatchSize::SmallInput,
+        )
+    });
     g.finish();
 
     // The evaluation after a task: the b row over these tasks and the closed-loop test (S1 at
@@ -165,6 +193,27 @@ fn bench_method_steps(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function(format!("after_task_b_row_{}_tasks_and_S1_test", tasks.len()), |b| {
         b.iter(|| black_box(checkpoint.evaluate(&world, tasks, &index)))
+    });
+    g.finish();
+
+    // The coverage statistic's index: grown over every task, then asked for the nearest
+    // training state of the earlier tasks to each state of the last task, nudged.
+    let mut g = c.benchmark_group("coverage");
+    let scaling = learner.policy.scaling;
+    g.bench_function(format!("grow_index_{}_tasks", tasks.len()), |b| {
+        b.iter(|| {
+            let mut index = CoverageIndex::new(scaling);
+            index.extend_to(tasks, tasks.len());
+            black_box(index.len())
+        })
+    });
+    let mut index = CoverageIndex::new(scaling);
+    index.extend_to(tasks, tasks.len());
+    let queries: Vec<[f64; 5]> =
+        tasks[tasks.len() - 1].train.iter().map(|s| s.state.map(|v| v * 1.01 + 0.001)).collect();
+    g.throughput(Throughput::Elements(queries.len() as u64));
+    g.bench_function(format!("nearest_{}_states_of_the_last_task", queries.len()), |b| {
+        b.iter(|| black_box(index.coverage(&queries, tasks.len() - 1)))
     });
     g.finish();
 }

@@ -2,7 +2,7 @@
 //! run in parallel on a pool of `--jobs` threads, resumable, then summarised (`summary.json`,
 //! `summary.md`) and drawn (Fig. 3-5). `--merge` summarises seed folders produced anywhere.
 
-use super::experiment::{Plan, Progress, draw_target, methods_of, run_experiment};
+use super::experiment::{draw_target, methods_of};
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use lpt_base::files::write_atomic;
@@ -10,6 +10,7 @@ use lpt_learn::strategy::Method;
 use lpt_scenario::Scenario;
 use lpt_scenario::world::World;
 use lpt_study::baselines::{Baseline, baselines};
+use lpt_study::run::{Plan, Progress, run_experiment};
 use lpt_study::summary::{LATE_TASK, SeedInput, SeedResults, parse_timing, summarise};
 use lpt_study::trace;
 use rayon::prelude::*;
@@ -229,9 +230,14 @@ fn compute(a: &ReproduceArgs) -> anyhow::Result<()> {
                     out: &seed_dir(s),
                     trace_task: a.fig5_task,
                 };
-                run_experiment(&world, &plan, &SeedProgress { bar: &bar })
+                let outcome = run_experiment(&world, &plan, &SeedProgress { bar: &bar })
                     .with_context(|| format!("seed {s}"))?;
-                bar.suspend(|| eprintln!("seed {s}: computed in {:.1} s", t0.elapsed().as_secs_f64()));
+                bar.suspend(|| {
+                    for warning in outcome.warnings() {
+                        eprintln!("warning: {warning}");
+                    }
+                    eprintln!("seed {s}: computed in {:.1} s", t0.elapsed().as_secs_f64())
+                });
                 Ok(())
             })
             .collect()

@@ -34,16 +34,13 @@
 //!
 //! # Index
 //!
-//! The nearest-neighbour search is exact: [`CoverageIndex`] is a forest of static k-d trees
-//! (median splits on the widest dimension, leaves of at most [`LEAF`] points, a tight bounding
-//! box per node) grown task by task with the logarithmic method: a new task's points become a
-//! tree, merged (rebuilt) with the previous tree while that is not larger, so there are
-//! O(log T) trees and each point is rebuilt O(log T) times. Each point remembers its task, so
-//! a query can be restricted to the first `k` tasks added. A query visits the trees largest
-//! first with one shared bound, warm started from the previous step's neighbour, and enters a
-//! node only when its box is strictly closer than the best point so far. Distances are
-//! computed by one function (`dist2`, the box distance summed the same way) and compared
-//! exactly, so the result is bit for bit the brute-force minimum.
+//! The nearest-neighbour search is exact: [`CoverageIndex`] holds the scaled training states in
+//! a [`StateIndex`] (the one index of the learner's memory too: a forest of k-d trees grown task
+//! by task by the logarithmic method, [`lpt_learn::state_index`]) under the Euclidean metric,
+//! each point tagged with its task, so a query can be restricted to the first `k` tasks added.
+//! The queries of one episode are warm started from the previous step's neighbour. The search
+//! skips a box only when it is farther than the best point so far, with the box distance summed
+//! like the point distance, so the result is bit for bit the brute-force minimum.
 //!
 //! On the paper stream (53 tasks, 149k training states, the shared 2-core machine under load)
 //! growing the index takes about 60 ms and a query about 1.4 us, so the 53 tests of a method
@@ -52,11 +49,9 @@
 use lpt_collect::tasks::Task;
 use lpt_learn::dataset::{Dataset, FeatureScaling, STATE_DIM};
 use lpt_learn::policy_controller::observed_states;
+use lpt_learn::state_index::{Among, Euclidean, Neighbour, StateIndex};
 use lpt_sim::episode::{TraceRow, percentile};
 use lpt_sim::road::Road;
-
-/// Most points in a k-d tree leaf.
-pub const LEAF: usize = 32;
 
 /// The coverage of one episode (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,153 +64,20 @@ pub struct Coverage {
     pub steps: usize,
 }
 
-/// A scaled training state and the task (order of addition) it came from.
-#[derive(Debug, Clone, Copy)]
-struct Point {
-    c: [f64; STATE_DIM],
-    task: u32,
-}
-
-/// Squared Euclidean distance, summed over the components in order.
-#[inline]
-fn dist2(a: &[f64; STATE_DIM], b: &[f64; STATE_DIM]) -> f64 {
-    let mut d = 0.0;
-    for i in 0..STATE_DIM {
-        let t = a[i] - b[i];
-        d += t * t;
-    }
-    d
-}
-
-/// The bounding box `[lo, hi]` of some points.
-type Bounds = [[f64; STATE_DIM]; 2];
-
-/// Squared distance from `q` to the box `b` (0 inside), summed like [`dist2`]: for any point
-/// `p` in the box each term is at most `p`'s (rounding is monotone, and `fl(a - b) =
-/// -fl(b - a)`), so `box_dist2(q, b) <= dist2(q, p)` exactly as computed.
-#[inline]
-fn box_dist2(q: &[f64; STATE_DIM], b: &Bounds) -> f64 {
-    let mut d = 0.0;
-    for i in 0..STATE_DIM {
-        let t = if q[i] < b[0][i] {
-            b[0][i] - q[i]
-        } else if q[i] > b[1][i] {
-            q[i] - b[1][i]
-        } else {
-            0.0
-        };
-        d += t * t;
-    }
-    d
-}
-
-/// A static k-d tree: points reordered in place, nodes in heap order (node `i` has children
-/// `2i + 1`, `2i + 2`), each the range halving its parent's (`mid = lo + len / 2`, split at
-/// the median of the widest dimension) down to at most [`LEAF`] points, each with the tight
-/// bounding box of its points.
-#[derive(Debug, Clone)]
-struct Tree {
-    pts: Vec<Point>,
-    boxes: Vec<Bounds>,
-}
-
-/// Split levels of a range of `n` points.
-fn depth(n: usize) -> u32 {
-    if n <= LEAF { 0 } else { 1 + depth(n - n / 2) }
-}
-
-impl Tree {
-    fn new(mut pts: Vec<Point>) -> Tree {
-        let empty = [[f64::INFINITY; STATE_DIM], [f64::NEG_INFINITY; STATE_DIM]];
-        let mut boxes = vec![empty; (2usize << depth(pts.len())) - 1];
-        Self::build(&mut pts, &mut boxes, 0);
-        Tree { pts, boxes }
-    }
-
-    fn build(pts: &mut [Point], boxes: &mut [Bounds], node: usize) {
-        let [lo, hi] = &mut boxes[node];
-        for p in pts.iter() {
-            for ((l, h), v) in lo.iter_mut().zip(hi.iter_mut()).zip(p.c) {
-                *l = l.min(v);
-                *h = h.max(v);
-            }
-        }
-        let (lo, hi) = (*lo, *hi);
-        if pts.len() <= LEAF {
-            return;
-        }
-        let dim = (0..STATE_DIM).fold(0, |d, i| if hi[i] - lo[i] > hi[d] - lo[d] { i } else { d });
-        let mid = pts.len() / 2;
-        pts.select_nth_unstable_by(mid, |a, b| a.c[dim].total_cmp(&b.c[dim]));
-        let (l, r) = pts.split_at_mut(mid);
-        Self::build(l, boxes, 2 * node + 1);
-        Self::build(r, boxes, 2 * node + 2);
-    }
-
-    /// Lowers `best` (squared distance, nearest point) to the nearest point of a task
-    /// `< tasks` in the subtree `node` over `pts[lo..hi]` if it is strictly closer. A subtree
-    /// is skipped only when its box is no closer than `best` ([`box_dist2`]), so then none of
-    /// its points could be strictly closer.
-    fn search(
-        &self,
-        q: &[f64; STATE_DIM],
-        tasks: u32,
-        best: &mut (f64, [f64; STATE_DIM]),
-        node: usize,
-        lo: usize,
-        hi: usize,
-    ) {
-        if hi - lo <= LEAF {
-            for p in &self.pts[lo..hi] {
-                if p.task < tasks {
-                    let d = dist2(q, &p.c);
-                    if d < best.0 {
-                        *best = (d, p.c);
-                    }
-                }
-            }
-            return;
-        }
-        let mid = lo + (hi - lo) / 2;
-        let (l, r) = (2 * node + 1, 2 * node + 2);
-        let (dl, dr) = (box_dist2(q, &self.boxes[l]), box_dist2(q, &self.boxes[r]));
-        // The nearer child first: its points tighten `best` for the other.
-        let (near, far) = if dl <= dr {
-            ((l, lo, mid, dl), (r, mid, hi, dr))
-        } else {
-            ((r, mid, hi, dr), (l, lo, mid, dl))
-        };
-        for (n, a, b, d) in [near, far] {
-            if d < best.0 {
-                self.search(q, tasks, best, n, a, b);
-            }
-        }
-    }
-
-    /// [`search`](Self::search) from the root, if the whole tree's box is closer than `best`.
-    fn search_root(&self, q: &[f64; STATE_DIM], tasks: u32, best: &mut (f64, [f64; STATE_DIM])) {
-        if box_dist2(q, &self.boxes[0]) < best.0 {
-            self.search(q, tasks, best, 0, 0, self.pts.len());
-        }
-    }
-}
-
 /// The scaled training states of the tasks added so far, for exact nearest-neighbour queries
 /// (see the module docs).
 #[derive(Debug, Clone)]
 pub struct CoverageIndex {
     scaling: FeatureScaling,
-    /// Largest first; shared, so a clone of the index is cheap (a tree is never changed, only
-    /// replaced by a merged one).
-    trees: Vec<std::sync::Arc<Tree>>,
+    /// Scaled states tagged by task; cheap to clone (its trees are shared).
+    index: StateIndex<Euclidean>,
     tasks: usize,
-    points: usize,
 }
 
 impl CoverageIndex {
     /// An empty index scaling states like `scaling` (the policy's).
     pub fn new(scaling: FeatureScaling) -> Self {
-        CoverageIndex { scaling, trees: Vec::new(), tasks: 0, points: 0 }
+        CoverageIndex { scaling, index: StateIndex::new(Euclidean), tasks: 0 }
     }
 
     /// Tasks added.
@@ -225,35 +87,21 @@ impl CoverageIndex {
 
     /// Points held (finite training states of every task added).
     pub fn len(&self) -> usize {
-        self.points
+        self.index.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.points == 0
+        self.index.is_empty()
     }
 
     /// Add the next task's training states (non-finite ones are skipped).
     pub fn add_task(&mut self, train: &Dataset) {
         let task = u32::try_from(self.tasks).unwrap_or(u32::MAX);
-        let mut pts: Vec<Point> = train
-            .iter()
-            .filter(|s| s.state.iter().all(|v| v.is_finite()))
-            .map(|s| Point { c: self.scaling.scale_state(&s.state), task })
-            .collect();
+        let first = self.index.len() as u64;
+        let scaled = train.iter().map(|s| self.scaling.scale_state(&s.state));
+        // Ids count the points (non-finite states are skipped by the index).
+        self.index.extend(scaled.enumerate().map(|(i, c)| (first + i as u64, task, c)));
         self.tasks += 1;
-        self.points += pts.len();
-        while let Some(last) = self.trees.last() {
-            if last.pts.len() > pts.len() {
-                break;
-            }
-            let last = self.trees.pop().expect("last exists");
-            let mut t = std::sync::Arc::unwrap_or_clone(last).pts;
-            t.append(&mut pts);
-            pts = t;
-        }
-        if !pts.is_empty() {
-            self.trees.push(std::sync::Arc::new(Tree::new(pts)));
-        }
     }
 
     /// Add the training sets of `tasks[self.tasks()..n]` (nothing when `n <= self.tasks()`).
@@ -263,20 +111,16 @@ impl CoverageIndex {
         }
     }
 
-    /// Nearest point (squared distance, scaled point) of the first `tasks` tasks to the scaled
-    /// query `q`, starting from the bound set by `hint` (a point of those tasks).
+    /// Nearest point of the first `tasks` tasks to the scaled query `q`, starting from the
+    /// bound set by `start` (a point of those tasks).
     fn nearest_scaled(
         &self,
         q: &[f64; STATE_DIM],
         tasks: usize,
-        hint: Option<[f64; STATE_DIM]>,
-    ) -> Option<(f64, [f64; STATE_DIM])> {
-        let tasks = u32::try_from(tasks).unwrap_or(u32::MAX);
-        let mut best = hint.map_or((f64::INFINITY, [f64::NAN; STATE_DIM]), |h| (dist2(q, &h), h));
-        for t in &self.trees {
-            t.search_root(q, tasks, &mut best);
-        }
-        best.0.is_finite().then_some(best)
+        start: Option<Neighbour>,
+    ) -> Option<Neighbour> {
+        let among = Among { tags_below: Some(u32::try_from(tasks).unwrap_or(u32::MAX)), except: None };
+        self.index.nearest(q, &among, start)
     }
 
     /// Distance in scaled state space from the physical state `state` to the nearest training
@@ -286,7 +130,7 @@ impl CoverageIndex {
         if !state.iter().all(|v| v.is_finite()) {
             return None;
         }
-        self.nearest_scaled(&self.scaling.scale_state(state), tasks, None).map(|(d2, _)| d2.sqrt())
+        self.nearest_scaled(&self.scaling.scale_state(state), tasks, None).map(|n| n.dist.sqrt())
     }
 
     /// Coverage of the visited physical states `states` against the first `tasks` tasks
@@ -295,9 +139,9 @@ impl CoverageIndex {
         let mut hint = None;
         let mut d: Vec<f64> = Vec::with_capacity(states.len());
         for s in states.iter().filter(|s| s.iter().all(|v| v.is_finite())) {
-            let (d2, p) = self.nearest_scaled(&self.scaling.scale_state(s), tasks, hint)?;
-            hint = Some(p);
-            d.push(d2.sqrt());
+            let n = self.nearest_scaled(&self.scaling.scale_state(s), tasks, hint)?;
+            hint = Some(n);
+            d.push(n.dist.sqrt());
         }
         if d.is_empty() {
             return None;
@@ -370,7 +214,6 @@ mod tests {
         for (k, t) in tasks.iter().enumerate() {
             index.add_task(t);
             assert_eq!(index.tasks(), k + 1);
-            assert!(index.trees.windows(2).all(|w| w[0].pts.len() > w[1].pts.len()), "sizes decrease");
             let queries: Vec<[f64; 5]> = (0..200)
                 .map(|_| std::array::from_fn(|i| SCALES[i] * 4.0 * (rng.random::<f64>() - 0.3)))
                 .collect();

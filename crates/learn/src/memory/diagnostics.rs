@@ -33,7 +33,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Decision, Entry, EpisodicMemory, ReplaceCause, SampleSource, Selection, State, finite};
-use super::{sq_dist_weighted, standardising_weights};
+use crate::state_index::{Among, Metric, Standardised, StateIndex};
 use lpt_sim::episode::percentile;
 
 /// Most data samples the quantiles and the KS statistic are computed on.
@@ -263,12 +263,17 @@ pub fn diagnose(view: &MemoryView, data: &[(usize, &dyn SampleSource)]) -> Memor
     let state = (0..5).map(|k| Quantiles::of(&mut entries.iter().map(|e| e.state[k]).collect())).collect();
     let data_state = (0..5).map(|k| Quantiles::of(&mut sample.iter().map(|(s, _)| s[k]).collect())).collect();
 
-    let w = standardising_weights(&view.scales);
+    let metric = Standardised::new(&view.scales);
     let coverage_p95 = (!entries.is_empty()).then(|| {
+        let mut index = StateIndex::new(metric);
+        index.extend(entries.iter().map(|e| (e.id, 0, e.state)));
         let mut d: Vec<f64> = thinned(COVERAGE_POINTS)
             .iter()
             .map(|(s, _)| {
-                entries.iter().map(|e| sq_dist_weighted(s, &e.state, &w)).fold(f64::INFINITY, f64::min).sqrt()
+                // A non-finite state is infinitely far (every distance NaN, ignored by a minimum).
+                let finite = s.iter().all(|v| v.is_finite());
+                let nearest = index.nearest(s, &Among::ALL, None).filter(|_| finite);
+                nearest.map_or(f64::INFINITY, |n| n.dist).sqrt()
             })
             .collect();
         d.sort_by(f64::total_cmp);
@@ -276,7 +281,7 @@ pub fn diagnose(view: &MemoryView, data: &[(usize, &dyn SampleSource)]) -> Memor
     });
 
     let (label_bias, label_shrink) =
-        if view.eta > 0.0 && !entries.is_empty() { label_bias(view, data, &w) } else { (None, None) };
+        if view.eta > 0.0 && !entries.is_empty() { label_bias(view, data, &metric) } else { (None, None) };
 
     let per_task = super::task_counts(entries);
     MemoryDiagnostics {
@@ -305,7 +310,7 @@ pub fn diagnose(view: &MemoryView, data: &[(usize, &dyn SampleSource)]) -> Memor
 fn label_bias(
     view: &MemoryView,
     data: &[(usize, &dyn SampleSource)],
-    w: &State,
+    metric: &Standardised,
 ) -> (Option<f64>, Option<f64>) {
     let (mut bias, mut shrink, mut n) = (0.0, 0.0, 0usize);
     let stride = view.entries.len().div_ceil(BIAS_ENTRIES).max(1);
@@ -314,7 +319,7 @@ fn label_bias(
         let (mut sum, mut count) = (0.0, 0usize);
         for i in 0..d.n_samples() {
             let (s, a) = d.sample(i);
-            if finite(&s, a) && sq_dist_weighted(&e.state, &s, w) <= view.eta {
+            if finite(&s, a) && metric.dist(&e.state, &s) <= view.eta {
                 sum += a;
                 count += 1;
             }

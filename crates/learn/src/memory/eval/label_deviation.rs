@@ -1,8 +1,8 @@
 //! Distance of a label from its neighbourhood's mean label: eq. 9 without the luckiest noise.
 
 use super::{EvalContext, Evaluator};
-use crate::memory::{State, finite, sq_dist_weighted, standardising_weights};
-use crate::neighbour_grid::NeighbourGrid;
+use crate::memory::{State, finite};
+use crate::state_index::{Standardised, StateIndex};
 
 /// ```text
 /// N(i)      = { j : s_j finite, sim(s_i, s_j) <= eta }       (the task's offered samples, i in N(i))
@@ -21,16 +21,9 @@ pub struct LabelDeviation;
 
 impl Evaluator for LabelDeviation {
     fn score_task(&self, samples: &[(State, f64)], ctx: &EvalContext) -> Vec<f64> {
-        let w = standardising_weights(&ctx.scales);
         let ok = |i: usize| finite(&samples[i].0, samples[i].1);
-        let mut grid = NeighbourGrid::new(
-            ctx.eta,
-            &ctx.scales,
-            samples.iter().enumerate().filter(|(i, _)| ok(*i)).map(|(_, (s, _))| s),
-        );
-        for (i, (s, _)) in samples.iter().enumerate().filter(|(i, _)| ok(*i)) {
-            grid.insert(i as u64, s);
-        }
+        let mut index = StateIndex::new(Standardised::new(&ctx.scales));
+        index.extend(samples.iter().enumerate().filter(|(i, _)| ok(*i)).map(|(i, (s, _))| (i as u64, 0, *s)));
         let mut near: Vec<usize> = Vec::new();
         (0..samples.len())
             .map(|i| {
@@ -39,13 +32,8 @@ impl Evaluator for LabelDeviation {
                 }
                 let (s, a) = samples[i];
                 near.clear();
-                grid.candidates(&s, |j, sj| {
-                    if sq_dist_weighted(&s, sj, &w) <= ctx.eta {
-                        near.push(j as usize);
-                    }
-                });
+                index.within(&s, ctx.eta, |j, _| near.push(j as usize));
                 near.sort_unstable();
-                near.dedup();
                 let mean = near.iter().map(|&j| samples[j].1).sum::<f64>() / near.len() as f64;
                 (a - mean) * (a - mean)
             })
@@ -56,6 +44,7 @@ impl Evaluator for LabelDeviation {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::state_index::Metric;
 
     fn ctx(eta: f64) -> EvalContext {
         EvalContext { eta, scales: [1.0; 5] }
@@ -95,14 +84,14 @@ mod tests {
         data[17].1 = f64::NAN;
         let c = ctx(0.004);
         let s = LabelDeviation.score_task(&data, &c);
-        let w = standardising_weights(&c.scales);
+        let metric = Standardised::new(&c.scales);
         for i in 0..data.len() {
             if i == 17 {
                 assert!(s[i].is_nan());
                 continue;
             }
             let near: Vec<usize> = (0..data.len())
-                .filter(|&j| j != 17 && sq_dist_weighted(&data[i].0, &data[j].0, &w) <= c.eta)
+                .filter(|&j| j != 17 && metric.dist(&data[i].0, &data[j].0) <= c.eta)
                 .collect();
             let mean = near.iter().map(|&j| data[j].1).sum::<f64>() / near.len() as f64;
             assert_eq!(s[i].to_bits(), ((data[i].1 - mean) * (data[i].1 - mean)).to_bits(), "{i}");

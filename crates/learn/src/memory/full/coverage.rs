@@ -1,14 +1,16 @@
 //! Coverage-keeping eviction: a full memory gives up its densest spot for a farther sample.
 
 use super::{FullContext, FullDecision, FullRule, Novel};
-use crate::memory::{Entry, RejectReason, ReplaceCause, State, sq_dist_weighted};
+use crate::memory::{Entry, RejectReason, ReplaceCause};
+use crate::state_index::{Among, Metric, Standardised, StateIndex};
 
 /// Let `d(x)` be the standardised squared distance from the novel sample to its nearest entry
 /// and `(p, q)` the closest pair of entries, `d_pq` apart. If `d(x) > d_pq`, the one of `p`,
 /// `q` with the higher EVAL (ties: the older) is evicted ([`ReplaceCause::Coverage`]); else
 /// the sample is rejected ([`RejectReason::Crowded`]). Each eviction raises (or keeps) the
 /// smallest spacing of the memory: a greedy max-min selection, so the memory covers the state
-/// space the experience reached, cornering as much as straight driving.
+/// space the experience reached, cornering as much as straight driving. Nearest entries are
+/// the index's (ties: the oldest).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Coverage;
 
@@ -20,57 +22,45 @@ impl FullRule for Coverage {
     fn decide(&self, ctx: &mut FullContext<'_>, novel: &Novel) -> FullDecision {
         let density = ctx.density.expect("the coverage rule asked for the density");
         let entries = ctx.entries;
-        let nearest = nearest(entries, &novel.state, ctx.weights, None);
+        let nearest = ctx.index.nearest(&novel.state, &Among::ALL, None);
         match (density.closest(), nearest) {
-            (Some((p, d_pq)), Some((_, d_x))) if d_x > d_pq => {
+            (Some((p, d_pq)), Some(x)) if x.dist > d_pq => {
                 let q = density.neighbour_position(entries, p);
                 let (older, newer) = if entries[p].id < entries[q].id { (p, q) } else { (q, p) };
                 let position = if entries[newer].eval > entries[older].eval { newer } else { older };
                 FullDecision::Evict { position, cause: ReplaceCause::Coverage }
             }
             _ => FullDecision::Reject(RejectReason::Crowded {
-                nearest: nearest.map(|(p, _)| entries[p].reference()),
+                nearest: nearest.map(|x| entries[position(entries, x.id)].reference()),
             }),
         }
     }
 }
 
-/// `(position, squared distance)` of the entry nearest to `state` (ties: the first), skipping
-/// position `skip`; `None` without such an entry.
-fn nearest(entries: &[Entry], state: &State, w: &State, skip: Option<usize>) -> Option<(usize, f64)> {
-    let mut best: Option<(usize, f64)> = None;
-    for (p, e) in entries.iter().enumerate() {
-        if Some(p) == skip {
-            continue;
-        }
-        let d = sq_dist_weighted(state, &e.state, w);
-        if best.is_none_or(|(_, b)| d < b) {
-            best = Some((p, d));
-        }
-    }
-    best
+/// Position of the entry with `id` (entries are in ascending id order).
+fn position(entries: &[Entry], id: u64) -> usize {
+    entries.binary_search_by_key(&id, |e| e.id).expect("the index holds only present ids")
 }
 
 /// The nearest neighbour of every entry, kept up to date while an update inserts and evicts:
-/// `nn[i] = (squared distance, id)` of entry `i`'s nearest other entry (ties: the first in
-/// position order), `(inf, u64::MAX)` for a lone entry. Transient: built when a full memory
-/// first needs it within an update, never saved.
+/// `nn[i] = (squared distance, id)` of entry `i`'s nearest other entry (ties: the oldest),
+/// `(inf, u64::MAX)` for a lone entry. Transient: built when a full memory first needs it
+/// within an update, never saved.
 #[derive(Clone, Debug, Default)]
 pub struct Density {
     nn: Vec<(f64, u64)>,
-    weights: State,
 }
 
 impl Density {
-    /// The table of `entries` (O(n^2) distances).
-    pub(crate) fn new(entries: &[Entry], weights: &State) -> Self {
-        let nn = (0..entries.len()).map(|i| Self::neighbour_of(entries, i, weights)).collect();
-        Density { nn, weights: *weights }
+    /// The table of `entries`, indexed by `index` (one nearest query per entry).
+    pub(crate) fn new(entries: &[Entry], index: &StateIndex<Standardised>) -> Self {
+        Density { nn: entries.iter().map(|e| Self::neighbour_of(e, index)).collect() }
     }
 
-    fn neighbour_of(entries: &[Entry], i: usize, w: &State) -> (f64, u64) {
-        nearest(entries, &entries[i].state, w, Some(i))
-            .map_or((f64::INFINITY, u64::MAX), |(p, d)| (d, entries[p].id))
+    fn neighbour_of(e: &Entry, index: &StateIndex<Standardised>) -> (f64, u64) {
+        index
+            .nearest(&e.state, &Among { except: Some(e.id), ..Among::ALL }, None)
+            .map_or((f64::INFINITY, u64::MAX), |n| (n.dist, n.id))
     }
 
     /// `(position, squared distance)` of the entry whose nearest neighbour is closest (one end
@@ -87,39 +77,52 @@ impl Density {
 
     /// Position of the nearest neighbour of the entry at `p`.
     pub fn neighbour_position(&self, entries: &[Entry], p: usize) -> usize {
-        let id = self.nn[p].1;
-        entries.iter().position(|e| e.id == id).expect("the neighbour is an entry")
+        position(entries, self.nn[p].1)
     }
 
-    /// `entries` just got a new last entry.
-    pub(crate) fn pushed(&mut self, entries: &[Entry]) {
-        let new = entries.len() - 1;
-        let (s, id) = (entries[new].state, entries[new].id);
-        for (i, e) in entries[..new].iter().enumerate() {
-            let d = sq_dist_weighted(&e.state, &s, &self.weights);
+    /// `entries` just got a new last entry (the newest id), already in `index`.
+    pub(crate) fn pushed(&mut self, entries: &[Entry], index: &StateIndex<Standardised>) {
+        let new = &entries[entries.len() - 1];
+        for (i, e) in entries[..entries.len() - 1].iter().enumerate() {
+            let d = index.metric().dist(&e.state, &new.state);
             if d < self.nn[i].0 {
-                self.nn[i] = (d, id);
+                self.nn[i] = (d, new.id);
             }
         }
-        self.nn.push(Self::neighbour_of(entries, new, &self.weights));
+        self.nn.push(Self::neighbour_of(new, index));
     }
 
-    /// The entry at `position`, id `id`, was just removed from `entries`.
-    pub(crate) fn removed(&mut self, entries: &[Entry], position: usize, id: u64) {
+    /// The entry at `position`, id `id`, was just removed from `entries` and `index`.
+    pub(crate) fn removed(
+        &mut self,
+        entries: &[Entry],
+        position: usize,
+        id: u64,
+        index: &StateIndex<Standardised>,
+    ) {
         self.nn.remove(position);
-        for i in 0..entries.len() {
+        for (i, e) in entries.iter().enumerate() {
             if self.nn[i].1 == id {
-                self.nn[i] = Self::neighbour_of(entries, i, &self.weights);
+                self.nn[i] = Self::neighbour_of(e, index);
             }
         }
     }
 
-    /// The table equals one built afresh (for tests).
+    /// The table equals one found by scanning every pair under `metric` (for tests).
     #[cfg(test)]
-    pub(crate) fn is_fresh(&self, entries: &[Entry]) -> bool {
-        let fresh = Density::new(entries, &self.weights);
-        fresh.nn.iter().zip(&self.nn).all(|(a, b)| a.0.to_bits() == b.0.to_bits())
-            && fresh.nn.len() == self.nn.len()
+    pub(crate) fn is_fresh(&self, entries: &[Entry], metric: &Standardised) -> bool {
+        let scanned = entries.iter().map(|a| {
+            let mut best = (f64::INFINITY, u64::MAX);
+            for b in entries.iter().filter(|b| b.id != a.id) {
+                let d = metric.dist(&a.state, &b.state);
+                if d < best.0 {
+                    best = (d, b.id);
+                }
+            }
+            best
+        });
+        self.nn.len() == entries.len()
+            && scanned.zip(&self.nn).all(|(a, b)| a.0.to_bits() == b.0.to_bits() && a.1 == b.1)
     }
 }
 
@@ -127,18 +130,18 @@ impl Density {
 mod tests {
     use crate::memory::{
         Decision, EpisodicMemory, Eval, MemoryConfig, MemoryFull, MemoryOffer, NeighbourSearch, OfferOrder,
-        ReplaceCause, Selection, State, sq_dist_weighted,
+        ReplaceCause, Selection, State,
     };
+    use crate::state_index::{Euclidean, Metric, Standardised, StateIndex};
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     fn min_spacing(m: &EpisodicMemory) -> f64 {
         let e = m.entries();
-        let w = [1.0; 5];
         let mut d = f64::INFINITY;
         for i in 0..e.len() {
             for j in i + 1..e.len() {
-                d = d.min(sq_dist_weighted(&e[i].state, &e[j].state, &w));
+                d = d.min(Euclidean.dist(&e[i].state, &e[j].state));
             }
         }
         d
@@ -147,7 +150,7 @@ mod tests {
     /// Random clustered tasks through a small full memory: every coverage eviction keeps the
     /// memory's smallest spacing from falling (the sample lies farther out than the closest
     /// pair, one of which leaves), the table the rule reads equals a fresh one after every
-    /// update (checked through the scan and grid searches giving one log), and the log
+    /// update (checked through the scan and indexed searches giving one log), and the log
     /// validates.
     #[test]
     fn coverage_evictions_never_shrink_the_spacing() {
@@ -174,15 +177,15 @@ mod tests {
             eval: Eval::SteeringEffort,
             seed: search_seed,
         };
-        let (mut grid, mut scan) =
+        let (mut indexed, mut scan) =
             (EpisodicMemory::new(config(4)).unwrap(), EpisodicMemory::new(config(4)).unwrap());
         let mut coverage_evictions = 0;
         for (k, t) in tasks.iter().enumerate() {
-            let before = min_spacing(&grid);
-            let full_before = grid.len() == grid.capacity();
-            let u = grid.offer_task_searching(k, t, &Eval::SteeringEffort, NeighbourSearch::Grid).clone();
+            let before = min_spacing(&indexed);
+            let full_before = indexed.len() == indexed.capacity();
+            let u = indexed.offer_task_searching(k, t, &Eval::SteeringEffort, NeighbourSearch::Index).clone();
             scan.offer_task_searching(k, t, &Eval::SteeringEffort, NeighbourSearch::Scan);
-            assert_eq!(grid.entries(), scan.entries(), "task {k}");
+            assert_eq!(indexed.entries(), scan.entries(), "task {k}");
             let n = u
                 .decisions
                 .iter()
@@ -194,14 +197,16 @@ mod tests {
                 .iter()
                 .any(|d| matches!(d, Decision::Replaced { cause: ReplaceCause::Similar, .. }));
             if full_before && !similar {
-                assert!(min_spacing(&grid) >= before, "task {k}: {before} -> {}", min_spacing(&grid));
+                assert!(min_spacing(&indexed) >= before, "task {k}: {before} -> {}", min_spacing(&indexed));
             }
-            let density = super::Density::new(grid.entries(), &[1.0; 5]);
-            assert!(density.is_fresh(grid.entries()));
+            let mut index = StateIndex::new(Standardised::new(&[1.0; 5]));
+            index.extend(indexed.entries().iter().map(|e| (e.id, 0, e.state)));
+            let density = super::Density::new(indexed.entries(), &index);
+            assert!(density.is_fresh(indexed.entries(), index.metric()));
         }
         assert!(coverage_evictions > 0, "the rule was exercised");
         let lens = vec![400; 6];
-        assert_eq!(grid.validate(&lens, &(0..6).collect::<Vec<_>>(), "m"), Ok(()));
+        assert_eq!(indexed.validate(&lens, &(0..6).collect::<Vec<_>>(), "m"), Ok(()));
     }
 
     /// The table kept through pushes and removals equals one built afresh.
@@ -218,22 +223,30 @@ mod tests {
         let data: Vec<(State, f64)> =
             (0..40).map(|_| (std::array::from_fn(|_| rng.random_range(0.0..1.0)), 0.0)).collect();
         m.offer_task(0, &data);
-        let w = [1.0; 5];
         let mut entries = m.entries().to_vec();
-        let mut d = super::Density::new(&entries, &w);
+        let mut index = StateIndex::new(Standardised::new(&[1.0; 5]));
+        index.extend(entries.iter().map(|e| (e.id, 0, e.state)));
+        let mut d = super::Density::new(&entries, &index);
         for step in 0..30 {
             if step % 3 == 2 {
                 let mut e = entries[0].clone();
                 e.id = 1000 + step;
-                e.state = std::array::from_fn(|_| rng.random_range(0.0..1.0));
+                // Every third new entry repeats an old state: ties go to the oldest.
+                e.state = if step % 9 == 8 {
+                    entries[rng.random_range(0..entries.len())].state
+                } else {
+                    std::array::from_fn(|_| rng.random_range(0.0..1.0))
+                };
+                index.insert(e.id, 0, &e.state);
                 entries.push(e);
-                d.pushed(&entries);
+                d.pushed(&entries, &index);
             } else {
                 let p = rng.random_range(0..entries.len());
-                let id = entries.remove(p).id;
-                d.removed(&entries, p, id);
+                let e = entries.remove(p);
+                index.remove(e.id, &e.state);
+                d.removed(&entries, p, e.id, &index);
             }
-            assert!(d.is_fresh(&entries), "step {step}");
+            assert!(d.is_fresh(&entries, index.metric()), "step {step}");
         }
     }
 }

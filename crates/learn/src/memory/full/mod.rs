@@ -31,6 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Entry, RejectReason, ReplaceCause, State};
 use crate::registry::{Kind, Registered, kind};
+use crate::state_index::{Standardised, StateIndex};
 
 /// The novel sample offered to a full memory.
 #[derive(Clone, Copy, Debug)]
@@ -51,8 +52,9 @@ pub struct FullContext<'a> {
     /// Nearest-neighbour distances of the entries, when the rule asked for them
     /// ([`FullRule::needs_density`]).
     pub density: Option<&'a Density>,
-    /// The standardisation weights `1 / scale_k^2` of the similarity test.
-    pub weights: &'a State,
+    /// The entries by state (ids as in `entries`, the similarity test's standardised metric):
+    /// nearest entries and neighbourhoods without a scan.
+    pub index: &'a StateIndex<Standardised>,
 }
 
 impl FullContext<'_> {
