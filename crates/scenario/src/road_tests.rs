@@ -150,8 +150,12 @@ fn a_preset_table_with_nested_overrides() {
     let s = Scenario::from_toml_str(&text, "q.toml").unwrap();
     let base = lpt_sim::vehicle::presets::preset("commonroad-vw-vanagon").unwrap();
     assert_eq!(s.vehicle.mass, 1700.0);
-    assert_eq!(s.vehicle.tyre_front.mu, 0.8);
-    assert_eq!(s.vehicle.tyre_front.b, base.tyre_front.b);
+    use lpt_sim::vehicle::TyreConfig::LinearLoad;
+    let (LinearLoad(front), LinearLoad(base_front)) = (&s.vehicle.tyre_front, &base.tyre_front) else {
+        panic!("the preset's tyre is linear in the load")
+    };
+    assert_eq!(front.mu, 0.8);
+    assert_eq!(front.b, base_front.b);
     assert_eq!(s.vehicle.yaw_inertia, base.yaw_inertia);
 }
 

@@ -13,7 +13,6 @@
 //! K = (m / L) (b / Cf - a / Cr) in rad per m/s^2 (K > 0: understeer).
 
 use super::GRAVITY;
-use super::tyre::cornering_stiffness;
 use crate::vehicle::VehicleConfig;
 
 /// Linear bicycle parameters; axle cornering stiffnesses from the tyre slope at static load.
@@ -42,8 +41,8 @@ impl LinearBicycle {
             yaw_inertia: cfg.yaw_inertia,
             a,
             b,
-            cf: 2.0 * cornering_stiffness(&cfg.tyre_front, fz_front_wheel),
-            cr: 2.0 * cornering_stiffness(&cfg.tyre_rear, fz_rear_wheel),
+            cf: 2.0 * cfg.tyre_front.cornering_stiffness(fz_front_wheel),
+            cr: 2.0 * cfg.tyre_rear.cornering_stiffness(fz_rear_wheel),
         }
     }
 
@@ -76,7 +75,7 @@ mod tests {
         assert!(k > 0.0 && k < 0.005, "K {k}");
         assert!((bike.wheelbase() - 3.0).abs() < 1e-12);
         // Cf = 2 B C mu m g b / (2 L).
-        let t = &cfg.tyre_front;
+        let crate::vehicle::TyreConfig::LinearLoad(t) = &cfg.tyre_front else { panic!("the paper's car") };
         let cf = t.b * t.c * t.mu * cfg.mass * GRAVITY * cfg.cg_to_rear / 3.0;
         assert!((bike.cf - cf).abs() < 1e-6 * cf);
     }

@@ -3,6 +3,8 @@
 use lpt_base::settings::Checker;
 use serde::{Deserialize, Serialize};
 
+use super::tyre::TyreConfig;
+
 /// Vehicle body of the 3-DOF dual-track model.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -25,30 +27,21 @@ pub struct VehicleConfig {
     pub drag_rho_cd_a: f64,
     /// Rolling resistance coefficient (force = c_rr * Fz), dimensionless.
     pub rolling_resistance: f64,
-    /// Front tyres (magic formula).
+    /// Front tyres ([`crate::vehicle::tyre`]).
     pub tyre_front: TyreConfig,
-    /// Rear tyres (magic formula).
+    /// Rear tyres ([`crate::vehicle::tyre`]).
     pub tyre_rear: TyreConfig,
+    /// The front axle's share of the lateral load transfer (roll-stiffness distribution), in
+    /// [0, 1]; absent: the static-load share `b / L`. With a load-sensitive tyre a larger front
+    /// share makes the car understeer more.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_stiffness_front: Option<f64>,
     /// Steering actuator.
     pub steering: SteeringConfig,
     /// The preset these values started from (`vehicle = "name"`, [`crate::vehicle::presets`]);
     /// absent for a car typed in full.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub preset: Option<String>,
-}
-
-/// Pacejka magic-formula lateral tyre: Fy = D sin(C atan(B a - E (B a - atan(B a)))), D = mu Fz.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct TyreConfig {
-    /// Stiffness factor B, 1/rad.
-    pub b: f64,
-    /// Shape factor C.
-    pub c: f64,
-    /// Curvature factor E.
-    pub e: f64,
-    /// Friction coefficient mu.
-    pub mu: f64,
 }
 
 /// Steering actuator: first-order lag, rate limit, saturation (road-wheel angle).
@@ -77,10 +70,10 @@ impl VehicleConfig {
         c.range(v.drag_rho_cd_a, 0.0, 100.0, &format!("{p}.drag_rho_cd_a"));
         c.range(v.rolling_resistance, 0.0, 0.5, &format!("{p}.rolling_resistance"));
         for (name, t) in [("tyre_front", &v.tyre_front), ("tyre_rear", &v.tyre_rear)] {
-            c.range(t.b, 0.1, 100.0, &format!("{p}.{name}.b"));
-            c.range(t.c, 0.1, 3.0, &format!("{p}.{name}.c"));
-            c.range(t.e, -10.0, 1.0, &format!("{p}.{name}.e"));
-            c.range(t.mu, 0.05, 2.0, &format!("{p}.{name}.mu"));
+            t.check(c, &format!("{p}.{name}"));
+        }
+        if let Some(share) = v.roll_stiffness_front {
+            c.range(share, 0.0, 1.0, &format!("{p}.roll_stiffness_front"));
         }
         c.range(v.steering.time_constant, 1e-4, 2.0, &format!("{p}.steering.time_constant"));
         c.range(v.steering.max_rate, 1e-3, 20.0, &format!("{p}.steering.max_rate"));

@@ -13,7 +13,8 @@ pub mod presets;
 pub mod speed;
 pub mod tyre;
 
-pub use config::{SteeringConfig, TyreConfig, VehicleConfig};
+pub use config::{SteeringConfig, VehicleConfig};
+pub use tyre::{LinearLoadTyre, MagicFormulaTyre, TyreConfig};
 
 pub use bicycle::LinearBicycle;
 pub use open_loop::{OpenLoopRow, SteerProfile, simulate_open_loop};

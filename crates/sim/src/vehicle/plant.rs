@@ -16,17 +16,19 @@
 //!
 //! # Normal loads (quasi-static)
 //! Fz_front = m (g b - ax h) / L, Fz_rear = m (g a + ax h) / L, and per axle a lateral transfer
-//! with the roll moment m ay h shared in proportion to the static axle load:
-//! Fz_fl,fr = Fz_front / 2 -/+ m ay h (b / L) / tf, Fz_rl,rr = Fz_rear / 2 -/+ m ay h (a / L) / tr,
-//! each clamped at 0. To avoid the algebraic loop (the loads depend on the accelerations that
+//! with the roll moment m ay h shared by the roll-stiffness distribution: the front axle's share
+//! `phi` (`vehicle.roll_stiffness_front`; by default the static-load share b / L):
+//! Fz_fl,fr = Fz_front / 2 -/+ m ay h phi / tf, Fz_rl,rr = Fz_rear / 2 -/+ m ay h (1 - phi) / tr
+//! (with the default, (a / L) for the rear), each clamped at 0. To avoid the algebraic loop (the loads depend on the accelerations that
 //! depend on the loads) the accelerations used for the transfer are estimates from the current
 //! state and input: **ay = vx r** (the steady-state centripetal part of vy' + vx r) and
 //! **ax = (force_cmd - resistance) / m** (the requested net longitudinal acceleration).
 //!
 //! # Tyre forces
-//! Lateral: the magic formula ([`lateral_force`]) per wheel with its own load. Longitudinal:
+//! Lateral: the tyre ([`crate::vehicle::tyre`], linear in the load or load-sensitive) per wheel
+//! with its own load. Longitudinal:
 //! the request `force_cmd` split over the four wheels in proportion to normal load, each limited
-//! by the friction ellipse |Fx_i| <= sqrt((mu Fz_i)^2 - Fy_i^2) (the lateral force has
+//! by the friction ellipse |Fx_i| <= sqrt((mu(Fz_i) Fz_i)^2 - Fy_i^2) (the lateral force has
 //! priority). Wheel-frame forces are rotated by delta_i into the body frame.
 //!
 //! # Equations of motion
@@ -39,7 +41,6 @@
 //! |delta| <= max_angle is enforced after every step.
 
 use super::GRAVITY;
-use super::tyre::lateral_force;
 use crate::vehicle::VehicleConfig;
 
 /// Index of the front-left wheel.
@@ -153,8 +154,12 @@ impl Plant {
         let front = m * (GRAVITY * b - ax * h) / l;
         let rear = m * (GRAVITY * a + ax * h) / l;
         let roll = m * ay * h;
-        let dfront = roll * (b / l) / c.track_front;
-        let drear = roll * (a / l) / c.track_rear;
+        let (front_share, rear_share) = match c.roll_stiffness_front {
+            None => (b / l, a / l),
+            Some(share) => (share, 1.0 - share),
+        };
+        let dfront = roll * front_share / c.track_front;
+        let drear = roll * rear_share / c.track_rear;
         [
             (0.5 * front - dfront).max(0.0),
             (0.5 * front + dfront).max(0.0),
@@ -186,9 +191,9 @@ impl Plant {
             let vyw = s.vy + s.r * xi;
             let steer = if front { s.delta } else { 0.0 };
             let alpha = steer - vyw.atan2(vxw.max(self.min_slip_speed));
-            let fy = lateral_force(tyre, alpha, fz[i]);
+            let fy = tyre.lateral_force(alpha, fz[i]);
             let share = if fz_sum > 0.0 { u.force_cmd * (fz[i] / fz_sum) } else { 0.0 };
-            let cap = tyre.mu * fz[i];
+            let cap = tyre.mu(fz[i]) * fz[i];
             let limit = (cap * cap - fy * fy).max(0.0).sqrt();
             let fx = share.clamp(-limit, limit);
             let (fxb, fyb) = if front { (fx * cd - fy * sd, fx * sd + fy * cd) } else { (fx, fy) };
@@ -407,7 +412,8 @@ mod tests {
     fn lateral_acceleration_saturates_near_mu_g() {
         let (sc, _) = paper_plant();
         let (s, peak) = drive(&sc, 15.0, 15.0, 0.3, 5.0);
-        let mu_g = sc.vehicle.tyre_front.mu.min(sc.vehicle.tyre_rear.mu) * GRAVITY;
+        let static_fz = sc.vehicle.mass * GRAVITY / 4.0;
+        let mu_g = sc.vehicle.tyre_front.mu(static_fz).min(sc.vehicle.tyre_rear.mu(static_fz)) * GRAVITY;
         let ratio = peak / mu_g;
         println!("peak |ay| {peak:.4} m/s^2 = {ratio:.4} mu g (final vx {:.3})", s.vx);
         assert!(s.is_finite());
@@ -480,7 +486,7 @@ mod tests {
         let u = PlantInput { delta_cmd: 0.3, force_cmd: 30_000.0 };
         let w = p.wheel_forces(&s, &u);
         for i in 0..4 {
-            let mu = if i < 2 { p.cfg.tyre_front.mu } else { p.cfg.tyre_rear.mu };
+            let mu = if i < 2 { p.cfg.tyre_front.mu(w.fz[i]) } else { p.cfg.tyre_rear.mu(w.fz[i]) };
             let total = w.fx[i].hypot(w.fy[i]);
             assert!(total <= mu * w.fz[i] * (1.0 + 1e-9), "wheel {i}: {total} > mu Fz");
         }

@@ -15,7 +15,7 @@
 //! CommonRoad set, and taken from the paper's car: aerodynamic drag, rolling resistance and the
 //! steering lag's time constant.
 
-use crate::vehicle::{SteeringConfig, TyreConfig, VehicleConfig};
+use crate::vehicle::{LinearLoadTyre, SteeringConfig, TyreConfig, VehicleConfig};
 
 /// CommonRoad's mass factor: `[lb s^2 / ft]` to kg.
 const LB_SEC2_PER_FT: f64 = 4.4482216152605 / 0.3048;
@@ -47,16 +47,17 @@ pub fn paper() -> VehicleConfig {
         track_rear: 1.4,
         drag_rho_cd_a: 0.8,
         rolling_resistance: 0.015,
-        tyre_front: TyreConfig { b: 10.0, c: 1.9, e: 0.97, mu: 1.0 },
-        tyre_rear: TyreConfig { b: 12.0, c: 1.9, e: 0.97, mu: 1.0 },
+        tyre_front: TyreConfig::LinearLoad(LinearLoadTyre { b: 10.0, c: 1.9, e: 0.97, mu: 1.0 }),
+        tyre_rear: TyreConfig::LinearLoad(LinearLoadTyre { b: 12.0, c: 1.9, e: 0.97, mu: 1.0 }),
         steering: SteeringConfig { time_constant: 0.05, max_rate: 0.8, max_angle: 0.6 },
+        roll_stiffness_front: None,
         preset: None,
     }
 }
 
 /// Our tyre from CommonRoad's MF 5.2 lateral coefficients (module documentation).
 pub fn commonroad_tyre([p_cy1, p_dy1, p_ey1, p_ky1]: [f64; 4]) -> TyreConfig {
-    TyreConfig { b: p_ky1.abs() / (p_cy1 * p_dy1), c: p_cy1, e: p_ey1, mu: p_dy1 }
+    TyreConfig::LinearLoad(LinearLoadTyre { b: p_ky1.abs() / (p_cy1 * p_dy1), c: p_cy1, e: p_ey1, mu: p_dy1 })
 }
 
 /// A CommonRoad set in its own units: mass `[lb s^2/ft]`, `I_z [lb ft s^2]`, `a`, `b`, `h_cg`,
@@ -133,7 +134,6 @@ pub fn names() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vehicle::tyre::{cornering_stiffness, lateral_force};
 
     #[test]
     fn every_listed_preset_exists_and_validates() {
@@ -181,10 +181,10 @@ mod tests {
                 let b = p_ky1.abs() * fz / (c * d);
                 let x: f64 = b * alpha;
                 let commonroad = d * (c * (x - e * (x - x.atan())).atan()).sin();
-                let ours = lateral_force(&tyre, alpha, fz);
+                let ours = tyre.lateral_force(alpha, fz);
                 assert!((ours - commonroad).abs() < 1e-9 * fz, "Fz {fz} a {alpha}: {ours} vs {commonroad}");
             }
-            let k = cornering_stiffness(&tyre, fz);
+            let k = tyre.cornering_stiffness(fz);
             assert!((k - p_ky1.abs() * fz).abs() < 1e-9 * fz);
         }
     }
