@@ -44,8 +44,46 @@ pub const HIGHEST_EVAL_RULES: &str =
     "memory_full = \"highest-eval\"\nmemory_offer = \"stream\"\nmemory_eval = \"steering-effort\"\n";
 
 /// The names of the built-in scenarios, in [`built_in`]'s order.
-pub const BUILT_IN_NAMES: [&str; 5] =
-    ["paper", "paper-strict", "paper-highest-eval", "paper-strict-highest-eval", "quick"];
+pub const BUILT_IN_NAMES: [&str; 9] = [
+    "paper",
+    "paper-strict",
+    "paper-highest-eval",
+    "paper-strict-highest-eval",
+    "paper-linear",
+    "paper-strict-linear",
+    "paper-highest-eval-linear",
+    "paper-strict-highest-eval-linear",
+    "quick",
+];
+
+/// The linear-in-load tyres of the paper's car, as every result before the load-sensitive
+/// tyres used them: the `-linear` built-ins put them back.
+pub const PAPER_LINEAR_TYRES: &str = "[vehicle.tyre_front]
+b = 10.0
+c = 1.9
+e = 0.97
+mu = 1.0
+
+[vehicle.tyre_rear]
+b = 12.0
+c = 1.9
+e = 0.97
+mu = 1.0
+
+";
+
+/// `toml` (a scenario named `name`) renamed `new_name`, with its tyre tables (from
+/// `[vehicle.tyre_front]` to `[vehicle.steering]`, and the comment above them) replaced by
+/// [`PAPER_LINEAR_TYRES`].
+pub fn with_linear_tyres(toml: &str, name: &str, new_name: &str) -> String {
+    let renamed = toml.replacen(&format!("name = \"{name}\""), &format!("name = \"{new_name}\""), 1);
+    let start =
+        renamed.find("# Load-sensitive magic-formula tyres").or_else(|| renamed.find("[vehicle.tyre_front]"));
+    match (start, renamed.find("[vehicle.steering]")) {
+        (Some(a), Some(b)) if a < b => format!("{}{PAPER_LINEAR_TYRES}{}", &renamed[..a], &renamed[b..]),
+        _ => renamed,
+    }
+}
 
 /// A built-in scenario by name: its TOML and where it comes from (for error messages).
 /// `paper-highest-eval` and `paper-strict-highest-eval` are `paper` and `paper-strict` with the
@@ -63,6 +101,32 @@ pub fn built_in(name: &str) -> Option<(std::borrow::Cow<'static, str>, &'static 
         "paper-strict-highest-eval" => (
             with_highest_eval_rules(PAPER_STRICT_TOML, "paper-strict", name).into(),
             "scenarios/paper-strict.toml + the evaluated memory's earlier rules (built in)",
+        ),
+        "paper-linear" => (
+            with_linear_tyres(PAPER_TOML, "paper", name).into(),
+            "scenarios/paper.toml on the linear-in-load tyres (built in)",
+        ),
+        "paper-strict-linear" => (
+            with_linear_tyres(PAPER_STRICT_TOML, "paper-strict", name).into(),
+            "scenarios/paper-strict.toml on the linear-in-load tyres (built in)",
+        ),
+        "paper-highest-eval-linear" => (
+            with_linear_tyres(
+                &with_highest_eval_rules(PAPER_TOML, "paper", "paper-highest-eval"),
+                "paper-highest-eval",
+                name,
+            )
+            .into(),
+            "scenarios/paper.toml + the evaluated memory's earlier rules, on the linear-in-load tyres (built in)",
+        ),
+        "paper-strict-highest-eval-linear" => (
+            with_linear_tyres(
+                &with_highest_eval_rules(PAPER_STRICT_TOML, "paper-strict", "paper-strict-highest-eval"),
+                "paper-strict-highest-eval",
+                name,
+            )
+            .into(),
+            "scenarios/paper-strict.toml + the evaluated memory's earlier rules, on the linear-in-load tyres (built in)",
         ),
         _ => return None,
     })
@@ -201,7 +265,8 @@ impl Scenario {
             field: "(syntax)".into(),
             message: e.message().trim().to_string(),
         })?;
-        let expanded = expand_presets(&mut table).map_err(|(field, message)| {
+        let folder = Path::new(file).parent().unwrap_or(Path::new(""));
+        let expanded = expand_presets(&mut table, folder).map_err(|(field, message)| {
             let (line, column) = locate_field(text, &field);
             ScenarioError::Invalid { file: file.to_string(), line, column, field, message }
         })?;
@@ -299,30 +364,65 @@ impl Scenario {
 
 /// Expand vehicle presets in place: `vehicle = "name"`, or a `vehicle` table with
 /// `preset = "name"` and fields that override the preset's (tables merged key by key), at the
-/// top level and in each `[[evaluation.tests]]`. Returns whether any was expanded; an unknown
-/// name is an error on its field.
-fn expand_presets(doc: &mut toml::Table) -> Result<bool, (String, String)> {
-    let mut expanded = expand_vehicle(doc, "vehicle")?;
+/// top level and in each `[[evaluation.tests]]`; then tyre tables that name a property file
+/// (`tir = "FILE"`, read relative to `folder`). A tyre table of the overrides that names its
+/// own `model`, `preset` or `tir` replaces the preset's tyre instead of merging into it.
+/// Returns whether anything was expanded; an unknown name is an error on its field.
+fn expand_presets(doc: &mut toml::Table, folder: &Path) -> Result<bool, (String, String)> {
+    let mut expanded = expand_vehicle(doc, "vehicle", folder)?;
     if let Some(toml::Value::Table(evaluation)) = doc.get_mut("evaluation")
         && let Some(toml::Value::Array(tests)) = evaluation.get_mut("tests")
     {
         for (i, t) in tests.iter_mut().enumerate() {
             if let toml::Value::Table(t) = t {
-                expanded |= expand_vehicle(t, &format!("evaluation.tests[{i}].vehicle"))?;
+                expanded |= expand_vehicle(t, &format!("evaluation.tests[{i}].vehicle"), folder)?;
             }
         }
     }
     Ok(expanded)
 }
 
+/// The tyre tables of a vehicle table.
+const TYRES: [&str; 2] = ["tyre_front", "tyre_rear"];
+
+/// Whether a tyre table chooses its own tyre (`model`, `preset` or `tir`) rather than adjusting
+/// the one it overrides.
+fn chooses_its_tyre(t: &toml::Value) -> bool {
+    t.as_table().is_some_and(|t| ["model", "preset", "tir"].iter().any(|k| t.contains_key(*k)))
+}
+
+/// Replace the tyre tables of `vehicle` that name a `.tir` file by the file's magic-formula
+/// tyre, the table's other fields overriding it. `field` names the vehicle in errors.
+fn expand_tir(vehicle: &mut toml::Table, field: &str, folder: &Path) -> Result<bool, (String, String)> {
+    let mut expanded = false;
+    for name in TYRES {
+        let Some(toml::Value::Table(t)) = vehicle.get(name) else { continue };
+        let Some(tir) = t.get("tir") else { continue };
+        let at = format!("{field}.{name}.tir");
+        let Some(path) = tir.as_str() else { return Err((at, "must be a file name".into())) };
+        let full = folder.join(path);
+        let text = std::fs::read_to_string(&full)
+            .map_err(|e| (at.clone(), format!("{}: cannot read: {e}", full.display())))?;
+        let tyre = lpt_sim::vehicle::tir::read_tir(&text, path).map_err(|m| (at.clone(), m))?;
+        let mut overrides = t.clone();
+        overrides.remove("tir");
+        let mut value = toml::Value::try_from(lpt_sim::vehicle::TyreConfig::MagicFormula(tyre))
+            .map_err(|e| (at.clone(), e.to_string()))?;
+        merge(&mut value, toml::Value::Table(overrides));
+        vehicle.insert(name.into(), value);
+        expanded = true;
+    }
+    Ok(expanded)
+}
+
 /// [`expand_presets`] for the `vehicle` key of one table; `field` names it in errors.
-fn expand_vehicle(table: &mut toml::Table, field: &str) -> Result<bool, (String, String)> {
-    let (name, overrides) = match table.get("vehicle") {
+fn expand_vehicle(table: &mut toml::Table, field: &str, folder: &Path) -> Result<bool, (String, String)> {
+    let (name, overrides) = match table.get_mut("vehicle") {
         Some(toml::Value::String(name)) => (name.clone(), toml::Table::new()),
         Some(toml::Value::Table(t)) => match t.get("preset") {
             Some(toml::Value::String(name)) => (name.clone(), t.clone()),
             Some(_) => return Err((format!("{field}.preset"), "must be a preset name".into())),
-            None => return Ok(false),
+            None => return expand_tir(t, field, folder),
         },
         _ => return Ok(false),
     };
@@ -331,7 +431,17 @@ fn expand_vehicle(table: &mut toml::Table, field: &str) -> Result<bool, (String,
         return Err((field.to_string(), format!("unknown vehicle preset `{name}` (known: {known})")));
     };
     let mut value = toml::Value::try_from(preset).map_err(|e| (field.to_string(), e.to_string()))?;
+    if let Some(base) = value.as_table_mut() {
+        for name in TYRES {
+            if overrides.get(name).is_some_and(chooses_its_tyre) {
+                base.remove(name);
+            }
+        }
+    }
     merge(&mut value, toml::Value::Table(overrides));
+    if let Some(vehicle) = value.as_table_mut() {
+        expand_tir(vehicle, field, folder)?;
+    }
     table.insert("vehicle".into(), value);
     Ok(true)
 }
@@ -510,6 +620,8 @@ fn locate_array_element(text: &str, line: usize, index: usize) -> Option<(usize,
 
 #[cfg(test)]
 mod road_tests;
+#[cfg(test)]
+mod tyre_tests;
 
 #[cfg(test)]
 mod tests {
@@ -758,10 +870,10 @@ mod tests {
 
     #[test]
     fn out_of_range_value_names_line_and_field() {
-        let text = PAPER_TOML.replacen("mu = 1.0", "mu = -3.0", 1);
+        let text = PAPER_TOML.replacen("pdy1 = 1.0", "pdy1 = -3.0", 1);
         let err = Scenario::from_toml_str(&text, "x.toml").unwrap_err().to_string();
-        let line = text.lines().position(|l| l.trim_start().starts_with("mu = -3.0")).unwrap() + 1;
-        assert!(err.contains("vehicle.tyre_front.mu"), "{err}");
+        let line = text.lines().position(|l| l.trim_start().starts_with("pdy1 = -3.0")).unwrap() + 1;
+        assert!(err.contains("vehicle.tyre_front.pdy1"), "{err}");
         assert!(err.contains(&format!("x.toml:{line}:")), "{err} (expected line {line})");
     }
 

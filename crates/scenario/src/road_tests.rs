@@ -206,10 +206,15 @@ fn further_tests_are_checked_and_built() {
 
 /// The new optional keys leave the hashes of existing scenarios alone, so results and saves
 /// of earlier sessions stay comparable (`paper-strict-highest-eval`'s was measured on
-/// results.json files written before road files, vehicle presets and further tests existed).
+/// results.json files written before road files, vehicle presets and further tests existed):
+/// the `-linear` built-ins, under the names they had, are those scenarios.
 #[test]
 fn scenarios_without_the_new_keys_keep_their_hashes() {
-    let (toml, _) = built_in("paper-strict-highest-eval").unwrap();
-    assert_eq!(Scenario::from_toml_str(&toml, "p.toml").unwrap().seedless_hash(), "bfb129219fed9e10");
-    assert_eq!(Scenario::paper().seedless_hash(), "23a7b1a707193207");
+    let hash = |name: &str, as_name: &str| {
+        let (toml, _) = built_in(name).unwrap();
+        let s = Scenario::from_toml_str(&toml, "p.toml").unwrap();
+        Scenario { name: as_name.into(), ..s }.seedless_hash()
+    };
+    assert_eq!(hash("paper-strict-highest-eval-linear", "paper-strict-highest-eval"), "bfb129219fed9e10");
+    assert_eq!(hash("paper-linear", "paper"), "23a7b1a707193207");
 }

@@ -68,7 +68,7 @@ mod tests {
 
     #[test]
     fn paper_vehicle_is_mildly_understeering() {
-        let cfg = crate::testing::paper().vehicle;
+        let cfg = crate::vehicle::presets::paper();
         let bike = LinearBicycle::from_config(&cfg);
         let k = bike.understeer_gradient();
         println!("Cf {:.1} N/rad, Cr {:.1} N/rad, K {k:.4e} rad/(m/s^2)", bike.cf, bike.cr);

@@ -11,6 +11,7 @@ pub mod open_loop;
 pub mod plant;
 pub mod presets;
 pub mod speed;
+pub mod tir;
 pub mod tyre;
 
 pub use config::{SteeringConfig, VehicleConfig};

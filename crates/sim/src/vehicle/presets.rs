@@ -25,8 +25,15 @@ const LB_FT_SEC2: f64 = 4.4482216152605 * 0.3048;
 const FT: f64 = 0.3048;
 
 /// The names of the presets, with one line each, in the order `lpt` lists them.
-pub const PRESETS: [(&str, &str); 4] = [
-    ("paper", "the paper's car (scenarios/paper.toml): 2000 kg, a = 1.4 m, b = 1.6 m"),
+pub const PRESETS: [(&str, &str); 5] = [
+    (
+        "paper",
+        "the paper's car on the linear-in-load tyres of the earlier results: 2000 kg, a = 1.4 m, b = 1.6 m",
+    ),
+    (
+        "paper-load-sensitive",
+        "the paper's car as scenarios/paper.toml writes it: the same on load-sensitive magic-formula tyres",
+    ),
     ("commonroad-ford-escort", "CommonRoad vehicle 1, Ford Escort: 1226 kg, a = 0.88 m, b = 1.51 m"),
     ("commonroad-bmw-320i", "CommonRoad vehicle 2, BMW 320i: 1093 kg, a = 1.16 m, b = 1.42 m"),
     ("commonroad-vw-vanagon", "CommonRoad vehicle 3, VW Vanagon: 1479 kg, a = 1.15 m, b = 1.32 m"),
@@ -52,6 +59,27 @@ pub fn paper() -> VehicleConfig {
         steering: SteeringConfig { time_constant: 0.05, max_rate: 0.8, max_angle: 0.6 },
         roll_stiffness_front: None,
         preset: None,
+    }
+}
+
+/// The paper's car on the load-sensitive twins of its tyres
+/// ([`LinearLoadTyre::load_sensitive_at`] the static wheel loads), as `scenarios/paper.toml`
+/// writes it.
+pub fn paper_load_sensitive() -> VehicleConfig {
+    let car = paper();
+    let l = car.cg_to_front + car.cg_to_rear;
+    let static_load = |to_other_axle: f64| car.mass * super::GRAVITY * to_other_axle / (2.0 * l);
+    let twin = |t: &TyreConfig, fz: f64| match t {
+        TyreConfig::LinearLoad(t) => TyreConfig::MagicFormula(crate::vehicle::MagicFormulaTyre {
+            source: None,
+            ..t.load_sensitive_at(fz)
+        }),
+        other => other.clone(),
+    };
+    VehicleConfig {
+        tyre_front: twin(&car.tyre_front, static_load(car.cg_to_rear)),
+        tyre_rear: twin(&car.tyre_rear, static_load(car.cg_to_front)),
+        ..car
     }
 }
 
@@ -113,6 +141,7 @@ pub fn preset(name: &str) -> Option<VehicleConfig> {
     };
     let mut v = match name {
         "paper" => paper(),
+        "paper-load-sensitive" => paper_load_sensitive(),
         "commonroad-ford-escort" => set(84.0, 1135.0, 2.9, 4.95, 1.83, 4.56, 4.67, 0.910).vehicle(),
         "commonroad-bmw-320i" => {
             set(74.91452, 1321.416, 3.793293, 4.667707, 1.886053, 4.55, 4.475, 1.066).vehicle()
@@ -150,9 +179,31 @@ mod tests {
 
     #[test]
     fn the_paper_preset_is_the_paper_scenario_car() {
-        let mut v = preset("paper").unwrap();
+        let mut v = preset("paper-load-sensitive").unwrap();
         v.preset = None;
-        assert_eq!(v, crate::testing::paper().vehicle);
+        let shipped = crate::testing::paper().vehicle;
+        let close = |a: &TyreConfig, b: &TyreConfig| match (a, b) {
+            (TyreConfig::MagicFormula(a), TyreConfig::MagicFormula(b)) => {
+                let rel = |x: f64, y: f64| (x - y).abs() <= 1e-12 * y.abs();
+                rel(a.fz0, b.fz0) && rel(a.pky1, b.pky1) && rel(a.pdy2, b.pdy2) && a.pky2 == b.pky2
+            }
+            _ => false,
+        };
+        assert!(
+            close(&v.tyre_front, &shipped.tyre_front) && close(&v.tyre_rear, &shipped.tyre_rear),
+            "{v:?}"
+        );
+        let linear = preset("paper").unwrap();
+        let same_car = VehicleConfig {
+            tyre_front: linear.tyre_front.clone(),
+            tyre_rear: linear.tyre_rear.clone(),
+            ..shipped
+        };
+        assert_eq!(
+            VehicleConfig { preset: None, ..linear },
+            same_car,
+            "paper is the same car on the linear tyres"
+        );
     }
 
     /// The BMW 320i against CommonRoad's converted values (`parameters_vehicle2`, SI).

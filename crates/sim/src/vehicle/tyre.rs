@@ -148,6 +148,32 @@ pub fn pac2002_sample() -> MagicFormulaTyre {
     }
 }
 
+impl LinearLoadTyre {
+    /// The load-sensitive tyre equal to this one at the load `fz0` (the same `B`, `C`, `E`
+    /// and `mu` there) with the PAC2002 sample's load sensitivity: `mu_y` falls by the same
+    /// fraction per unit of `dfz` (`pDy2 = mu pDy2' / pDy1'`), `Ky` follows the same curve in
+    /// `Fz / Fz0` (`pKy2 = pKy2'`, `pKy1 = B C mu / sin(2 atan(1 / pKy2))`), and `E` shifts
+    /// with the load as much (`pEy2 = pEy2'`); no shifts, scaling factors 1.
+    pub fn load_sensitive_at(&self, fz0: f64) -> MagicFormulaTyre {
+        let pac = pac2002_sample();
+        MagicFormulaTyre {
+            fz0,
+            pcy1: self.c,
+            pdy1: self.mu,
+            pdy2: self.mu * pac.pdy2 / pac.pdy1,
+            pey1: self.e,
+            pey2: pac.pey2,
+            pky1: self.b * self.c * self.mu / (2.0 * (1.0 / pac.pky2).atan()).sin(),
+            pky2: pac.pky2,
+            source: Some(format!(
+                "the linear tyre b = {}, c = {}, e = {}, mu = {} at Fz0 = {fz0} N with the PAC2002 sample's load sensitivity",
+                self.b, self.c, self.e, self.mu
+            )),
+            ..pac.in_lpt_convention()
+        }
+    }
+}
+
 /// The tyre presets (`preset = "name"` in a tyre table), with one line each.
 pub const TYRE_PRESETS: [(&str, &str); 1] =
     [("pac2002-sample", "the ADAMS PAC2002 sample tyre's lateral pure slip (Fz0 = 4850 N)")];
@@ -520,8 +546,9 @@ impl<'de> Deserialize<'de> for TyreConfig {
 mod tests {
     use super::*;
 
+    /// The paper car's front tyre, linear in the load.
     fn tyre() -> TyreConfig {
-        crate::testing::paper().vehicle.tyre_front
+        crate::vehicle::presets::paper().tyre_front
     }
 
     fn pac() -> MagicFormulaTyre {
@@ -551,13 +578,13 @@ mod tests {
     fn slope_at_zero_is_the_cornering_stiffness() {
         let fz = 4500.0;
         let h = 1e-6;
-        for t in [crate::testing::paper().vehicle.tyre_rear, TyreConfig::MagicFormula(pac())] {
+        for t in [crate::vehicle::presets::paper().tyre_rear, TyreConfig::MagicFormula(pac())] {
             let fd = (t.lateral_force(h, fz) - t.lateral_force(-h, fz)) / (2.0 * h);
             let exact = t.cornering_stiffness(fz);
             let rel = (fd - exact).abs() / exact;
             assert!(rel < 1e-6, "{}: slope {fd} vs {exact} (rel {rel:e})", t.model());
         }
-        let TyreConfig::LinearLoad(l) = crate::testing::paper().vehicle.tyre_rear else { panic!() };
+        let TyreConfig::LinearLoad(l) = crate::vehicle::presets::paper().tyre_rear else { panic!() };
         assert_eq!(TyreConfig::LinearLoad(l).cornering_stiffness(fz), l.b * l.c * l.mu * fz);
     }
 
@@ -688,6 +715,25 @@ mod tests {
                 assert!((got - want).abs() <= 1e-9 * want.abs().max(1.0), "a {a} fz {fz}: {got} vs {want}");
             }
         }
+    }
+
+    /// The load-sensitive twin of a linear tyre: the same force and slope at its load (to
+    /// 1e-12; the arithmetic differs), less above it, more below it relative to the load.
+    #[test]
+    fn the_load_sensitive_twin_equals_the_linear_tyre_at_its_load() {
+        let lin = LinearLoadTyre { b: 10.0, c: 1.9, e: 0.97, mu: 1.0 };
+        let fz0 = 2000.0 * 9.81 * 1.6 / 6.0;
+        let twin = TyreConfig::MagicFormula(lin.load_sensitive_at(fz0));
+        let lin = TyreConfig::LinearLoad(lin);
+        for &a in &[-0.3, -0.05, 0.001, 0.02, 0.1, 0.2, 0.6] {
+            let (l, t) = (lin.lateral_force(a, fz0), twin.lateral_force(a, fz0));
+            assert!((l - t).abs() <= 1e-12 * l.abs(), "a {a}: {l} vs {t}");
+        }
+        let (kl, kt) = (lin.cornering_stiffness(fz0), twin.cornering_stiffness(fz0));
+        assert!((kl - kt).abs() <= 1e-12 * kl, "{kl} vs {kt}");
+        assert!((twin.mu(fz0) - 1.0).abs() <= 1e-15);
+        assert!(twin.mu(1.5 * fz0) < 1.0 && twin.mu(0.5 * fz0) > 1.0);
+        assert!(twin.cornering_stiffness(1.5 * fz0) < lin.cornering_stiffness(1.5 * fz0));
     }
 
     #[test]
