@@ -7,6 +7,7 @@
 
 pub mod bicycle;
 mod config;
+pub mod handling;
 pub mod open_loop;
 pub mod plant;
 pub mod presets;
