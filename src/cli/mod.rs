@@ -34,6 +34,7 @@ mod collect;
 mod compare;
 mod experiment;
 mod export;
+mod handling;
 mod memory;
 mod plot;
 mod reproduce;
@@ -43,6 +44,7 @@ mod scenario_import;
 mod sim;
 pub mod track;
 mod tui;
+mod tyre;
 
 use clap::{Parser, Subcommand};
 use lpt_scenario::Scenario;
@@ -61,6 +63,10 @@ pub enum Command {
     Track(track::TrackArgs),
     /// Run the plant open loop with a steering profile and write its states as CSV.
     Sim(sim::SimArgs),
+    /// A scenario's tyres: Fy against slip angle at several loads, Ky and mu against load.
+    Tyre(tyre::TyreArgs),
+    /// The steady-state handling diagram of a scenario's car (and presets) at one speed.
+    Handling(handling::HandlingArgs),
     /// Drive the task stream with MPC and write tasks.json plus per-task CSVs.
     Collect(collect::CollectArgs),
     /// Run the continual-learning protocol for several methods and write results.json.
@@ -93,7 +99,7 @@ pub enum Command {
 pub enum ScenarioAction {
     /// Validate a scenario file and print a summary.
     Check {
-        /// Scenario file (or a built-in name: `paper`, `paper-strict`, `paper-highest-eval`, `paper-strict-highest-eval`, `quick`).
+        /// Scenario file (or a built-in name: `paper`, `paper-strict`, `paper-highest-eval`, `paper-strict-highest-eval`, each also `-linear`, `quick`).
         file: String,
     },
     /// Write a complete scenario (the paper's settings) from a road file, with sections
@@ -148,6 +154,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Tui(a)) => tui::run(a),
         Some(Command::Track(a)) => track::run(a),
         Some(Command::Sim(a)) => sim::run(a),
+        Some(Command::Tyre(a)) => tyre::run(a),
+        Some(Command::Handling(a)) => handling::run(a),
         Some(Command::Collect(a)) => collect::run(a),
         Some(Command::Experiment(a)) => experiment::run(a),
         Some(Command::Plot(a)) => plot::run(a),

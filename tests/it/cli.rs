@@ -298,3 +298,42 @@ fn failures_are_events_and_saves_name_their_folder() {
     let out = lpt_in(&dir, &["tui", "--scenario", "quick", "--load", "q"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("needs a terminal"));
 }
+
+/// `lpt tyre` and `lpt handling` print their tables and write their curves; the load-sensitive
+/// paper car loses cornering stiffness per unit of load above its static load, and reaches
+/// less lateral acceleration than on the linear tyres.
+#[test]
+fn tyre_and_handling_draw_their_curves() {
+    let dir = tmp("curves");
+    let out = lpt(&["tyre", "--scenario", "paper", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("magic-formula") && text.contains("front  magic-formula       1.0"), "{text}");
+    for f in ["tyre_fy.csv", "tyre_load.csv", "tyre_fy.svg", "tyre_ky.svg"] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+    let load = std::fs::read_to_string(dir.join("tyre_load.csv")).unwrap();
+    let front: Vec<(f64, f64)> = load
+        .lines()
+        .filter(|l| l.starts_with("front,"))
+        .map(|l| {
+            let c: Vec<f64> = l.split(',').skip(1).map(|v| v.parse().unwrap()).collect();
+            (c[0], c[1])
+        })
+        .collect();
+    let per_load: Vec<f64> = front.iter().map(|(fz, ky)| ky / fz).collect();
+    assert!(per_load.windows(2).all(|w| w[1] < w[0]), "Ky / Fz falls with the load");
+    let ay_max = |scenario: &str| {
+        let out = lpt(&["handling", "--scenario", scenario, "--out", dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        let row = text.lines().find(|l| l.starts_with(scenario)).unwrap().to_string();
+        row.split_whitespace().last().unwrap().parse::<f64>().unwrap()
+    };
+    let (sensitive, linear) = (ay_max("paper"), ay_max("paper-linear"));
+    assert!(sensitive < linear && sensitive > 0.7 * linear, "{sensitive} vs {linear}");
+    assert!(dir.join("handling.svg").is_file() && dir.join("handling.csv").is_file());
+    let bad = lpt(&["handling", "--scenario", "paper", "--presets", "tesla"]);
+    assert_eq!(bad.status.code(), Some(1), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown vehicle preset `tesla`"));
+}

@@ -2,13 +2,14 @@
 //! max |e_y| on the test section after each task, next to pure pursuit and MPC (Fig. 4), as SVG
 //! drawn from `results.json`. [`seeds`] draws the same over seeds (`lpt reproduce`).
 
+pub mod curves;
 pub mod seeds;
 
 use anyhow::{Context, bail};
 use plotters::prelude::*;
 use std::path::Path;
 
-const COLORS: [RGBColor; 7] = [
+pub(crate) const COLORS: [RGBColor; 7] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
