@@ -209,11 +209,15 @@ impl MagicFormulaTyre {
         (self.pdy1 + self.pdy2 * self.dfz(fz).1) * self.lmuy
     }
 
-    /// Cornering stiffness `Ky` at load `fz`, N/rad.
+    /// Cornering stiffness `Ky` at load `fz`, N/rad. With `pky4 = 2` (MF 5.2) the sine is
+    /// taken in closed form, `sin(2 atan x) = 2 x / (1 + x^2)`, which saves an `atan` and a
+    /// `sin` per wheel and step.
     #[inline]
     pub fn ky(&self, fz: f64) -> f64 {
         let fz0 = self.fz0 * self.lfzo;
-        self.pky1 * fz0 * (self.pky4 * (fz / (self.pky2 * fz0)).atan()).sin() * self.lky
+        let x = fz / (self.pky2 * fz0);
+        let shape = if self.pky4 == 2.0 { 2.0 * x / (1.0 + x * x) } else { (self.pky4 * x.atan()).sin() };
+        self.pky1 * fz0 * shape * self.lky
     }
 
     /// `Fy` at slip angle `alpha` and load `fz > 0` (module docs).
@@ -648,6 +652,18 @@ mod tests {
     }
 
     /// Hand-computed force at one point: dfz = 0.2, alpha = 0.05 rad, no shifts.
+    #[test]
+    fn the_closed_form_sine_is_the_sine() {
+        let mut t = pac();
+        for fz in [100.0, 2000.0, 4850.0, 9000.0, 20000.0] {
+            let closed = t.ky(fz);
+            t.pky4 = f64::from_bits(2.0f64.to_bits() + 1); // the next number above 2: the general path
+            let general = t.ky(fz);
+            t.pky4 = 2.0;
+            assert!((closed - general).abs() <= 1e-13 * general, "{fz}: {closed} vs {general}");
+        }
+    }
+
     #[test]
     fn the_force_at_a_point() {
         let t = pac();
