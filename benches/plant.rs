@@ -1,5 +1,5 @@
-//! Plant benchmarks: one RK4 step of the dual-track plant in a steady turn (paper vehicle),
-//! and a 10 s open-loop run. Target (DESIGN.md section 6): >= 500k RK4 steps/s.
+//! Plant benchmarks: one RK4 step of the dual-track plant in a steady turn (paper vehicle, on
+//! its load-sensitive tyres and on the linear ones), and a 10 s open-loop run. Target (DESIGN.md section 6): >= 500k RK4 steps/s.
 //!
 //! After the criterion runs, a short self-timed summary prints the median step time and
 //! steps/s = 1 / median.
@@ -11,10 +11,11 @@ use lpt_sim::vehicle::{SpeedController, SteerProfile, simulate_open_loop};
 use std::hint::black_box;
 use std::time::Instant;
 
-/// The paper vehicle settled in a steady left turn at 10 m/s with 0.05 rad of steering.
-fn steady_turn() -> (Plant, VehicleState, PlantInput, f64) {
+/// The paper vehicle (`car`, or the scenario's) settled in a steady left turn at 10 m/s with
+/// 0.05 rad of steering.
+fn steady_turn(car: Option<lpt_sim::vehicle::VehicleConfig>) -> (Plant, VehicleState, PlantInput, f64) {
     let sc = Scenario::paper();
-    let plant = Plant::new(&sc.vehicle, sc.simulation.min_slip_speed);
+    let plant = Plant::new(&car.unwrap_or(sc.vehicle), sc.simulation.min_slip_speed);
     let mut speed = SpeedController::new(&sc.speed_control);
     let dt = sc.simulation.dt;
     let cp = sc.simulation.control_period;
@@ -34,16 +35,21 @@ fn steady_turn() -> (Plant, VehicleState, PlantInput, f64) {
 }
 
 fn bench_step(c: &mut Criterion) {
-    let (plant, s0, u, dt) = steady_turn();
     let mut g = c.benchmark_group("plant");
     g.throughput(Throughput::Elements(1));
-    g.bench_function("rk4_step_steady_turn", |b| {
-        b.iter(|| {
-            let mut s = black_box(s0);
-            plant.step(&mut s, black_box(&u), dt);
-            s
-        })
-    });
+    for (name, car) in [
+        ("rk4_step_steady_turn", None),
+        ("rk4_step_steady_turn_linear_tyres", lpt_sim::vehicle::presets::preset("paper")),
+    ] {
+        let (plant, s0, u, dt) = steady_turn(car);
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut s = black_box(s0);
+                plant.step(&mut s, black_box(&u), dt);
+                s
+            })
+        });
+    }
     g.finish();
 }
 
@@ -60,7 +66,7 @@ fn bench_open_loop(c: &mut Criterion) {
 
 /// Median of 41 batches of 20k steps, printed as ns/step and steps/s.
 fn summary() {
-    let (plant, s0, u, dt) = steady_turn();
+    let (plant, s0, u, dt) = steady_turn(None);
     let batch = 20_000;
     let mut times: Vec<f64> = (0..41)
         .map(|_| {
