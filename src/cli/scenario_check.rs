@@ -79,6 +79,20 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         bike.cr,
         bike.understeer_gradient()
     )?;
+    let source = |t: &lpt_sim::vehicle::TyreConfig| match t {
+        lpt_sim::vehicle::TyreConfig::MagicFormula(m) => {
+            m.source.as_deref().map(|s| format!(" ({s})")).unwrap_or_default()
+        }
+        lpt_sim::vehicle::TyreConfig::LinearLoad(_) => String::new(),
+    };
+    outln!(
+        "  tyres: front {}{}, rear {}{}; roll stiffness front share {} (`lpt tyre`, `lpt handling`)",
+        v.tyre_front.model(),
+        source(&v.tyre_front),
+        v.tyre_rear.model(),
+        source(&v.tyre_rear),
+        v.roll_stiffness_front.map_or("the static share b / L".to_string(), |s| s.to_string())
+    )?;
     outln!(
         "  steering: lag {} s, rate {} rad/s, max {} rad; control period {} s, RK4 step {} s",
         v.steering.time_constant,
