@@ -251,20 +251,18 @@ impl MagicFormulaTyre {
         {
             c.range(v, -1.0, 1.0, &format!("{p}.{name}"));
         }
-        for (v, name) in [
-            (self.lfzo, "lfzo"),
-            (self.lcy, "lcy"),
-            (self.lmuy, "lmuy"),
-            (self.ley, "ley"),
-            (self.lky, "lky"),
-            (self.lhy, "lhy"),
-            (self.lvy, "lvy"),
+        // The nominal load, friction and shape factors divide (Fz0', By): above 0.
+        for (v, name, low) in [
+            (self.lfzo, "lfzo", 1e-3),
+            (self.lcy, "lcy", 1e-3),
+            (self.lmuy, "lmuy", 1e-3),
+            (self.ley, "ley", 0.0),
+            (self.lky, "lky", 0.0),
+            (self.lhy, "lhy", 0.0),
+            (self.lvy, "lvy", 0.0),
         ] {
-            c.range(v, 0.0, 100.0, &format!("{p}.{name}"));
+            c.range(v, low, 100.0, &format!("{p}.{name}"));
         }
-        c.range(self.lfzo, 1e-3, 100.0, &format!("{p}.lfzo"));
-        c.range(self.lmuy, 1e-3, 100.0, &format!("{p}.lmuy"));
-        c.range(self.lcy, 1e-3, 100.0, &format!("{p}.lcy"));
     }
 }
 
