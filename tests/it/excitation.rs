@@ -56,7 +56,8 @@ fn assert_contains(golden: &serde_json::Value, new: &serde_json::Value, path: &s
 /// the same.
 #[test]
 fn excitation_off_reproduces_the_earlier_results_bit_for_bit() {
-    let mut s = Scenario::quick();
+    // On the linear-in-load tyres of the time.
+    let mut s = Scenario::quick_linear();
     // The golden file predates the MPC's closed-form shortcut (clarabel at every step) and
     // learner.precision (every pass in f64).
     s.mpc.closed_form_shortcut = false;

@@ -44,7 +44,7 @@ pub const HIGHEST_EVAL_RULES: &str =
     "memory_full = \"highest-eval\"\nmemory_offer = \"stream\"\nmemory_eval = \"steering-effort\"\n";
 
 /// The names of the built-in scenarios, in [`built_in`]'s order.
-pub const BUILT_IN_NAMES: [&str; 9] = [
+pub const BUILT_IN_NAMES: [&str; 10] = [
     "paper",
     "paper-strict",
     "paper-highest-eval",
@@ -54,6 +54,7 @@ pub const BUILT_IN_NAMES: [&str; 9] = [
     "paper-highest-eval-linear",
     "paper-strict-highest-eval-linear",
     "quick",
+    "quick-linear",
 ];
 
 /// The linear-in-load tyres of the paper's car, as every result before the load-sensitive
@@ -94,6 +95,10 @@ pub fn built_in(name: &str) -> Option<(std::borrow::Cow<'static, str>, &'static 
         "paper" => (PAPER_TOML.into(), "scenarios/paper.toml (built in)"),
         "paper-strict" => (PAPER_STRICT_TOML.into(), "scenarios/paper-strict.toml (built in)"),
         "quick" => (QUICK_TOML.into(), "scenarios/quick.toml (built in)"),
+        "quick-linear" => (
+            with_linear_tyres(QUICK_TOML, "quick", name).into(),
+            "scenarios/quick.toml on the linear-in-load tyres (built in)",
+        ),
         "paper-highest-eval" => (
             with_highest_eval_rules(PAPER_TOML, "paper", name).into(),
             "scenarios/paper.toml + the evaluated memory's earlier rules (built in)",
@@ -190,6 +195,14 @@ impl Scenario {
     pub fn quick() -> Self {
         #[expect(clippy::expect_used, reason = "the embedded file is tested (scenario::tests)")]
         Self::from_toml_str(QUICK_TOML, "scenarios/quick.toml").expect("embedded quick.toml is valid")
+    }
+
+    /// The quick scenario on the linear-in-load tyres of every result before the load-sensitive
+    /// ones (the built-in `quick-linear`).
+    pub fn quick_linear() -> Self {
+        let toml = with_linear_tyres(QUICK_TOML, "quick", "quick-linear");
+        #[expect(clippy::expect_used, reason = "the embedded file is tested (scenario::tests)")]
+        Self::from_toml_str(&toml, "scenarios/quick.toml").expect("embedded quick.toml is valid")
     }
 
     /// Seed-independent fingerprint of the scenario: FNV-1a 64 ([`lpt_base::seed::fnv1a64`]) of
