@@ -5,7 +5,8 @@
 //!   `profile`, `repetition`, `initial_offset`, `initial_heading`, `disturbance` (the kick and
 //!   noise settings with the run's seed, or absent), `kicks` (each applied kick: `t`,
 //!   `lateral`, `heading`), `noise_rms`, `kept`, `reason`, `task` (index among kept runs or
-//!   null), `train`, `test`, `samples` (sample counts);
+//!   null), `train`, `test`, `samples` (sample counts), and in a stream with phases `phase`
+//!   (its `index`, `name`, `car` and road `friction`, [`super::tasks::PhaseTag`]);
 //! - per kept run `DIR/task_NNN_train.csv` and `DIR/task_NNN_test.csv` (NNN = the run id) with
 //!   the header `x_ref,y_ref,vx,vy,r,delta` (SI units, shortest round-trip decimals, so reading
 //!   back gives the same bits).
@@ -18,7 +19,7 @@
 )]
 
 use super::dataset::{Dataset, Sample};
-use super::tasks::{ExcitationLog, RunRecord, RunSpec, Task, TaskStream};
+use super::tasks::{ExcitationLog, PhaseTag, RunRecord, RunSpec, Task, TaskStream};
 use anyhow::{Context, bail};
 use lpt_sim::excitation::{Disturbance, Kick};
 use serde::{Deserialize, Serialize};
@@ -49,6 +50,8 @@ pub struct TaskFileEntry {
     pub train: usize,
     pub test: usize,
     pub samples: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<PhaseTag>,
 }
 
 pub const CSV_HEADER: &str = "x_ref,y_ref,vx,vy,r,delta";
@@ -122,6 +125,7 @@ pub fn write_stream(dir: &Path, stream: &TaskStream) -> anyhow::Result<()> {
             train,
             test,
             samples: train + test,
+            phase: s.phase.clone(),
         });
         if let Some(t) = task {
             write_csv(&dir.join(csv_name(s.id, "train")), &t.train)?;
@@ -164,6 +168,7 @@ pub fn read_stream(dir: &Path) -> anyhow::Result<TaskStream> {
             initial_offset: e.initial_offset,
             initial_heading: e.initial_heading,
             disturbance: e.disturbance,
+            phase: e.phase,
         };
         let task = if e.kept {
             let index = tasks.len();

@@ -39,6 +39,92 @@ pub struct RunSpec {
     /// Kicks and steering noise while driving (`None`: undisturbed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disturbance: Option<Disturbance>,
+    /// The phase whose car and road friction drive it; `None` in a stream without phases.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<PhaseTag>,
+}
+
+/// What a run's phase is: which one, its car and its road's friction, written out so that a
+/// task row says what it was driven with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseTag {
+    /// Index into `tasks.phases`.
+    pub index: usize,
+    /// The phase's name.
+    pub name: String,
+    /// The car: `[vehicle]`, a preset's name, or the fields that differ from `[vehicle]`
+    /// (`mass=2600, cg_height=0.5`).
+    pub car: String,
+    /// The road's relative friction in this phase (the road's own where the phase sets none).
+    pub friction: f64,
+    /// Per section, the phase's own friction where it sets one.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub section_friction: std::collections::BTreeMap<String, f64>,
+}
+
+impl PhaseTag {
+    /// The tag of phase `index` of `tasks`, whose scenario's car is `base`.
+    pub fn of(
+        tasks: &TaskStreamConfig,
+        index: usize,
+        base: &lpt_sim::vehicle::VehicleConfig,
+        road_friction: f64,
+    ) -> Option<Self> {
+        let phase = tasks.phases.get(index)?;
+        let car = match &phase.vehicle {
+            None => "[vehicle]".to_string(),
+            Some(v) => car_difference(base, v),
+        };
+        Some(PhaseTag {
+            index,
+            name: phase.name.clone(),
+            car,
+            friction: phase.friction.unwrap_or(road_friction),
+            section_friction: phase.section_friction.clone(),
+        })
+    }
+}
+
+/// How `car` differs from `base`: `[vehicle]` when equal, the preset's name when it has one
+/// (and nothing else differs), else the differing fields (`mass=2600, tyre_front.pdy1=0.8`).
+fn car_difference(base: &lpt_sim::vehicle::VehicleConfig, car: &lpt_sim::vehicle::VehicleConfig) -> String {
+    let flat = |v: &lpt_sim::vehicle::VehicleConfig| {
+        let mut out = std::collections::BTreeMap::new();
+        flatten("", &serde_json::to_value(v).unwrap_or_default(), &mut out);
+        out
+    };
+    let (a, b) = (flat(base), flat(car));
+    let changed: Vec<String> = b
+        .iter()
+        .filter(|(k, v)| k.as_str() != "preset" && a.get(*k) != Some(*v))
+        .map(|(k, v)| format!("{k}={v}"))
+        .chain(
+            a.keys().filter(|k| k.as_str() != "preset" && !b.contains_key(*k)).map(|k| format!("{k}=(none)")),
+        )
+        .collect();
+    let unchanged_preset =
+        car.preset.as_deref().filter(|p| lpt_sim::vehicle::presets::preset(p).as_ref() == Some(car));
+    match (unchanged_preset, changed.is_empty()) {
+        (_, true) => "[vehicle]".into(),
+        (Some(p), false) => p.to_string(),
+        (None, false) => changed.join(", "),
+    }
+}
+
+/// The leaves of a JSON value by dotted path.
+fn flatten(prefix: &str, v: &serde_json::Value, out: &mut std::collections::BTreeMap<String, String>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, v) in m {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten(&key, v, out);
+            }
+        }
+        other => {
+            out.insert(prefix.to_string(), other.to_string());
+        }
+    }
 }
 
 /// A run after driving it: kept (a task) or dropped with the failure reason.
@@ -101,32 +187,94 @@ pub struct TaskStream {
 pub trait StreamSource: Sync {
     /// The world the runs are driven in.
     fn world(&self) -> &World;
+    /// The world a run is driven in: its phase's car and road friction (by default, and for
+    /// a stream without phases, [`StreamSource::world`]).
+    fn run_world(&self, run: &RunSpec) -> &World {
+        let _ = run;
+        self.world()
+    }
     /// The stream's settings.
     fn stream(&self) -> &TaskStreamConfig;
     /// The master seed every run's randomness derives from.
     fn seed(&self) -> u64;
 }
 
-/// The runs the scenario plans, in stream order.
-pub fn plan(source: &impl StreamSource) -> Vec<RunSpec> {
-    let (tasks, seed) = (source.stream(), source.seed());
+/// One planned run before it has an id: phase index, section, speed, profile, repetition.
+type Combo = (Option<usize>, String, f64, String, usize);
+
+/// Every (section, speed, profile, repetition) of `entries`, in the listed order, for `phase`.
+fn combos_of(entries: &[crate::config::TaskEntry], phase: Option<usize>) -> Vec<Combo> {
     let mut combos = Vec::new();
-    for e in &tasks.entries {
+    for e in entries {
         for &speed in &e.speeds {
             for profile in &e.profiles {
                 for repetition in 0..e.repetitions {
-                    combos.push((e.section.clone(), speed, profile.clone(), repetition));
+                    combos.push((phase, e.section.clone(), speed, profile.clone(), repetition));
                 }
             }
         }
     }
-    if tasks.shuffle {
-        combos.shuffle(&mut lpt_base::seed::rng(seed, "task-order", 0));
-    }
     combos
+}
+
+/// The stream's runs before they are numbered. Without phases: the entries' runs, shuffled
+/// with the seed (`task-order`, 0) when `tasks.shuffle` is set. With phases: each phase's runs
+/// so (phase p with `task-order`, p), one phase after the other; a phase scheduled
+/// `interleave` joins the group before it, the group shuffled together (`phase-interleave`,
+/// p) or, unshuffled, alternating run by run.
+fn ordered_combos(tasks: &TaskStreamConfig, seed: u64) -> Vec<Combo> {
+    if tasks.phases.is_empty() {
+        let mut combos = combos_of(&tasks.entries, None);
+        if tasks.shuffle {
+            combos.shuffle(&mut lpt_base::seed::rng(seed, "task-order", 0));
+        }
+        return combos;
+    }
+    let mut groups: Vec<Vec<Combo>> = Vec::new();
+    for (p, phase) in tasks.phases.iter().enumerate() {
+        let mut combos = combos_of(phase.entries(tasks), Some(p));
+        if tasks.shuffle {
+            combos.shuffle(&mut lpt_base::seed::rng(seed, "task-order", p as u64));
+        }
+        match (phase.schedule, groups.last_mut()) {
+            (crate::config::PhaseSchedule::Interleave, Some(group)) => {
+                if tasks.shuffle {
+                    group.extend(combos);
+                    group.shuffle(&mut lpt_base::seed::rng(seed, "phase-interleave", p as u64));
+                } else {
+                    *group = alternate(std::mem::take(group), combos);
+                }
+            }
+            _ => groups.push(combos),
+        }
+    }
+    groups.into_iter().flatten().collect()
+}
+
+/// `a` and `b` taken in turn (a first), the longer one's rest at the end.
+fn alternate<T>(a: Vec<T>, b: Vec<T>) -> Vec<T> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut a, mut b) = (a.into_iter(), b.into_iter());
+    loop {
+        match (a.next(), b.next()) {
+            (None, None) => return out,
+            (x, y) => out.extend(x.into_iter().chain(y)),
+        }
+    }
+}
+
+/// The runs the scenario plans, in stream order.
+pub fn plan(source: &impl StreamSource) -> Vec<RunSpec> {
+    let (tasks, seed) = (source.stream(), source.seed());
+    let world = source.world();
+    let road_friction = world.config.road.friction.unwrap_or(1.0);
+    let tags: Vec<Option<PhaseTag>> = (0..tasks.phases.len())
+        .map(|p| PhaseTag::of(tasks, p, &world.config.vehicle, road_friction))
+        .collect();
+    ordered_combos(tasks, seed)
         .into_iter()
         .enumerate()
-        .map(|(id, (section, speed, profile, repetition))| {
+        .map(|(id, (phase, section, speed, profile, repetition))| {
             let mut rng = lpt_base::seed::rng(seed, "run-offset", id as u64);
             let initial_offset = tasks.initial_offset * (2.0 * rng.random::<f64>() - 1.0);
             let ex = &tasks.excitation;
@@ -138,7 +286,18 @@ pub fn plan(source: &impl StreamSource) -> Vec<RunSpec> {
             };
             let disturbance =
                 Disturbance::from_config(ex, lpt_base::seed::derive(seed, "run-excitation", id as u64));
-            RunSpec { id, section, speed, profile, repetition, initial_offset, initial_heading, disturbance }
+            let phase = phase.and_then(|p| tags.get(p).cloned().flatten());
+            RunSpec {
+                id,
+                section,
+                speed,
+                profile,
+                repetition,
+                initial_offset,
+                initial_heading,
+                disturbance,
+                phase,
+            }
         })
         .collect()
 }
@@ -183,7 +342,7 @@ pub fn episode_samples(
 
 /// Drive one run with a fresh MPC; `Ok` when it completed, `Err(reason)` otherwise.
 pub fn drive_run(source: &impl StreamSource, run: &RunSpec) -> Result<DrivenRun, String> {
-    let world = source.world();
+    let world = source.run_world(run);
     let mut mpc = world.baseline("mpc")?;
     let ep = world.drive(run_episode_spec(run), mpc.as_mut())?;
     episode_samples(source, &ep)
@@ -376,5 +535,91 @@ mod tests {
             refusal(&|b| b.tasks[1].train.samples[2].state[4] = f64::INFINITY),
             "s.tasks[1].train.samples[2]"
         );
+    }
+
+    fn phase(name: &str) -> crate::config::PhaseConfig {
+        crate::config::PhaseConfig {
+            name: name.into(),
+            vehicle: None,
+            friction: None,
+            section_friction: Default::default(),
+            entries: None,
+            schedule: crate::config::PhaseSchedule::After,
+        }
+    }
+
+    /// One phase repeating the stream is the stream without phases, run for run, with the
+    /// phase's tag; a second phase `after` follows it with its own shuffle and the next ids.
+    #[test]
+    fn phases_after_each_other_keep_the_first_phase_as_the_stream_without_phases() {
+        let mut source = crate::testing::QuickStream::new();
+        let without = plan(&source);
+        let mut wet = phase("wet");
+        wet.friction = Some(0.8);
+        wet.vehicle =
+            Some(lpt_sim::vehicle::VehicleConfig { mass: 2600.0, ..source.world.config.vehicle.clone() });
+        source.stream.phases = vec![phase("dry"), wet];
+        let with = plan(&source);
+        let n = without.len();
+        assert_eq!(with.len(), 2 * n);
+        for (a, b) in without.iter().zip(&with) {
+            assert_eq!(RunSpec { phase: None, ..b.clone() }, *a);
+            let tag = b.phase.as_ref().unwrap();
+            assert_eq!(
+                (tag.index, tag.name.as_str(), tag.car.as_str(), tag.friction),
+                (0, "dry", "[vehicle]", 1.0)
+            );
+        }
+        for (i, b) in with[n..].iter().enumerate() {
+            assert_eq!(b.id, n + i);
+            let tag = b.phase.as_ref().unwrap();
+            assert_eq!(
+                (tag.index, tag.name.as_str(), tag.car.as_str(), tag.friction),
+                (1, "wet", "mass=2600.0", 0.8)
+            );
+        }
+        // The second phase's order is its own shuffle (task-order, 1) of the listed runs.
+        let mut listed = combos_of(&source.stream.entries, Some(1));
+        listed.shuffle(&mut lpt_base::seed::rng(7, "task-order", 1));
+        let second: Vec<_> = with[n..].iter().map(|r| (r.speed, r.profile.clone())).collect();
+        let want: Vec<_> = listed.into_iter().map(|(_, _, speed, profile, _)| (speed, profile)).collect();
+        assert_eq!(second, want);
+        // The stream's world drives a run of phase 0; the run world of a phase-1 run is its own
+        // (the default of the trait: the stream's world).
+        assert!(std::ptr::eq(source.run_world(&with[n]), source.world()));
+    }
+
+    /// `interleave` mixes a phase's runs with the group before it: alternating without the
+    /// shuffle, shuffled together with it; every run once, the ids in stream order.
+    #[test]
+    fn an_interleaved_phase_mixes_with_the_one_before() {
+        let mut source = crate::testing::QuickStream::new();
+        let mut b = phase("b");
+        b.schedule = crate::config::PhaseSchedule::Interleave;
+        source.stream.phases = vec![phase("a"), b];
+        source.stream.shuffle = false;
+        let phases: Vec<usize> = plan(&source).iter().map(|r| r.phase.as_ref().unwrap().index).collect();
+        assert_eq!(phases, [0, 1, 0, 1, 0, 1, 0, 1]);
+        source.stream.shuffle = true;
+        let shuffled = plan(&source);
+        let phases: Vec<usize> = shuffled.iter().map(|r| r.phase.as_ref().unwrap().index).collect();
+        assert_eq!(phases.iter().filter(|&&p| p == 1).count(), 4);
+        assert_ne!(phases, [0, 0, 0, 0, 1, 1, 1, 1], "shuffled together");
+        assert!(shuffled.iter().enumerate().all(|(i, r)| r.id == i));
+        assert_eq!(plan(&source), shuffled, "deterministic by seed");
+    }
+
+    /// A phase's car is named by what differs from `[vehicle]`, or by its untouched preset.
+    #[test]
+    fn a_phase_tag_names_the_car_by_its_difference() {
+        let base = lpt_sim::vehicle::presets::paper();
+        let same = car_difference(&base, &base.clone());
+        assert_eq!(same, "[vehicle]");
+        let heavier = lpt_sim::vehicle::VehicleConfig { mass: 2600.0, cg_height: 0.5, ..base.clone() };
+        assert_eq!(car_difference(&base, &heavier), "cg_height=0.5, mass=2600.0");
+        let bmw = lpt_sim::vehicle::presets::preset("commonroad-bmw-320i").unwrap();
+        assert_eq!(car_difference(&base, &bmw), "commonroad-bmw-320i");
+        let changed_bmw = lpt_sim::vehicle::VehicleConfig { mass: 1.0, ..bmw };
+        assert!(car_difference(&base, &changed_bmw).contains("mass=1.0"));
     }
 }

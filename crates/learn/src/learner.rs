@@ -523,6 +523,7 @@ mod tests {
                     initial_offset: 0.0,
                     initial_heading: 0.0,
                     disturbance: None,
+                    phase: None,
                 },
                 train: data(k, 0, 256),
                 test: data(k, 1000, 64),
@@ -672,6 +673,7 @@ mod restore_tests {
                     initial_offset: 0.0,
                     initial_heading: 0.0,
                     disturbance: None,
+                    phase: None,
                 };
                 Task { index, run, train: samples(40), test: samples(10) }
             })

@@ -330,6 +330,20 @@ impl Scenario {
         }
     }
 
+    /// The simulator's part of the scenario as phase `i` of the task stream drives it: the
+    /// phase's car (or the scenario's) on the road with the phase's friction. Without such a
+    /// phase, [`Scenario::sim`].
+    pub fn phase_sim(&self, i: usize) -> SimConfig {
+        let mut sim = self.sim();
+        if let Some(phase) = self.tasks.phases.get(i) {
+            sim.road = phase.road(&self.road);
+            if let Some(v) = &phase.vehicle {
+                sim.vehicle = v.clone();
+            }
+        }
+        sim
+    }
+
     /// The simulator's part of the scenario.
     pub fn sim(&self) -> SimConfig {
         SimConfig {
@@ -392,7 +406,43 @@ fn expand_presets(doc: &mut toml::Table, folder: &Path) -> Result<bool, (String,
             }
         }
     }
+    let base = doc.get("vehicle").cloned();
+    if let Some(toml::Value::Table(tasks)) = doc.get_mut("tasks")
+        && let Some(toml::Value::Array(phases)) = tasks.get_mut("phases")
+    {
+        for (i, p) in phases.iter_mut().enumerate() {
+            if let toml::Value::Table(p) = p {
+                let field = format!("tasks.phases[{i}].vehicle");
+                expanded |= overlay_on_base(p, base.as_ref());
+                expanded |= expand_vehicle(p, &field, folder)?;
+            }
+        }
+    }
     Ok(expanded)
+}
+
+/// A phase's `vehicle` table without a `preset` is a set of overrides of the scenario's
+/// `[vehicle]` (`base`): replace it by `base` with them merged in (a tyre table that chooses
+/// its own tyre replaces the base's). Returns whether it did.
+fn overlay_on_base(table: &mut toml::Table, base: Option<&toml::Value>) -> bool {
+    let (Some(toml::Value::Table(overrides)), Some(base)) = (table.get("vehicle"), base) else {
+        return false;
+    };
+    if overrides.contains_key("preset") {
+        return false;
+    }
+    let mut value = base.clone();
+    if let Some(b) = value.as_table_mut() {
+        b.remove("preset");
+        for name in TYRES {
+            if overrides.get(name).is_some_and(chooses_its_tyre) {
+                b.remove(name);
+            }
+        }
+    }
+    merge(&mut value, toml::Value::Table(overrides.clone()));
+    table.insert("vehicle".into(), value);
+    true
 }
 
 /// The tyre tables of a vehicle table.
@@ -631,6 +681,8 @@ fn locate_array_element(text: &str, line: usize, index: usize) -> Option<(usize,
     None
 }
 
+#[cfg(test)]
+mod phase_tests;
 #[cfg(test)]
 mod road_tests;
 #[cfg(test)]

@@ -21,6 +21,9 @@ pub struct World {
     /// The further tests (`[[evaluation.tests]]`), each a world of its own (its road, its
     /// car) whose evaluation episode is the test; in the scenario's order.
     pub tests: Arc<Vec<TestWorld>>,
+    /// Per phase of the task stream (`[[tasks.phases]]`), the simulator world its runs are
+    /// driven in: the phase's car on the road with the phase's friction. Empty without phases.
+    pub phases: Arc<Vec<lpt_sim::world::World>>,
 }
 
 /// One further test, made drivable.
@@ -54,7 +57,10 @@ impl World {
             })
             .collect::<Result<Vec<_>, String>>()?;
         let sim = lpt_sim::world::World::new(scenario.sim())?;
-        Ok(World { scenario, sim, tests: Arc::new(tests) })
+        let phases = (0..scenario.tasks.phases.len())
+            .map(|i| lpt_sim::world::World::new(scenario.phase_sim(i)))
+            .collect::<Result<Vec<_>, String>>()?;
+        Ok(World { scenario, sim, tests: Arc::new(tests), phases: Arc::new(phases) })
     }
 
     /// A baseline controller by name: `pp` (pure pursuit), `mpc` (dynamic MPC), or a policy
@@ -97,6 +103,9 @@ impl World {
 impl StreamSource for World {
     fn world(&self) -> &lpt_sim::world::World {
         &self.sim
+    }
+    fn run_world(&self, run: &lpt_collect::tasks::RunSpec) -> &lpt_sim::world::World {
+        run.phase.as_ref().and_then(|p| self.phases.get(p.index)).unwrap_or(&self.sim)
     }
     fn stream(&self) -> &TaskStreamConfig {
         &self.scenario.tasks

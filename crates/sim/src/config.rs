@@ -170,7 +170,12 @@ impl SimConfig {
                 }
                 let name = format!("{} (test)", t.name);
                 road.sections.retain(|s| s.name != name);
-                road.sections.push(SectionConfig { name: name.clone(), start, end: end.min(length) });
+                road.sections.push(SectionConfig {
+                    name: name.clone(),
+                    start,
+                    end: end.min(length),
+                    friction: None,
+                });
                 name
             }
         };

@@ -14,7 +14,7 @@
 //! cancel flag that every worker checks before claiming a run and between two control steps of
 //! an episode, so abandoned work ends within one MPC step and its results are never received.
 
-use lpt_collect::tasks::{DrivenRun, RunSpec, episode_samples, run_episode_spec};
+use lpt_collect::tasks::{DrivenRun, RunSpec, StreamSource, episode_samples, run_episode_spec};
 use lpt_scenario::world::World;
 use lpt_sim::control::Controller;
 use lpt_sim::episode::Episode;
@@ -35,6 +35,7 @@ impl CollectRun {
     /// Set up a planned run. `Err` fails the whole job (no MPC); `Ok(Err(reason))` is a run
     /// whose episode cannot start, recorded as dropped.
     pub(super) fn start(world: &World, spec: RunSpec) -> Result<Result<Self, (RunSpec, String)>, String> {
+        let world = world.run_world(&spec);
         match world.episode(run_episode_spec(&spec)) {
             Ok(episode) => {
                 let mut mpc = world.baseline("mpc")?;

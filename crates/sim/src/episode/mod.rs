@@ -321,6 +321,7 @@ impl Episode {
             kicked: std::mem::take(&mut self.kicked),
         });
         let input = PlantInput { delta_cmd, force_cmd: force };
+        self.plant.set_friction(self.road.friction_at(projection.s));
         for _ in 0..self.substeps {
             self.plant.step(&mut self.state, &input, self.dt);
         }

@@ -27,6 +27,11 @@ pub struct RoadConfig {
     /// where given, "off-road" is leaving it rather than `failure.max_abs_ey`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub widths: Option<Vec<[f64; 2]>>,
+    /// The road's friction coefficient relative to the tyres' own (absent: 1, the surface the
+    /// tyre coefficients were measured on). A section's `friction` overrides it there. See
+    /// [`crate::vehicle::plant`] for how it scales the tyre forces.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f64>,
 }
 
 /// The road table's default spacing, m.
@@ -81,6 +86,9 @@ pub struct SectionConfig {
     pub start: f64,
     /// Arc length where the section ends, metres.
     pub end: f64,
+    /// The road's relative friction on this section (absent: the road's `friction`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f64>,
 }
 
 impl RoadConfig {
@@ -95,10 +103,16 @@ impl RoadConfig {
             c.fail(&field, &message);
         }
         c.check(!self.sections.is_empty(), &format!("{path}.sections"), "needs at least one section");
+        if let Some(f) = self.friction {
+            check_friction(c, f, &format!("{path}.friction"));
+        }
         for (i, s) in self.sections.iter().enumerate() {
             c.check(!s.name.is_empty(), &format!("{path}.sections[{i}].name"), "must not be empty");
             c.range(s.start, 0.0, 1e7, &format!("{path}.sections[{i}].start"));
             c.check(s.end > s.start, &format!("{path}.sections[{i}].end"), "must be greater than start");
+            if let Some(f) = s.friction {
+                check_friction(c, f, &format!("{path}.sections[{i}].friction"));
+            }
             if self.sections.iter().take(i).any(|o| o.name == s.name) {
                 c.fail(
                     &format!("{path}.sections[{i}].name"),
@@ -120,4 +134,12 @@ impl RoadConfig {
             c.fail(field, &format!("unknown section `{name}` (known: {})", known.join(", ")));
         }
     }
+}
+
+/// Smallest and largest relative road friction: ice to a racing surface.
+pub const FRICTION_RANGE: (f64, f64) = (0.05, 2.0);
+
+/// Fail `field` unless `f` is a relative friction in [`FRICTION_RANGE`].
+pub fn check_friction(c: &mut Checker, f: f64, field: &str) {
+    c.range(f, FRICTION_RANGE.0, FRICTION_RANGE.1, field);
 }

@@ -22,7 +22,7 @@ pub mod opendrive;
 pub mod propose;
 pub mod source;
 
-pub use config::{LaneSpec, RoadConfig, RoadSource, SectionConfig};
+pub use config::{FRICTION_RANGE, LaneSpec, RoadConfig, RoadSource, SectionConfig, check_friction};
 
 /// The road at one arc length.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,6 +55,8 @@ pub struct Section {
     pub name: String,
     pub start: f64,
     pub end: f64,
+    /// The road's relative friction on this section, when it has its own.
+    pub friction: Option<f64>,
 }
 
 /// Where a point lies relative to the road.
@@ -75,6 +77,8 @@ pub struct Road {
     /// Per table row, the drivable distance `[right, left]` of the road, m (when the road
     /// has widths).
     bounds: Option<Vec<[f64; 2]>>,
+    /// The road's relative friction where no section sets its own (1: the tyres' surface).
+    friction: f64,
 }
 
 /// Windowed projection searches rows in `[hint - PROJECT_BEHIND, hint + PROJECT_AHEAD]`, m.
@@ -114,8 +118,14 @@ impl Road {
                     format!("{} m is beyond road length {length:.3} m", sc.end),
                 ));
             }
-            road.sections.push(Section { name: sc.name.clone(), start: sc.start, end: sc.end });
+            road.sections.push(Section {
+                name: sc.name.clone(),
+                start: sc.start,
+                end: sc.end,
+                friction: sc.friction,
+            });
         }
+        road.friction = cfg.friction.unwrap_or(1.0);
         if let Some(widths) = &cfg.widths {
             validate_widths(widths, cfg.waypoints.len())?;
             let knots = Spline::natural(&cfg.waypoints).knot_arc_lengths();
@@ -123,6 +133,20 @@ impl Road {
                 Some(road.samples.iter().map(|row| interpolate_at(&knots, widths, row.s)).collect());
         }
         Ok(road)
+    }
+
+    /// The road's relative friction at arc length `s`: that of the first section with its own
+    /// `friction` that holds `s` (`start <= s < end`), else the road's.
+    pub fn friction_at(&self, s: f64) -> f64 {
+        self.sections
+            .iter()
+            .find_map(|sec| sec.friction.filter(|_| sec.start <= s && s < sec.end))
+            .unwrap_or(self.friction)
+    }
+
+    /// `true` when the friction is 1 everywhere (the tyres' own surface).
+    pub fn has_uniform_unit_friction(&self) -> bool {
+        self.friction == 1.0 && self.sections.iter().all(|s| s.friction.is_none_or(|f| f == 1.0))
     }
 
     /// The drivable distance `[right, left]` of the road at `s`, m, linear between table rows;
@@ -149,7 +173,7 @@ impl Road {
     fn build(waypoints: &[[f64; 2]], step: f64) -> Result<Road, String> {
         let spline = Spline::natural(waypoints);
         let samples = spline.tabulate(step)?;
-        Ok(Road { samples, step, sections: Vec::new(), bounds: None })
+        Ok(Road { samples, step, sections: Vec::new(), bounds: None, friction: 1.0 })
     }
 
     /// Total arc length, m.
@@ -661,6 +685,23 @@ mod tests {
             .fold(0.0, f64::max)
     }
 
+    /// The friction at s is the first section's that holds s and sets one, else the road's.
+    #[test]
+    fn friction_is_the_sections_else_the_roads() {
+        let mut cfg = crate::testing::paper().road;
+        assert_eq!(Road::from_config(&cfg).unwrap().friction_at(100.0), 1.0);
+        assert!(Road::from_config(&cfg).unwrap().has_uniform_unit_friction());
+        cfg.friction = Some(0.8);
+        cfg.sections[1].friction = Some(0.6);
+        let (s2_start, s2_end) = (cfg.sections[1].start, cfg.sections[1].end);
+        let road = Road::from_config(&cfg).unwrap();
+        assert_eq!(road.friction_at(10.0), 0.8);
+        assert_eq!(road.friction_at(s2_start), 0.6);
+        assert_eq!(road.friction_at(0.5 * (s2_start + s2_end)), 0.6);
+        assert_eq!(road.friction_at(s2_end), 0.8, "sections are [start, end)");
+        assert!(!road.has_uniform_unit_friction());
+    }
+
     #[test]
     fn circle_arc_length_matches_r_theta() {
         let road = Road::from_waypoints(&circle(true), 0.1).unwrap();
@@ -857,7 +898,7 @@ mod tests {
     #[test]
     fn section_beyond_road_end_names_its_field() {
         let mut cfg = crate::testing::paper().road;
-        cfg.sections.push(SectionConfig { name: "far".into(), start: 10.0, end: 1e6 });
+        cfg.sections.push(SectionConfig { name: "far".into(), start: 10.0, end: 1e6, friction: None });
         let i = cfg.sections.len() - 1;
         let (field, msg) = Road::from_config(&cfg).unwrap_err();
         assert_eq!(field, format!("road.sections[{i}].end"));

@@ -33,7 +33,12 @@ pub fn propose(road: &Road, length: f64) -> Vec<SectionConfig> {
     let order = std::iter::once(tightest).chain((0..3).filter(|i| *i != tightest));
     order
         .zip(["S1", "S2", "S3"])
-        .map(|(i, name)| SectionConfig { name: name.into(), start: stretches[i].0, end: stretches[i].1 })
+        .map(|(i, name)| SectionConfig {
+            name: name.into(),
+            start: stretches[i].0,
+            end: stretches[i].1,
+            friction: None,
+        })
         .collect()
 }
 

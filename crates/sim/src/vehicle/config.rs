@@ -36,6 +36,11 @@ pub struct VehicleConfig {
     /// share makes the car understeer more.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub roll_stiffness_front: Option<f64>,
+    /// How the tyres' cornering stiffness follows the road's friction f: it becomes f^k Ky
+    /// with this k in [0, 1] (absent: 0, the slope is kept and only the grip falls). See
+    /// [`crate::vehicle::plant`], "Road friction".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_slope_exponent: Option<f64>,
     /// Steering actuator.
     pub steering: SteeringConfig,
     /// The preset these values started from (`vehicle = "name"`, [`crate::vehicle::presets`]);
@@ -57,6 +62,11 @@ pub struct SteeringConfig {
 }
 
 impl VehicleConfig {
+    /// The exponent k of the cornering stiffness's friction scaling f^k (default 0).
+    pub fn friction_slope_exponent(&self) -> f64 {
+        self.friction_slope_exponent.unwrap_or(0.0)
+    }
+
     /// Range checks of a car; `p` is its field path (`vehicle`, `evaluation.tests[0].vehicle`).
     pub fn check(&self, c: &mut Checker, p: &str) {
         let v = self;
@@ -74,6 +84,9 @@ impl VehicleConfig {
         }
         if let Some(share) = v.roll_stiffness_front {
             c.range(share, 0.0, 1.0, &format!("{p}.roll_stiffness_front"));
+        }
+        if let Some(k) = v.friction_slope_exponent {
+            c.range(k, 0.0, 1.0, &format!("{p}.friction_slope_exponent"));
         }
         c.range(v.steering.time_constant, 1e-4, 2.0, &format!("{p}.steering.time_constant"));
         c.range(v.steering.max_rate, 1e-3, 20.0, &format!("{p}.steering.max_rate"));

@@ -31,6 +31,15 @@
 //! by the friction ellipse |Fx_i| <= sqrt((mu(Fz_i) Fz_i)^2 - Fy_i^2) (the lateral force has
 //! priority). Wheel-frame forces are rotated by delta_i into the body frame.
 //!
+//! # Road friction
+//! On a road of relative friction f (`road.friction`, a section's `friction`; 1 is the surface
+//! the tyre coefficients describe) every tyre curve is scaled by the similarity rule
+//! Fy_f(alpha, Fz) = f Fy(alpha f^(k-1), Fz) and the friction ellipse's radius by f: the peak
+//! force falls in proportion to f and the cornering stiffness (the slope at zero slip) becomes
+//! f^k Ky, with k = `vehicle.friction_slope_exponent` (default 0: the slope is kept and only
+//! the grip falls, as Pacejka's lambda_mu scales mu alone; 1: the whole curve shrinks with f, as
+//! the linear-in-load tyre's `mu` does). At f = 1 the forces are the same bit for bit.
+//!
 //! # Equations of motion
 //! m (vx' - vy r) = sum Fx - F_res, m (vy' + vx r) = sum Fy, Iz r' = sum (x_i Fy_i - y_i Fx_i)
 //! (body-frame forces), X' = vx cos psi - vy sin psi, Y' = vx sin psi + vy cos psi, psi' = r,
@@ -122,11 +131,28 @@ pub struct WheelForces {
 pub struct Plant {
     pub cfg: VehicleConfig,
     pub min_slip_speed: f64,
+    /// The road's relative friction f under the car (module docs, "Road friction").
+    friction: f64,
+    /// The slip angle's factor f^(k-1) of the similarity rule at [`Plant::friction`].
+    slip_scale: f64,
 }
 
 impl Plant {
     pub fn new(cfg: &VehicleConfig, min_slip_speed: f64) -> Self {
-        Plant { cfg: cfg.clone(), min_slip_speed }
+        Plant { cfg: cfg.clone(), min_slip_speed, friction: 1.0, slip_scale: 1.0 }
+    }
+
+    /// The road's relative friction under the car.
+    pub fn friction(&self) -> f64 {
+        self.friction
+    }
+
+    /// Set the road's relative friction under the car (module docs, "Road friction").
+    pub fn set_friction(&mut self, f: f64) {
+        if f != self.friction {
+            self.friction = f;
+            self.slip_scale = if f == 1.0 { 1.0 } else { f.powf(self.cfg.friction_slope_exponent() - 1.0) };
+        }
     }
 
     /// Wheelbase L = a + b, m.
@@ -191,9 +217,9 @@ impl Plant {
             let vyw = s.vy + s.r * xi;
             let steer = if front { s.delta } else { 0.0 };
             let alpha = steer - vyw.atan2(vxw.max(self.min_slip_speed));
-            let fy = tyre.lateral_force(alpha, fz[i]);
+            let fy = self.friction * tyre.lateral_force(alpha * self.slip_scale, fz[i]);
             let share = if fz_sum > 0.0 { u.force_cmd * (fz[i] / fz_sum) } else { 0.0 };
-            let cap = tyre.mu(fz[i]) * fz[i];
+            let cap = self.friction * tyre.mu(fz[i]) * fz[i];
             let limit = (cap * cap - fy * fy).max(0.0).sqrt();
             let fx = share.clamp(-limit, limit);
             let (fxb, fyb) = if front { (fx * cd - fy * sd, fx * sd + fy * cd) } else { (fx, fy) };
@@ -308,7 +334,20 @@ mod tests {
     /// Drives from straight at `v0` with the speed controller holding `v_ref` and a constant
     /// steering command; returns the final state and the peak |ay| seen at the RK4 steps.
     fn drive(sc: &SimConfig, v0: f64, v_ref: f64, delta_cmd: f64, duration: f64) -> (VehicleState, f64) {
-        let p = Plant::new(&sc.vehicle, sc.simulation.min_slip_speed);
+        drive_on(sc, 1.0, v0, v_ref, delta_cmd, duration)
+    }
+
+    /// [`drive`] on a road of relative friction `f`.
+    fn drive_on(
+        sc: &SimConfig,
+        f: f64,
+        v0: f64,
+        v_ref: f64,
+        delta_cmd: f64,
+        duration: f64,
+    ) -> (VehicleState, f64) {
+        let mut p = Plant::new(&sc.vehicle, sc.simulation.min_slip_speed);
+        p.set_friction(f);
         let mut spd = SpeedController::new(&sc.speed_control);
         let dt = sc.simulation.dt;
         let cp = sc.simulation.control_period;
@@ -406,6 +445,72 @@ mod tests {
         close(l.r, -r.r, "r");
         close(l.delta, -r.delta, "delta");
         assert!(l.r > 0.1 && l.y > 1.0, "the left step must turn left: {l:?}");
+    }
+
+    /// The similarity rule: on friction f the axle curve is f Fy(alpha f^(k-1)); its slope at
+    /// zero slip is f^k Ky and its peak f times the peak, for k = 0, 0.5 and 1, on both tyre
+    /// models. At f = 1 the forces are the very same numbers.
+    #[test]
+    fn road_friction_scales_the_peak_and_the_slope_as_documented() {
+        let sc = crate::testing::paper();
+        let fz = 4000.0;
+        for tyre in
+            [sc.vehicle.tyre_front.clone(), crate::vehicle::presets::paper_load_sensitive().tyre_front]
+        {
+            let ky = tyre.cornering_stiffness(fz);
+            let peak = |g: &dyn Fn(f64) -> f64| (1..=600).map(|i| g(i as f64 * 1e-3)).fold(0.0_f64, f64::max);
+            let peak1 = peak(&|a| tyre.lateral_force(a, fz));
+            for k in [0.0, 0.5, 1.0] {
+                for f in [0.5, 0.8, 1.3] {
+                    let car = VehicleConfig {
+                        tyre_front: tyre.clone(),
+                        friction_slope_exponent: Some(k),
+                        ..sc.vehicle.clone()
+                    };
+                    let mut p = Plant::new(&car, 1.0);
+                    p.set_friction(f);
+                    let fy = |a: f64| p.friction * tyre.lateral_force(a * p.slip_scale, fz);
+                    let h = 1e-6;
+                    let slope = (fy(h) - fy(-h)) / (2.0 * h);
+                    let want = f.powf(k) * ky;
+                    assert!((slope - want).abs() <= 1e-6 * want, "k {k} f {f}: slope {slope} vs {want}");
+                    let pk = peak(&fy);
+                    assert!(
+                        (pk - f * peak1).abs() <= 2e-3 * f * peak1,
+                        "k {k} f {f}: peak {pk} vs {}",
+                        f * peak1
+                    );
+                    // Through the plant's own wheel forces: a pure side-slip state.
+                    let s = VehicleState { vx: 10.0, vy: -0.2, ..VehicleState::default() };
+                    let u = PlantInput { delta_cmd: 0.0, force_cmd: 0.0 };
+                    let w = p.wheel_forces(&s, &u);
+                    let alpha = w.alpha[FL];
+                    let direct = f * tyre.lateral_force(alpha * f.powf(k - 1.0), w.fz[FL]);
+                    assert!((w.fy[FL] - direct).abs() <= 1e-9 * direct.abs(), "{} vs {direct}", w.fy[FL]);
+                }
+            }
+            let mut p = Plant::new(&sc.vehicle, 1.0);
+            let s = VehicleState { vx: 12.0, vy: 0.3, r: 0.2, delta: 0.05, ..VehicleState::default() };
+            let u = PlantInput { delta_cmd: 0.05, force_cmd: 800.0 };
+            let before = p.derivative(&s, &u);
+            p.set_friction(0.7);
+            p.set_friction(1.0);
+            assert_eq!(before, p.derivative(&s, &u), "f = 1 again must give the same bits");
+        }
+    }
+
+    /// Circling with a large steer on friction 0.6 saturates near 0.6 mu g, like the full-
+    /// friction test below.
+    #[test]
+    fn lateral_acceleration_saturates_near_the_roads_friction() {
+        let (sc, _) = paper_plant();
+        let static_fz = sc.vehicle.mass * GRAVITY / 4.0;
+        let mu_g = sc.vehicle.tyre_front.mu(static_fz).min(sc.vehicle.tyre_rear.mu(static_fz)) * GRAVITY;
+        let (_, full) = drive(&sc, 15.0, 15.0, 0.3, 5.0);
+        let (_, wet) = drive_on(&sc, 0.6, 15.0, 15.0, 0.3, 5.0);
+        let ratio = wet / (0.6 * mu_g);
+        assert!((0.8..=1.05).contains(&ratio), "peak ay / (0.6 mu g) = {ratio}");
+        assert!((wet / full - 0.6).abs() < 0.05, "wet {wet} against full {full}");
     }
 
     #[test]

@@ -58,6 +58,7 @@ pub fn paper() -> VehicleConfig {
         tyre_rear: TyreConfig::LinearLoad(LinearLoadTyre { b: 12.0, c: 1.9, e: 0.97, mu: 1.0 }),
         steering: SteeringConfig { time_constant: 0.05, max_rate: 0.8, max_angle: 0.6 },
         roll_stiffness_front: None,
+        friction_slope_exponent: None,
         preset: None,
     }
 }

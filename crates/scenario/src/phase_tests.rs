@@ -1,0 +1,119 @@
+//! Tests of the task stream's phases in a scenario file: a phase's car as overrides of
+//! `[vehicle]` or as a preset, its road friction, the worlds its runs are driven in, and the
+//! located refusals.
+
+use super::*;
+use crate::world::World;
+use lpt_collect::tasks::{StreamSource, plan};
+use lpt_sim::vehicle::TyreConfig;
+
+/// quick.toml with `phases` appended to its `[tasks]` (before `[learner]`).
+fn with_phases(phases: &str) -> Result<Scenario, ScenarioError> {
+    let at = QUICK_TOML.find("[learner]").unwrap();
+    let text = format!("{}{phases}\n{}", &QUICK_TOML[..at], &QUICK_TOML[at..]);
+    Scenario::from_toml_str(&text, "phases.toml")
+}
+
+const TWO_PHASES: &str = r#"
+[[tasks.phases]]
+name = "dry"
+
+[[tasks.phases]]
+name = "loaded-wet"
+friction = 0.8
+section_friction = { S2 = 0.75 }
+vehicle = { mass = 2600.0, cg_height = 0.5, tyre_front = { pdy1 = 0.95 } }
+"#;
+
+#[test]
+fn a_phase_car_overrides_the_scenarios_and_its_runs_drive_in_its_world() {
+    let s = with_phases(TWO_PHASES).unwrap();
+    let base = Scenario::quick();
+    let loaded = s.tasks.phases[1].vehicle.as_ref().unwrap();
+    assert_eq!((loaded.mass, loaded.cg_height), (2600.0, 0.5));
+    assert_eq!(loaded.yaw_inertia, base.vehicle.yaw_inertia, "the rest is [vehicle]'s");
+    let (TyreConfig::MagicFormula(f), TyreConfig::MagicFormula(b)) =
+        (&loaded.tyre_front, &base.vehicle.tyre_front)
+    else {
+        panic!("quick drives magic-formula tyres")
+    };
+    assert_eq!((f.pdy1, f.pky1), (0.95, b.pky1), "a tyre table merges into [vehicle]'s");
+    assert!(s.tasks.phases[0].vehicle.is_none());
+    // A scenario without phases hashes as before; one with them does not.
+    assert_ne!(s.seedless_hash(), base.seedless_hash());
+    let w = World::new(s).unwrap();
+    let runs = plan(&w);
+    assert_eq!(runs.len(), 8);
+    let (dry, wet) = (&runs[0], &runs[4]);
+    assert!(std::ptr::eq(w.run_world(dry), &w.phases[0]));
+    assert_eq!(w.run_world(wet).config.vehicle.mass, 2600.0);
+    let road = &w.run_world(wet).road;
+    let s2 = road.section("S2").unwrap();
+    assert_eq!(road.friction_at(0.5 * (s2.start + s2.end)), 0.75);
+    assert_eq!(road.friction_at(1.0), 0.8);
+    assert_eq!(w.run_world(dry).road.friction_at(1.0), 1.0);
+    let tag = wet.phase.as_ref().unwrap();
+    assert_eq!(tag.car, "cg_height=0.5, mass=2600.0, tyre_front.pdy1=0.95");
+    assert_eq!(tag.friction, 0.8);
+    // The same planned run on the loaded car on a wet road is another drive.
+    let moved = |r: &lpt_collect::tasks::RunSpec| lpt_collect::tasks::drive_run(&w, r).map(|d| d.samples);
+    let same_spec_dry = lpt_collect::tasks::RunSpec { phase: dry.phase.clone(), ..wet.clone() };
+    assert_ne!(moved(wet), moved(&same_spec_dry));
+}
+
+#[test]
+fn a_phase_car_can_be_a_preset() {
+    let s = with_phases(
+        "[[tasks.phases]]\nname = \"a\"\n[[tasks.phases]]\nname = \"b\"\nvehicle = \"commonroad-bmw-320i\"\n\
+         [[tasks.phases]]\nname = \"c\"\nvehicle = { preset = \"commonroad-bmw-320i\", mass = 1200.0 }\n",
+    )
+    .unwrap();
+    let bmw = lpt_sim::vehicle::presets::preset("commonroad-bmw-320i").unwrap();
+    assert_eq!(s.tasks.phases[1].vehicle.as_ref(), Some(&bmw));
+    assert_eq!(s.tasks.phases[2].vehicle.as_ref().unwrap().mass, 1200.0);
+    let w = World::new(s).unwrap();
+    let tags: Vec<String> = plan(&w).iter().map(|r| r.phase.as_ref().unwrap().car.clone()).collect();
+    assert_eq!(tags[4], "commonroad-bmw-320i");
+    assert!(tags[8].contains("mass=1200.0"), "{}", tags[8]);
+}
+
+#[test]
+fn bad_phases_are_refused_with_their_field() {
+    let err = |phases: &str| with_phases(phases).unwrap_err().to_string();
+    let e = err("[[tasks.phases]]\nname = \"a\"\nsection_friction = { S9 = 0.5 }\n");
+    assert!(e.contains("tasks.phases[0].section_friction.S9") && e.contains("unknown section"), "{e}");
+    let e = err("[[tasks.phases]]\nname = \"a\"\nfriction = 0.0\n");
+    assert!(e.contains("tasks.phases[0].friction"), "{e}");
+    let e = err("[[tasks.phases]]\nname = \"a\"\n[[tasks.phases]]\nname = \"a\"\n");
+    assert!(e.contains("tasks.phases[1].name") && e.contains("duplicate"), "{e}");
+    let e = err("[[tasks.phases]]\nname = \"a\"\nschedule = \"interleave\"\n");
+    assert!(e.contains("tasks.phases[0].schedule"), "{e}");
+    let e = err("[[tasks.phases]]\nname = \"a\"\nvehicle = { mass = -1.0 }\n");
+    assert!(e.contains("tasks.phases[0].vehicle.mass"), "{e}");
+    let e = err("[[tasks.phases]]\nname = \"a\"\nvehicle = \"no-such-car\"\n");
+    assert!(e.contains("tasks.phases[0].vehicle") && e.contains("unknown vehicle preset"), "{e}");
+    let e = err(
+        "[[tasks.phases]]\nname = \"a\"\nentries = [{ section = \"S9\", speeds = [5.0], profiles = [\"constant\"], repetitions = 1 }]\n",
+    );
+    assert!(e.contains("tasks.phases[0].entries[0].section"), "{e}");
+}
+
+/// `tasks.json` says each run's phase, car and friction, and reads back to the same stream.
+#[test]
+fn task_files_record_each_runs_phase() {
+    let w = World::new(with_phases(TWO_PHASES).unwrap()).unwrap();
+    let stream = lpt_collect::tasks::collect_first(&w, 5);
+    assert_eq!(stream.runs[4].spec.phase.as_ref().map(|p| p.index), Some(1));
+    let dir = std::env::temp_dir().join(format!("lpt-phase-tasks-{}", std::process::id()));
+    lpt_collect::task_files::write_stream(&dir, &stream).unwrap();
+    let text = std::fs::read_to_string(dir.join("tasks.json")).unwrap();
+    let rows: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(rows[4]["phase"]["name"], "loaded-wet");
+    assert_eq!(rows[4]["phase"]["friction"], 0.8);
+    assert_eq!(rows[4]["phase"]["section_friction"]["S2"], 0.75);
+    assert_eq!(rows[0]["phase"]["car"], "[vehicle]");
+    let back = lpt_collect::task_files::read_stream(&dir).unwrap();
+    assert_eq!(back.runs, stream.runs);
+    assert_eq!(back.check_against(&plan(&w), "s"), Ok(()));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
