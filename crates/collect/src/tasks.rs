@@ -343,7 +343,7 @@ pub fn episode_samples(
 /// Drive one run with a fresh MPC; `Ok` when it completed, `Err(reason)` otherwise.
 pub fn drive_run(source: &impl StreamSource, run: &RunSpec) -> Result<DrivenRun, String> {
     let world = source.run_world(run);
-    let mut mpc = world.baseline("mpc")?;
+    let mut mpc = world.collecting_mpc();
     let ep = world.drive(run_episode_spec(run), mpc.as_mut())?;
     episode_samples(source, &ep)
 }

@@ -50,6 +50,15 @@ fn running_power(beta: f64, t: u64) -> f64 {
     p
 }
 
+/// The largest first moment `|m|` a run writes, with margin: the learner applies only
+/// gradients whose squares are finite (`|g| < 2^512`), and `m` is a running convex combination
+/// of them, so `|m| < 2^512 (1 + t eps_mach)`. It bounds every update from a state that passes
+/// [`Adam::check_against`]: `|lr m_hat / (sqrt(v_hat) + eps)| <= lr 2^513 / ((1 - b1) eps)`,
+/// about 2.7e163 for `lr <= 1`, `b1 = 0.9`, `eps = 1e-8`, far below half an ulp of `f64::MAX`
+/// (2^970), so a finite weight stays finite. A moment near `f64::MAX` (finite, but from no run)
+/// would overflow the weight it updates.
+pub const FIRST_MOMENT_BOUND: f64 = f64::from_bits((1023 + 513) << 52); // 2^513
+
 /// Adam state for a parameter vector of fixed length.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -86,11 +95,12 @@ impl Adam {
 
     /// `Ok` when this is the state of an optimiser with `config` over `n_params` parameters
     /// that has taken `steps` steps, else the refusal naming the field under `path`: both
-    /// moment vectors of that length, every moment finite and every second moment `v >= 0`
-    /// (a sum of squares), the step counter, and the running powers equal to `beta1^t` and
-    /// `beta2^t` as [`Adam::step`] computes them (the same products, bit for bit). The learner
-    /// never applies a step with a non-finite gradient, so a state off these invariants is
-    /// one no run could have written.
+    /// moment vectors of that length, every second moment finite and `v >= 0` (a sum of
+    /// squares), every first moment within [`FIRST_MOMENT_BOUND`], the step counter, and the
+    /// running powers equal to `beta1^t` and `beta2^t` as [`Adam::step`] computes them (the same
+    /// products, bit for bit). The learner never applies a step with a non-finite gradient or
+    /// one whose square overflows, so a state off these invariants is one no run could have
+    /// written; and from a state on them every step writes finite weights (see the bound).
     pub fn check_against(&self, n_params: usize, config: &AdamConfig, steps: u64, path: &str) -> Checked {
         for (name, v) in [("m", &self.m), ("v", &self.v)] {
             ensure(v.len() == n_params, || {
@@ -107,10 +117,17 @@ impl Adam {
             (format!("{path}.t"), format!("{} steps, the learner took {steps}", self.t))
         })?;
         for (name, v) in [("m", &self.m), ("v", &self.v)] {
-            let bad = v.iter().position(|x| !x.is_finite() || (name == "v" && *x < 0.0));
+            let off = |x: f64| {
+                if name == "v" {
+                    !x.is_finite() || x < 0.0
+                } else {
+                    x.is_nan() || x.abs() > FIRST_MOMENT_BOUND
+                }
+            };
+            let bad = v.iter().position(|&x| off(x));
             ensure(bad.is_none(), || {
                 let i = bad.unwrap_or_default();
-                let want = if name == "v" { "finite and >= 0" } else { "finite" };
+                let want = if name == "v" { "finite and >= 0" } else { "within +-2^513" };
                 (format!("{path}.{name}[{i}]"), format!("{:e}: a moment must be {want}", v[i]))
             })?;
         }
@@ -312,5 +329,33 @@ mod tests {
         // A huge counter costs at most the products until the power reaches 0.
         assert!(running_power(0.999, u64::MAX) < 1e-320);
         assert_eq!(running_power(0.5, 3), 0.125);
+    }
+
+    /// A first moment beyond 2^513 (finite, so it parses) is refused by name; at the bound a
+    /// step from the worst state (`v = 0`, the first step's bias correction) keeps a weight
+    /// at `f64::MAX` finite, while the moment near `f64::MAX` would overflow it.
+    #[test]
+    fn the_first_moment_bound_keeps_every_update_finite() {
+        assert_eq!(FIRST_MOMENT_BOUND, 2f64.powi(513));
+        let cfg = AdamConfig::with_lr(1.0);
+        let fresh = Adam::new(2, cfg);
+        let mut at_bound = fresh.clone();
+        at_bound.m = vec![FIRST_MOMENT_BOUND, -FIRST_MOMENT_BOUND];
+        assert_eq!(at_bound.check_against(2, &cfg, 0, "adam"), Ok(()));
+        let mut p = vec![-f64::MAX, f64::MAX];
+        let g = [0.0, 0.0]; // v stays 0: the largest update
+        at_bound.step(&mut p, &g);
+        assert!(p.iter().all(|x| x.is_finite()), "{p:?}");
+        let mut damaged = fresh.clone();
+        damaged.m = vec![0.0, -1e308];
+        let e = damaged.check_against(2, &cfg, 0, "adam").unwrap_err();
+        assert_eq!(e.0, "adam.m[1]");
+        assert!(e.1.contains("2^513"), "{}", e.1);
+        let mut nan = damaged.clone();
+        nan.m[1] = f64::NAN;
+        assert_eq!(nan.check_against(2, &cfg, 0, "adam").unwrap_err().0, "adam.m[1]");
+        let mut p = vec![0.0, -1e300];
+        damaged.step(&mut p, &[0.0, -1.0]);
+        assert!(!p[1].is_finite(), "what the bound refuses: {p:?}");
     }
 }

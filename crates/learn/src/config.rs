@@ -101,8 +101,9 @@ pub const DEFAULT_MEMORY_FULL: MemoryFull = MemoryFull::Coverage;
 /// The default `learner.memory_offer` (validated with [`DEFAULT_MEMORY_FULL`]).
 pub const DEFAULT_MEMORY_OFFER: OfferOrder = OfferOrder::Shuffled;
 
-/// The default `learner.memory_eval` (validated with [`DEFAULT_MEMORY_FULL`]).
-pub const DEFAULT_MEMORY_EVAL: Eval = Eval::LabelDeviation;
+/// The default `learner.memory_eval` (validated with [`DEFAULT_MEMORY_FULL`]; on the linear-in-load
+/// tyres the same validation chose `label-deviation`, which the `-linear` built-ins keep).
+pub const DEFAULT_MEMORY_EVAL: Eval = Eval::SteeringEffort;
 
 fn default_memory_full() -> MemoryFull {
     DEFAULT_MEMORY_FULL

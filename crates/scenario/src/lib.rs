@@ -73,17 +73,30 @@ mu = 1.0
 
 ";
 
-/// `toml` (a scenario named `name`) renamed `new_name`, with its tyre tables (from
-/// `[vehicle.tyre_front]` to `[vehicle.steering]`, and the comment above them) replaced by
-/// [`PAPER_LINEAR_TYRES`].
+/// The learner's settings that validation chose on the linear-in-load tyres where it chose
+/// otherwise on the load-sensitive ones (docs/results.md, "Choosing settings by validation").
+pub const LINEAR_PLANT_LEARNER: &str = "memory_batch = 64\nmemory_eval = \"label-deviation\"\n";
+
+/// `toml` (a scenario named `name`) renamed `new_name`, on the plant of every result before the
+/// load-sensitive tyres: its tyre tables (from `[vehicle.tyre_front]` to `[vehicle.steering]`,
+/// and the comment above them) replaced by [`PAPER_LINEAR_TYRES`], and its learner settings
+/// [`LINEAR_PLANT_LEARNER`] (appended, `[learner]` being the last table, as in every shipped
+/// scenario).
 pub fn with_linear_tyres(toml: &str, name: &str, new_name: &str) -> String {
     let renamed = toml.replacen(&format!("name = \"{name}\""), &format!("name = \"{new_name}\""), 1);
     let start =
         renamed.find("# Load-sensitive magic-formula tyres").or_else(|| renamed.find("[vehicle.tyre_front]"));
-    match (start, renamed.find("[vehicle.steering]")) {
+    let linear = match (start, renamed.find("[vehicle.steering]")) {
         (Some(a), Some(b)) if a < b => format!("{}{PAPER_LINEAR_TYRES}{}", &renamed[..a], &renamed[b..]),
         _ => renamed,
-    }
+    };
+    let is_learner_key = |line: &str| {
+        let key = line.split('=').next().unwrap_or("").trim();
+        matches!(key, "memory_batch" | "memory_eval")
+    };
+    let mut out: String = linear.lines().filter(|l| !is_learner_key(l)).flat_map(|l| [l, "\n"]).collect();
+    out.push_str(LINEAR_PLANT_LEARNER);
+    out
 }
 
 /// A built-in scenario by name: its TOML and where it comes from (for error messages).
@@ -116,21 +129,12 @@ pub fn built_in(name: &str) -> Option<(std::borrow::Cow<'static, str>, &'static 
             "scenarios/paper-strict.toml on the linear-in-load tyres (built in)",
         ),
         "paper-highest-eval-linear" => (
-            with_linear_tyres(
-                &with_highest_eval_rules(PAPER_TOML, "paper", "paper-highest-eval"),
-                "paper-highest-eval",
-                name,
-            )
-            .into(),
+            with_highest_eval_rules(&with_linear_tyres(PAPER_TOML, "paper", name), name, name).into(),
             "scenarios/paper.toml + the evaluated memory's earlier rules, on the linear-in-load tyres (built in)",
         ),
         "paper-strict-highest-eval-linear" => (
-            with_linear_tyres(
-                &with_highest_eval_rules(PAPER_STRICT_TOML, "paper-strict", "paper-strict-highest-eval"),
-                "paper-strict-highest-eval",
-                name,
-            )
-            .into(),
+            with_highest_eval_rules(&with_linear_tyres(PAPER_STRICT_TOML, "paper-strict", name), name, name)
+                .into(),
             "scenarios/paper-strict.toml + the evaluated memory's earlier rules, on the linear-in-load tyres (built in)",
         ),
         _ => return None,
@@ -785,7 +789,7 @@ mod tests {
         }
         assert_eq!(
             (DEFAULT_MEMORY_FULL, DEFAULT_MEMORY_OFFER, DEFAULT_MEMORY_EVAL),
-            (MemoryFull::Coverage, OfferOrder::Shuffled, Eval::LabelDeviation)
+            (MemoryFull::Coverage, OfferOrder::Shuffled, Eval::SteeringEffort)
         );
         // Without the keys: the defaults.
         let bare = with_highest_eval_rules(PAPER_TOML, "paper", "bare").replace(HIGHEST_EVAL_RULES, "");

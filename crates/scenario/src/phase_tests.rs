@@ -5,6 +5,7 @@
 use super::*;
 use crate::world::World;
 use lpt_collect::tasks::{StreamSource, plan};
+use lpt_sim::control::mpc::MpcModel;
 use lpt_sim::vehicle::TyreConfig;
 
 /// quick.toml with `phases` appended to its `[tasks]` (before `[learner]`).
@@ -116,4 +117,55 @@ fn task_files_record_each_runs_phase() {
     assert_eq!(back.runs, stream.runs);
     assert_eq!(back.check_against(&plan(&w), "s"), Ok(()));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// quick.toml with `lines` added to its `[mpc]` table.
+fn with_mpc(lines: &str, phases: &str) -> Scenario {
+    let base = format!("{}\n", QUICK_TOML.replacen("[mpc]\n", &format!("[mpc]\n{lines}\n"), 1));
+    let at = base.find("[learner]").unwrap();
+    let text = format!("{}{phases}\n{}", &base[..at], &base[at..]);
+    Scenario::from_toml_str(&text, "mpc-model.toml").unwrap()
+}
+
+/// `mpc.model = "true"` plans on the car driven (the MPC of every earlier result, bit for bit);
+/// `"nominal"` on `[vehicle]` whatever a phase drives, which changes the MPC's drive only where
+/// the car differs; `collect_model` sets the collecting MPC alone; a bad name is refused.
+#[test]
+fn the_mpc_plans_on_the_car_its_model_names() {
+    let drive = |s: &Scenario, phase: usize, collecting: bool| {
+        let w = World::new(s.clone()).unwrap();
+        let sim = &w.phases[phase];
+        let mut mpc = if collecting { sim.collecting_mpc() } else { sim.baseline("mpc").unwrap() };
+        let ep = sim.drive(lpt_sim::episode::EpisodeSpec::constant("S1", 8.0), mpc.as_mut()).unwrap();
+        ep.trace().iter().map(|r| r.delta_cmd.to_bits()).collect::<Vec<_>>()
+    };
+    let phases = "[[tasks.phases]]\nname = \"a\"\n[[tasks.phases]]\nname = \"heavy\"\n\
+                  vehicle = { mass = 2800.0, cg_to_front = 1.7, cg_to_rear = 1.3 }\n";
+    let truth = with_mpc("", phases);
+    assert_eq!(truth.mpc.model, MpcModel::True);
+    let nominal = with_mpc("model = \"nominal\"", phases);
+    assert_eq!(nominal.mpc.model, MpcModel::Nominal);
+    // On the scenario's own car, nominal is the truth.
+    assert!(drive(&truth, 0, false) == drive(&nominal, 0, false));
+    // On the heavy car it is a stale model: another drive.
+    assert!(drive(&truth, 1, false) != drive(&nominal, 1, false));
+    assert!(drive(&nominal, 1, true) == drive(&nominal, 1, false), "collect_model absent: model");
+    let collect = with_mpc("collect_model = \"nominal\"", phases);
+    assert!(drive(&collect, 1, false) == drive(&truth, 1, false), "the baseline keeps the truth");
+    assert!(drive(&collect, 1, true) == drive(&nominal, 1, false), "the collecting MPC is stale");
+    // The default is not written back (a scenario's hash and results stay as they were).
+    let text = toml::to_string(&truth.mpc).unwrap();
+    assert!(!text.contains("model"), "{text}");
+    assert!(toml::to_string(&nominal.mpc).unwrap().contains("model = \"nominal\""));
+    let at = QUICK_TOML.find("[mpc]\n").unwrap() + 6;
+    for (bad, says) in [
+        ("model = \"nominal:no-such\"", "unknown vehicle preset"),
+        ("model = \"stale\"", "expected \"true\""),
+    ] {
+        let text = format!("{}{bad}\n{}", &QUICK_TOML[..at], &QUICK_TOML[at..]);
+        let e = Scenario::from_toml_str(&text, "m.toml").unwrap_err().to_string();
+        assert!(e.contains("mpc.model") && e.contains(says), "{e}");
+    }
+    let preset = with_mpc("model = \"nominal:commonroad-bmw-320i\"", "");
+    assert_eq!(preset.mpc.model.label(), "nominal:commonroad-bmw-320i");
 }

@@ -2,6 +2,7 @@
 //! replaced, and the located refusals.
 
 use super::*;
+use lpt_learn::memory::Eval;
 use lpt_sim::vehicle::TyreConfig;
 
 /// quick.toml with its `[vehicle]` tables replaced by `vehicle`, as a file in `tests/data`.
@@ -70,7 +71,7 @@ fn tyre_errors_are_located() {
 
 /// `paper` and `paper-strict` drive on the load-sensitive twins of the linear tyres; their
 /// `-linear` built-ins are the same scenarios on the linear tyres (the car of every earlier
-/// result), everything else equal.
+/// result) with the learner settings validation chose on that plant, everything else equal.
 #[test]
 fn the_paper_car_on_both_tyres() {
     for name in ["paper", "paper-strict", "paper-highest-eval", "paper-strict-highest-eval"] {
@@ -79,9 +80,25 @@ fn the_paper_car_on_both_tyres() {
         let linear = read(&format!("{name}-linear"));
         assert_eq!(linear.vehicle, lpt_sim::vehicle::presets::paper(), "{name}-linear");
         assert_eq!(linear.name, format!("{name}-linear"));
-        let renamed =
-            Scenario { name: load_sensitive.name.clone(), vehicle: load_sensitive.vehicle.clone(), ..linear };
-        assert_eq!(renamed, load_sensitive, "{name}: only the tyres differ");
+        let highest_eval = name.ends_with("highest-eval");
+        let linear_eval = if highest_eval { Eval::SteeringEffort } else { Eval::LabelDeviation };
+        assert_eq!((linear.learner.memory_batch, linear.learner.memory_eval), (64, linear_eval), "{name}");
+        assert_eq!(load_sensitive.learner.memory_batch, 32, "{name}");
+        let learner = LearnerConfig {
+            memory_batch: load_sensitive.learner.memory_batch,
+            memory_eval: load_sensitive.learner.memory_eval,
+            ..linear.learner.clone()
+        };
+        let renamed = Scenario {
+            name: load_sensitive.name.clone(),
+            vehicle: load_sensitive.vehicle.clone(),
+            learner,
+            ..linear
+        };
+        assert_eq!(
+            renamed, load_sensitive,
+            "{name}: only the tyres and the validated learner settings differ"
+        );
         let v = &load_sensitive.vehicle;
         let l = v.cg_to_front + v.cg_to_rear;
         let g = lpt_sim::vehicle::GRAVITY;

@@ -53,12 +53,16 @@ impl World {
             .map(|i| {
                 let (test, name) =
                     scenario.test_scenario(i).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
-                Ok(TestWorld { name, world: World::new(test)? })
+                let mut world = World::new(test)?;
+                world.sim = world.sim.with_mpc_models(&scenario.vehicle);
+                Ok(TestWorld { name, world })
             })
             .collect::<Result<Vec<_>, String>>()?;
-        let sim = lpt_sim::world::World::new(scenario.sim())?;
+        let sim = lpt_sim::world::World::new(scenario.sim())?.with_mpc_models(&scenario.vehicle);
         let phases = (0..scenario.tasks.phases.len())
-            .map(|i| lpt_sim::world::World::new(scenario.phase_sim(i)))
+            .map(
+                |i| Ok(lpt_sim::world::World::new(scenario.phase_sim(i))?.with_mpc_models(&scenario.vehicle)),
+            )
             .collect::<Result<Vec<_>, String>>()?;
         Ok(World { scenario, sim, tests: Arc::new(tests), phases: Arc::new(phases) })
     }

@@ -2,10 +2,11 @@
 
 use crate::config::SimConfig;
 use crate::control::Controller;
-use crate::control::mpc::Mpc;
+use crate::control::mpc::{Mpc, MpcModel};
 use crate::control::pure_pursuit::PurePursuit;
 use crate::episode::{Episode, EpisodeMetrics, EpisodeSpec};
 use crate::road::Road;
+use crate::vehicle::VehicleConfig;
 use std::sync::Arc;
 
 /// Settings plus road, shared (cheaply cloned) by episodes. (A further test's world is built
@@ -14,6 +15,11 @@ use std::sync::Arc;
 pub struct World {
     pub config: SimConfig,
     pub road: Arc<Road>,
+    /// The car the baseline MPC plans on when it is not this world's car (`mpc.model`).
+    pub mpc_car: Option<VehicleConfig>,
+    /// The car the collecting MPC plans on when it is not this world's car
+    /// (`mpc.collect_model`, else `mpc.model`).
+    pub collect_mpc_car: Option<VehicleConfig>,
 }
 
 /// The built-in baseline controllers, by name.
@@ -24,16 +30,37 @@ impl World {
     pub fn new(config: SimConfig) -> Result<Self, String> {
         let road =
             Road::from_config(&config.road).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
-        Ok(World { config, road: Arc::new(road) })
+        Ok(World { config, road: Arc::new(road), mpc_car: None, collect_mpc_car: None })
+    }
+
+    /// This world with its MPCs planning on the cars `mpc.model` and `mpc.collect_model` name,
+    /// `nominal` being `nominal_car` (the scenario's `[vehicle]`).
+    pub fn with_mpc_models(mut self, nominal_car: &VehicleConfig) -> Self {
+        let car = |m: &MpcModel| match m {
+            MpcModel::True => None,
+            MpcModel::Nominal => Some(nominal_car.clone()),
+            MpcModel::Preset(name) => crate::vehicle::presets::preset(name),
+        };
+        let mpc = &self.config.mpc;
+        self.mpc_car = car(&mpc.model);
+        self.collect_mpc_car = car(mpc.collect_model.as_ref().unwrap_or(&mpc.model));
+        self
+    }
+
+    /// The MPC that collects the task stream, planning on the car `mpc.collect_model` (else
+    /// `mpc.model`) names.
+    pub fn collecting_mpc(&self) -> Box<dyn Controller> {
+        let s = &self.config;
+        Box::new(Mpc::new(&s.mpc, self.collect_mpc_car.as_ref().unwrap_or(&s.vehicle)))
     }
 
     /// A built-in baseline controller by name: `pp` (pure pursuit) or `mpc` (dynamic MPC),
-    /// for this world's car.
+    /// for this world's car (the MPC planning on the car `mpc.model` names).
     pub fn baseline(&self, name: &str) -> Result<Box<dyn Controller>, String> {
         let s = &self.config;
         match name {
             "pp" => Ok(Box::new(PurePursuit::new(&s.pure_pursuit, &s.vehicle))),
-            "mpc" => Ok(Box::new(Mpc::new(&s.mpc, &s.vehicle))),
+            "mpc" => Ok(Box::new(Mpc::new(&s.mpc, self.mpc_car.as_ref().unwrap_or(&s.vehicle)))),
             other => Err(format!("unknown controller `{other}` (expected pp or mpc)")),
         }
     }

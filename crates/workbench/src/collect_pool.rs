@@ -38,7 +38,7 @@ impl CollectRun {
         let world = world.run_world(&spec);
         match world.episode(run_episode_spec(&spec)) {
             Ok(episode) => {
-                let mut mpc = world.baseline("mpc")?;
+                let mut mpc = world.collecting_mpc();
                 mpc.reset();
                 Ok(Ok(CollectRun { spec, episode, mpc }))
             }

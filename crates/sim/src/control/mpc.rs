@@ -117,6 +117,70 @@ pub struct MpcConfig {
     /// at every step (the two agree to about 1e-7 rad per solve, not bit for bit).
     #[serde(default = "default_true")]
     pub closed_form_shortcut: bool,
+    /// The car the baseline MPC plans on (`model = "true"`, the default; `"nominal"`;
+    /// `"nominal:PRESET"`), see [`MpcModel`].
+    #[serde(default, skip_serializing_if = "MpcModel::is_true")]
+    pub model: MpcModel,
+    /// The car the MPC that collects the task stream plans on (absent: `model`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collect_model: Option<MpcModel>,
+}
+
+/// Which car an MPC's linear bicycle is built from ([`LinearBicycle::from_config`]): what it
+/// knows of the plant.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum MpcModel {
+    /// `"true"`: the car it drives, whatever a phase or a test makes it.
+    #[default]
+    True,
+    /// `"nominal"`: the scenario's `[vehicle]`, whatever car a phase or a test drives (the car
+    /// it was tuned for, gone stale when the plant changes).
+    Nominal,
+    /// `"nominal:PRESET"`: a vehicle preset ([`crate::vehicle::presets`]).
+    Preset(String),
+}
+
+impl MpcModel {
+    /// Whether it is the default, the true car.
+    pub fn is_true(&self) -> bool {
+        *self == MpcModel::True
+    }
+
+    /// Its name in results and on screen: `true`, `nominal`, `nominal:PRESET`.
+    pub fn label(&self) -> String {
+        String::from(self.clone())
+    }
+}
+
+impl TryFrom<String> for MpcModel {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        match s.as_str() {
+            "true" => Ok(MpcModel::True),
+            "nominal" => Ok(MpcModel::Nominal),
+            other => match other.strip_prefix("nominal:") {
+                Some(name) if crate::vehicle::presets::preset(name).is_some() => {
+                    Ok(MpcModel::Preset(name.into()))
+                }
+                Some(name) => Err(format!(
+                    "unknown vehicle preset `{name}` (known: {})",
+                    crate::vehicle::presets::names()
+                )),
+                None => Err(format!("`{other}`: expected \"true\", \"nominal\" or \"nominal:PRESET\"")),
+            },
+        }
+    }
+}
+
+impl From<MpcModel> for String {
+    fn from(m: MpcModel) -> String {
+        match m {
+            MpcModel::True => "true".into(),
+            MpcModel::Nominal => "nominal".into(),
+            MpcModel::Preset(name) => format!("nominal:{name}"),
+        }
+    }
 }
 
 impl MpcConfig {
