@@ -153,6 +153,12 @@ fn the_mpc_plans_on_the_car_its_model_names() {
     let collect = with_mpc("collect_model = \"nominal\"", phases);
     assert!(drive(&collect, 1, false) == drive(&truth, 1, false), "the baseline keeps the truth");
     assert!(drive(&collect, 1, true) == drive(&nominal, 1, false), "the collecting MPC is stale");
+    // The adaptive MPC starts from [vehicle] and learns the heavy car's stiffnesses: neither
+    // the stale drive nor the true one.
+    let adaptive = with_mpc("model = \"adaptive\"", phases);
+    assert_eq!(adaptive.mpc.model.label(), "adaptive");
+    let adapted = drive(&adaptive, 1, false);
+    assert!(adapted != drive(&nominal, 1, false) && adapted != drive(&truth, 1, false));
     // The default is not written back (a scenario's hash and results stay as they were).
     let text = toml::to_string(&truth.mpc).unwrap();
     assert!(!text.contains("model"), "{text}");
@@ -161,10 +167,12 @@ fn the_mpc_plans_on_the_car_its_model_names() {
     for (bad, says) in [
         ("model = \"nominal:no-such\"", "unknown vehicle preset"),
         ("model = \"stale\"", "expected \"true\""),
+        ("adaptive_forgetting = 0.2", "mpc.adaptive_forgetting"),
+        ("adaptive_min_slip = -1.0", "mpc.adaptive_min_slip"),
     ] {
         let text = format!("{}{bad}\n{}", &QUICK_TOML[..at], &QUICK_TOML[at..]);
         let e = Scenario::from_toml_str(&text, "m.toml").unwrap_err().to_string();
-        assert!(e.contains("mpc.model") && e.contains(says), "{e}");
+        assert!(e.contains("mpc.") && e.contains(says) && e.contains("m.toml:"), "{e}");
     }
     let preset = with_mpc("model = \"nominal:commonroad-bmw-320i\"", "");
     assert_eq!(preset.mpc.model.label(), "nominal:commonroad-bmw-320i");

@@ -15,11 +15,28 @@ use std::sync::Arc;
 pub struct World {
     pub config: SimConfig,
     pub road: Arc<Road>,
-    /// The car the baseline MPC plans on when it is not this world's car (`mpc.model`).
-    pub mpc_car: Option<VehicleConfig>,
-    /// The car the collecting MPC plans on when it is not this world's car
-    /// (`mpc.collect_model`, else `mpc.model`).
-    pub collect_mpc_car: Option<VehicleConfig>,
+    /// What the baseline MPC plans on (`mpc.model`).
+    pub mpc_plan: MpcPlan,
+    /// What the collecting MPC plans on (`mpc.collect_model`, else `mpc.model`).
+    pub collect_mpc_plan: MpcPlan,
+}
+
+/// The car an MPC plans on, resolved from an [`MpcModel`] for one world.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MpcPlan {
+    /// The car of its model when it is not the world's car (`None`: the true car).
+    pub car: Option<VehicleConfig>,
+    /// Whether it estimates the axle stiffnesses online from `car` as the prior.
+    pub adaptive: bool,
+}
+
+impl MpcPlan {
+    /// The MPC of this plan in `world`.
+    fn build(&self, world: &World) -> Mpc {
+        let s = &world.config;
+        let car = self.car.as_ref().unwrap_or(&s.vehicle);
+        if self.adaptive { Mpc::adaptive(&s.mpc, car) } else { Mpc::new(&s.mpc, car) }
+    }
 }
 
 /// The built-in baseline controllers, by name.
@@ -30,28 +47,36 @@ impl World {
     pub fn new(config: SimConfig) -> Result<Self, String> {
         let road =
             Road::from_config(&config.road).map_err(|(field, msg)| format!("field `{field}`: {msg}"))?;
-        Ok(World { config, road: Arc::new(road), mpc_car: None, collect_mpc_car: None })
+        Ok(World {
+            config,
+            road: Arc::new(road),
+            mpc_plan: MpcPlan::default(),
+            collect_mpc_plan: MpcPlan::default(),
+        })
     }
 
     /// This world with its MPCs planning on the cars `mpc.model` and `mpc.collect_model` name,
-    /// `nominal` being `nominal_car` (the scenario's `[vehicle]`).
+    /// `nominal` (and the adaptive model's prior) being `nominal_car` (the scenario's `[vehicle]`).
     pub fn with_mpc_models(mut self, nominal_car: &VehicleConfig) -> Self {
-        let car = |m: &MpcModel| match m {
-            MpcModel::True => None,
-            MpcModel::Nominal => Some(nominal_car.clone()),
-            MpcModel::Preset(name) => crate::vehicle::presets::preset(name),
+        let plan = |m: &MpcModel| match m {
+            MpcModel::True => MpcPlan::default(),
+            MpcModel::Nominal => MpcPlan { car: Some(nominal_car.clone()), adaptive: false },
+            MpcModel::Preset(name) => MpcPlan { car: crate::vehicle::presets::preset(name), adaptive: false },
+            MpcModel::Adaptive(None) => MpcPlan { car: Some(nominal_car.clone()), adaptive: true },
+            MpcModel::Adaptive(Some(name)) => {
+                MpcPlan { car: crate::vehicle::presets::preset(name), adaptive: true }
+            }
         };
         let mpc = &self.config.mpc;
-        self.mpc_car = car(&mpc.model);
-        self.collect_mpc_car = car(mpc.collect_model.as_ref().unwrap_or(&mpc.model));
+        self.mpc_plan = plan(&mpc.model);
+        self.collect_mpc_plan = plan(mpc.collect_model.as_ref().unwrap_or(&mpc.model));
         self
     }
 
-    /// The MPC that collects the task stream, planning on the car `mpc.collect_model` (else
+    /// The MPC that collects the task stream, planning on what `mpc.collect_model` (else
     /// `mpc.model`) names.
     pub fn collecting_mpc(&self) -> Box<dyn Controller> {
-        let s = &self.config;
-        Box::new(Mpc::new(&s.mpc, self.collect_mpc_car.as_ref().unwrap_or(&s.vehicle)))
+        Box::new(self.collect_mpc_plan.build(self))
     }
 
     /// A built-in baseline controller by name: `pp` (pure pursuit) or `mpc` (dynamic MPC),
@@ -60,7 +85,7 @@ impl World {
         let s = &self.config;
         match name {
             "pp" => Ok(Box::new(PurePursuit::new(&s.pure_pursuit, &s.vehicle))),
-            "mpc" => Ok(Box::new(Mpc::new(&s.mpc, self.mpc_car.as_ref().unwrap_or(&s.vehicle)))),
+            "mpc" => Ok(Box::new(self.mpc_plan.build(self))),
             other => Err(format!("unknown controller `{other}` (expected pp or mpc)")),
         }
     }

@@ -145,6 +145,9 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
     if plan.baselines.iter().any(|b| b.file.is_some()) {
         fields.insert("baseline_files".into(), files_json(plan.baselines));
     }
+    if let Some(models) = mpc_models_json(&world.scenario.mpc) {
+        fields.insert("mpc_models".into(), models);
+    }
     if !world.tests.is_empty() {
         let names: Vec<String> = world.tests.iter().map(|t| t.name.clone()).collect();
         fields.insert("tests_list".into(), names.clone().into());
@@ -353,4 +356,35 @@ pub fn summary(
         }
     }
     s
+}
+
+/// `mpc_models` of `results.json`: which car each MPC planned on (`{"baseline": "nominal",
+/// "collect": "true"}`), written only when one of them is not the true car, so the files of
+/// every scenario without `mpc.model` stay as they were.
+pub fn mpc_models_json(mpc: &lpt_sim::control::mpc::MpcConfig) -> Option<serde_json::Value> {
+    let collect = mpc.collect_model.as_ref().unwrap_or(&mpc.model);
+    (!mpc.model.is_true() || !collect.is_true())
+        .then(|| serde_json::json!({ "baseline": mpc.model.label(), "collect": collect.label() }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lpt_sim::control::mpc::{MpcConfig, MpcModel};
+
+    #[test]
+    fn results_name_the_mpc_models_only_when_one_is_stale() {
+        let truth = lpt_scenario::Scenario::quick().mpc;
+        assert_eq!(mpc_models_json(&truth), None);
+        let nominal = MpcConfig { model: MpcModel::Nominal, ..truth.clone() };
+        assert_eq!(
+            mpc_models_json(&nominal),
+            Some(serde_json::json!({ "baseline": "nominal", "collect": "nominal" }))
+        );
+        let collect = MpcConfig { collect_model: Some(MpcModel::Preset("paper".into())), ..truth };
+        assert_eq!(
+            mpc_models_json(&collect),
+            Some(serde_json::json!({ "baseline": "true", "collect": "nominal:paper" }))
+        );
+    }
 }

@@ -1,6 +1,8 @@
-//! Steering controllers: a common trait, pure pursuit, and the dynamic MPC.
+//! Steering controllers: a common trait, pure pursuit, and the dynamic MPC (with its online
+//! stiffness estimate for `mpc.model = "adaptive"`).
 //! The learned policy (in `learn`) implements the same trait.
 
+pub mod adaptive;
 pub mod mpc;
 pub mod pure_pursuit;
 

@@ -78,6 +78,7 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
+use super::adaptive::StiffnessEstimator;
 use super::{Controller, Observation, SolveInfo, SolveStatus, SteerDecision};
 use crate::vehicle::VehicleConfig;
 use crate::vehicle::bicycle::LinearBicycle;
@@ -118,12 +119,41 @@ pub struct MpcConfig {
     #[serde(default = "default_true")]
     pub closed_form_shortcut: bool,
     /// The car the baseline MPC plans on (`model = "true"`, the default; `"nominal"`;
-    /// `"nominal:PRESET"`), see [`MpcModel`].
+    /// `"nominal:PRESET"`; `"adaptive"`; `"adaptive:PRESET"`), see [`MpcModel`].
     #[serde(default, skip_serializing_if = "MpcModel::is_true")]
     pub model: MpcModel,
     /// The car the MPC that collects the task stream plans on (absent: `model`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub collect_model: Option<MpcModel>,
+    /// The adaptive model's RLS forgetting factor lambda per update, in [0.5, 1]
+    /// ([`super::adaptive`]); default 0.9 (a memory of about 10 updates, 0.2 s of cornering:
+    /// chosen by validation drives, docs/results.md).
+    #[serde(default = "default_forgetting", skip_serializing_if = "is_default_forgetting")]
+    pub adaptive_forgetting: f64,
+    /// The adaptive model updates an axle only at slips of at least this, rad; default 0.002.
+    #[serde(default = "default_min_slip", skip_serializing_if = "is_default_min_slip")]
+    pub adaptive_min_slip: f64,
+}
+
+/// The default `mpc.adaptive_forgetting`.
+pub const DEFAULT_ADAPTIVE_FORGETTING: f64 = 0.9;
+/// The default `mpc.adaptive_min_slip`, rad.
+pub const DEFAULT_ADAPTIVE_MIN_SLIP: f64 = 0.002;
+
+fn default_forgetting() -> f64 {
+    DEFAULT_ADAPTIVE_FORGETTING
+}
+
+fn is_default_forgetting(v: &f64) -> bool {
+    *v == DEFAULT_ADAPTIVE_FORGETTING
+}
+
+fn default_min_slip() -> f64 {
+    DEFAULT_ADAPTIVE_MIN_SLIP
+}
+
+fn is_default_min_slip(v: &f64) -> bool {
+    *v == DEFAULT_ADAPTIVE_MIN_SLIP
 }
 
 /// Which car an MPC's linear bicycle is built from ([`LinearBicycle::from_config`]): what it
@@ -139,6 +169,10 @@ pub enum MpcModel {
     Nominal,
     /// `"nominal:PRESET"`: a vehicle preset ([`crate::vehicle::presets`]).
     Preset(String),
+    /// `"adaptive"`: the scenario's `[vehicle]` as the prior (`"adaptive:PRESET"`: a preset),
+    /// its axle cornering stiffnesses estimated online from the yaw rate and lateral
+    /// acceleration ([`super::adaptive`]).
+    Adaptive(Option<String>),
 }
 
 impl MpcModel {
@@ -159,16 +193,22 @@ impl TryFrom<String> for MpcModel {
         match s.as_str() {
             "true" => Ok(MpcModel::True),
             "nominal" => Ok(MpcModel::Nominal),
-            other => match other.strip_prefix("nominal:") {
-                Some(name) if crate::vehicle::presets::preset(name).is_some() => {
-                    Ok(MpcModel::Preset(name.into()))
+            "adaptive" => Ok(MpcModel::Adaptive(None)),
+            other => {
+                let (prefix, name) = other.split_once(':').unwrap_or((other, ""));
+                let known = || crate::vehicle::presets::preset(name).is_some();
+                match prefix {
+                    "nominal" if known() => Ok(MpcModel::Preset(name.into())),
+                    "adaptive" if known() => Ok(MpcModel::Adaptive(Some(name.into()))),
+                    "nominal" | "adaptive" => Err(format!(
+                        "unknown vehicle preset `{name}` (known: {})",
+                        crate::vehicle::presets::names()
+                    )),
+                    _ => Err(format!(
+                        "`{other}`: expected \"true\", \"nominal\", \"nominal:PRESET\", \"adaptive\" or \"adaptive:PRESET\""
+                    )),
                 }
-                Some(name) => Err(format!(
-                    "unknown vehicle preset `{name}` (known: {})",
-                    crate::vehicle::presets::names()
-                )),
-                None => Err(format!("`{other}`: expected \"true\", \"nominal\" or \"nominal:PRESET\"")),
-            },
+            }
         }
     }
 }
@@ -179,6 +219,8 @@ impl From<MpcModel> for String {
             MpcModel::True => "true".into(),
             MpcModel::Nominal => "nominal".into(),
             MpcModel::Preset(name) => format!("nominal:{name}"),
+            MpcModel::Adaptive(None) => "adaptive".into(),
+            MpcModel::Adaptive(Some(name)) => format!("adaptive:{name}"),
         }
     }
 }
@@ -206,6 +248,8 @@ impl MpcConfig {
         );
         c.range(m.max_steer, 1e-3, 1.2, "mpc.max_steer");
         c.range(m.max_steer_rate, 1e-3, 20.0, "mpc.max_steer_rate");
+        c.range(m.adaptive_forgetting, 0.5, 1.0, "mpc.adaptive_forgetting");
+        c.range(m.adaptive_min_slip, 1e-5, 0.2, "mpc.adaptive_min_slip");
     }
 }
 
@@ -366,6 +410,8 @@ pub struct Mpc {
     /// Rebuild the solver each step or update it in place.
     pub mode: QpMode,
     cache: Option<QpCache>,
+    /// The adaptive model's estimate, which sets `model` before each solve.
+    pub estimator: Option<StiffnessEstimator>,
 }
 
 impl Mpc {
@@ -376,7 +422,17 @@ impl Mpc {
             fallbacks: 0,
             mode: QpMode::UpdateInPlace,
             cache: None,
+            estimator: None,
         }
+    }
+
+    /// The adaptive MPC: `prior` as its car, the axle stiffnesses estimated online
+    /// ([`super::adaptive`], with `cfg.adaptive_forgetting` and `cfg.adaptive_min_slip`).
+    pub fn adaptive(cfg: &MpcConfig, prior: &VehicleConfig) -> Self {
+        let mut mpc = Mpc::new(cfg, prior);
+        mpc.estimator =
+            Some(StiffnessEstimator::new(&mpc.model, cfg.adaptive_forgetting, cfg.adaptive_min_slip));
+        mpc
     }
 
     /// Diagonal of Q.
@@ -674,10 +730,18 @@ impl Controller for Mpc {
 
     fn reset(&mut self) {
         self.cache = None;
+        if let Some(e) = &mut self.estimator {
+            e.reset();
+            self.model = e.model();
+        }
     }
 
     fn steer(&mut self, obs: &Observation) -> SteerDecision {
         let st = obs.state;
+        if let Some(e) = &mut self.estimator {
+            e.observe(st, obs.dt);
+            self.model = e.model();
+        }
         let n = self.cfg.horizon;
         let s = obs.projection.s;
         let ds = st.vx.max(MIN_MODEL_SPEED) * self.cfg.step;
