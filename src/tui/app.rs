@@ -271,7 +271,7 @@ impl AppLike for WorkbenchApp {
             .run_statuses()
             .into_iter()
             .map(|(spec, status)| {
-                let label = format!("{}@{} {}", spec.section, spec.speed, spec.profile);
+                let label = spec.label();
                 let mut row = TaskRow::planned(spec.id, label);
                 match status {
                     RunStatus::Planned | RunStatus::Collecting => {}
@@ -297,6 +297,7 @@ impl AppLike for WorkbenchApp {
             controller: wb.episode_controller().unwrap_or(wb.controller()).to_string(),
             selected_controller: wb.controller().to_string(),
             episode_where: wb.episode().map(|e| format!("{}@{}", e.spec.section, e.spec.speed)),
+            plant: wb.plant_note(),
             tasks_learned: learned,
             tasks_total: tasks.len(),
             sim_time: wb.sim_time(),

@@ -135,6 +135,7 @@ impl DemoData {
             controller: "mpc".into(),
             selected_controller: "mpc".into(),
             episode_where: Some("S1@10".into()),
+            plant: None,
             tasks_learned: self.learned,
             tasks_total: self.runs.iter().filter(|r| r.task.is_some()).count(),
             sim_time: half.last().map_or(0.0, |r| r.t),

@@ -296,6 +296,9 @@ fn status_fields(vm: &ViewModel, width: u16, theme: Theme) -> Vec<(Span<'static>
         fields.push((Span::raw(format!("ctrl {ctrl}")), Keep::Always));
         fields.push((Span::raw(format!("task {} of {}", vm.tasks_learned, vm.tasks_total)), Keep::Always));
     }
+    if let Some(plant) = &vm.plant {
+        fields.push((Span::styled(plant.clone(), theme.em(Color::Magenta)), Keep::Optional));
+    }
     fields.push((Span::raw(format!("t {:.2} s", vm.sim_time)), Keep::Optional));
     let play = if vm.playing { theme.em(Color::Green) } else { Style::new() };
     fields.push((Span::styled(if vm.playing { "playing" } else { "paused" }, play), Keep::Optional));
@@ -461,6 +464,15 @@ mod tests {
         for w in 0..130 {
             assert!(Span::raw(line(w)).width() <= w.max(6), "{w}: {}", line(w));
         }
+        // A changed plant is named after the task, and gives way after the time and play state.
+        let changed = ViewModel { plant: Some("phase wet, friction 0.8 | MPC nominal".into()), ..vm.clone() };
+        let line = |w: usize| fit_fields(status_fields(&changed, w as u16, theme), w, &sep).to_string();
+        assert_eq!(
+            line(160),
+            " quick | method agem-me | ctrl mpc | task 0 of 0 | phase wet, friction 0.8 | MPC nominal | t 0.00 s \
+             | paused | learning task 12/40 agem-me [#####-----]  50%"
+        );
+        assert!(!line(140).contains("paused") && line(140).contains("MPC nominal"), "{}", line(140));
         let timed = ViewModel {
             job: Some(crate::tui::Job {
                 elapsed_s: Some(75),

@@ -83,7 +83,7 @@ impl TaskRow {
 
     /// A driven run; `learned` is the number of tasks the selected method has learned.
     pub fn of_record(rec: &RunRecord, tasks: &[Task], learned: usize) -> TaskRow {
-        let label = format!("{}@{} {}", rec.spec.section, rec.spec.speed, rec.spec.profile);
+        let label = rec.spec.label();
         let task = rec.task.and_then(|i| tasks.get(i));
         let status = match (rec.kept, rec.task) {
             (false, _) => TaskStatus::Dropped(rec.reason.clone().unwrap_or_default()),
@@ -219,6 +219,9 @@ pub struct ViewModel<'a> {
     pub selected_controller: String,
     /// Where the current episode drives, `S1@10` (none without an episode).
     pub episode_where: Option<String>,
+    /// The plant and the MPC when they are not the scenario's car and the true model:
+    /// `car mass=2600.0, friction 0.75 | MPC nominal` (the next run collected, else the last).
+    pub plant: Option<String>,
     /// Tasks the selected method has learned ("task k of N": k = learned).
     pub tasks_learned: usize,
     /// Tasks in the stream (N).

@@ -44,6 +44,18 @@ pub struct RunSpec {
     pub phase: Option<PhaseTag>,
 }
 
+impl RunSpec {
+    /// Short label: `S2@7.5 sine:1.5:80`, and in a stream with phases the phase's name first,
+    /// `[wet] S2@7.5 sine:1.5:80`.
+    pub fn label(&self) -> String {
+        let run = format!("{}@{} {}", self.section, self.speed, self.profile);
+        match &self.phase {
+            Some(p) => format!("[{}] {run}", p.name),
+            None => run,
+        }
+    }
+}
+
 /// What a run's phase is: which one, its car and its road's friction, written out so that a
 /// task row says what it was driven with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -169,9 +181,9 @@ pub struct Task {
 }
 
 impl Task {
-    /// Short label, e.g. `S2@7.5 sine:1.5:80`.
+    /// Short label, e.g. `S2@7.5 sine:1.5:80` ([`RunSpec::label`]).
     pub fn label(&self) -> String {
-        format!("{}@{} {}", self.run.section, self.run.speed, self.run.profile)
+        self.run.label()
     }
 }
 

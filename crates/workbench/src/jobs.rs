@@ -579,7 +579,7 @@ impl Workbench {
         spec: RunSpec,
         result: std::result::Result<lpt_collect::tasks::DrivenRun, String>,
     ) {
-        let label = format!("{}@{} {}", spec.section, spec.speed, spec.profile);
+        let label = spec.label();
         let run = spec.id;
         self.stream.push_run(&self.world, spec, result);
         let rec = self.stream.runs.last().expect("just pushed");

@@ -71,6 +71,35 @@ impl Workbench {
     pub fn runs(&self) -> &[RunRecord] {
         &self.stream.runs
     }
+    /// The plant and the MPCs where they are not the scenario's car and the true model, for the
+    /// next run to collect (else the last): `phase loaded: car mass=2600.0, friction 0.8 | MPC
+    /// nominal`; `None` when the car driven is `[vehicle]` on its road and every MPC knows it.
+    pub fn plant_note(&self) -> Option<String> {
+        let spec = self.plan.get(self.stream.runs.len()).or(self.plan.last());
+        let mut parts = Vec::new();
+        if let Some(p) = spec.and_then(|s| s.phase.as_ref()) {
+            let mut phase = format!("phase {}", p.name);
+            if p.car != "[vehicle]" {
+                phase.push_str(&format!(": car {}", p.car));
+            }
+            if p.friction != 1.0 || !p.section_friction.is_empty() {
+                let sections: String = p.section_friction.iter().map(|(k, v)| format!(", {k} {v}")).collect();
+                phase.push_str(&format!(", friction {}{sections}", p.friction));
+            }
+            parts.push(phase);
+        }
+        let mpc = &self.world.scenario.mpc;
+        let collect = mpc.collect_model.as_ref().unwrap_or(&mpc.model);
+        if !mpc.model.is_true() || !collect.is_true() {
+            let mut m = format!("MPC {}", mpc.model.label());
+            if collect != &mpc.model {
+                m.push_str(&format!(" (collects: {})", collect.label()));
+            }
+            parts.push(m);
+        }
+        (!parts.is_empty()).then(|| parts.join(" | "))
+    }
+
     /// Every planned run with its status (`Collecting`: being driven in the slices, or claimed
     /// by a pool worker and not received yet).
     pub fn run_statuses(&self) -> Vec<(&RunSpec, RunStatus)> {
@@ -302,5 +331,34 @@ impl Workbench {
     /// Every event so far.
     pub fn events(&self) -> &[Event] {
         &self.events
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lpt_scenario::QUICK_TOML;
+
+    /// quick.toml with `mpc` lines in `[mpc]` and `phases` before `[learner]`.
+    fn workbench(mpc: &str, phases: &str) -> Workbench {
+        let text = QUICK_TOML.replacen("[mpc]\n", &format!("[mpc]\n{mpc}\n"), 1);
+        let at = text.find("[learner]").unwrap();
+        let text = format!("{}{phases}\n{}", &text[..at], &text[at..]);
+        Workbench::from_scenario(Scenario::from_toml_str(&text, "plant.toml").unwrap()).unwrap()
+    }
+
+    /// Nothing to say on the scenario's car with the true model; a phase's car and friction
+    /// and a stale MPC are named.
+    #[test]
+    fn the_plant_note_names_what_differs() {
+        assert_eq!(workbench("", "").plant_note(), None);
+        let phases = "[[tasks.phases]]\nname = \"wet\"\nfriction = 0.8\nsection_friction = { S2 = 0.7 }\n";
+        assert_eq!(workbench("", phases).plant_note().as_deref(), Some("phase wet, friction 0.8, S2 0.7"));
+        let heavy = "[[tasks.phases]]\nname = \"heavy\"\nvehicle = { mass = 2600.0 }\n";
+        assert_eq!(
+            workbench("model = \"nominal\"\ncollect_model = \"true\"", heavy).plant_note().as_deref(),
+            Some("phase heavy: car mass=2600.0 | MPC nominal (collects: true)")
+        );
+        assert_eq!(workbench("model = \"adaptive\"", "").plant_note().as_deref(), Some("MPC adaptive"));
     }
 }
