@@ -177,3 +177,23 @@ fn the_mpc_plans_on_the_car_its_model_names() {
     let preset = with_mpc("model = \"nominal:commonroad-bmw-320i\"", "");
     assert_eq!(preset.mpc.model.label(), "nominal:commonroad-bmw-320i");
 }
+
+/// A further test can drive another car on a wetter road: its world has the test's friction
+/// over the road's and the sections' own, and its MPC plans on what `mpc.model` names; a
+/// friction out of range is refused with its field.
+#[test]
+fn a_further_test_has_its_own_car_and_friction() {
+    let test = "[[evaluation.tests]]\nname = \"wet-heavy\"\nsection = \"S1\"\nspeed = 8.0\nfriction = 0.7\n\
+                vehicle = { preset = \"paper-load-sensitive\", mass = 2600.0 }\n";
+    let s = with_mpc("model = \"nominal\"", test);
+    assert_eq!(s.evaluation.tests[0].friction, Some(0.7));
+    let w = World::new(s).unwrap();
+    let t = &w.tests[0].world;
+    assert_eq!((t.road.friction_at(1.0), t.scenario.vehicle.mass), (0.7, 2600.0));
+    assert_eq!(t.sim.mpc_plan.car.as_ref().map(|c| c.mass), Some(w.scenario.vehicle.mass), "stale");
+    assert_eq!(w.road.friction_at(1.0), 1.0, "the scenario's road keeps its own");
+    let e = Scenario::from_toml_str(&format!("{QUICK_TOML}\n{}", test.replace("0.7", "9.0")), "t.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("evaluation.tests[0].friction"), "{e}");
+}

@@ -71,6 +71,10 @@ pub struct TestDrive {
     /// Another car (a table, or `vehicle = "preset"`); absent: this scenario's car.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vehicle: Option<VehicleConfig>,
+    /// The road's relative friction on this test (over the road's and its sections' own);
+    /// absent: the test road's own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f64>,
 }
 
 /// The default speed profile of a test.
@@ -119,6 +123,9 @@ impl SimConfig {
             check_profile(c, &t.profile, &format!("{field}.profile"));
             if let Some(v) = &t.vehicle {
                 v.check(c, &format!("{field}.vehicle"));
+            }
+            if let Some(f) = t.friction {
+                crate::road::check_friction(c, f, &format!("{field}.friction"));
             }
             if !c.failed()
                 && let Err((f, m)) = self.test_config(i)
@@ -186,6 +193,10 @@ impl SimConfig {
             validation: Vec::new(),
             tests: Vec::new(),
         };
+        if let Some(f) = t.friction {
+            road.friction = Some(f);
+            road.sections.iter_mut().for_each(|s| s.friction = None);
+        }
         let vehicle = t.vehicle.clone().unwrap_or_else(|| self.vehicle.clone());
         Ok((SimConfig { road, vehicle, evaluation, ..self.clone() }, t.name.clone()))
     }
