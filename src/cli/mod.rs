@@ -99,7 +99,7 @@ pub enum Command {
 pub enum ScenarioAction {
     /// Validate a scenario file and print a summary.
     Check {
-        /// Scenario file (or a built-in name: `paper`, `paper-strict`, `paper-highest-eval`, `paper-strict-highest-eval`, each also `-linear`, `quick`, `quick-linear`).
+        /// Scenario file (or a built-in name: `paper`, `paper-strict`, `paper-highest-eval`, `paper-strict-highest-eval`, each also `-linear`, `quick`, `quick-linear`, `adapt-wet`, `adapt-load`, each also `-control`).
         file: String,
     },
     /// Write a complete scenario (the paper's settings) from a road file, with sections

@@ -337,3 +337,48 @@ fn tyre_and_handling_draw_their_curves() {
     assert_eq!(bad.status.code(), Some(1), "{}", String::from_utf8_lossy(&bad.stderr));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown vehicle preset `tesla`"));
 }
+
+/// `lpt experiment --scenario SCENARIO --methods naive` into `tmp(out)`: its results.json.
+fn experiment_results(scenario: &str, out: &str) -> serde_json::Value {
+    let exp = tmp(out);
+    let args = [
+        "experiment",
+        "--scenario",
+        scenario,
+        "--methods",
+        "naive",
+        "--out",
+        exp.to_str().unwrap(),
+        "--quiet",
+    ];
+    let run = lpt(&args);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    serde_json::from_str(&std::fs::read_to_string(exp.join("results.json")).unwrap()).unwrap()
+}
+
+/// An experiment on a phased stream with a stale MPC: `results.json` says each task's phase and
+/// which car each MPC planned on, and the loaded car's further test is driven after each task.
+#[test]
+fn a_phased_experiment_records_phases_and_mpc_models() {
+    let text = lpt_scenario::QUICK_TOML.replacen("[mpc]\n", "[mpc]\nmodel = \"nominal\"\n", 1);
+    let at = text.find("[learner]").unwrap();
+    let phases = "[[tasks.phases]]\nname = \"dry\"\n[[tasks.phases]]\nname = \"heavy\"\nfriction = 0.8\n\
+                  vehicle = { mass = 2600.0 }\n";
+    let test = "[[evaluation.tests]]\nname = \"S1-heavy\"\nsection = \"S1\"\nspeed = 8.0\nfriction = 0.8\n\
+                vehicle = { preset = \"paper-load-sensitive\", mass = 2600.0 }\n";
+    let file = tmp("phased.toml");
+    std::fs::write(&file, format!("{}{phases}\n{}\n{test}", &text[..at], &text[at..])).unwrap();
+    let r = experiment_results(file.to_str().unwrap(), "phased-experiment");
+    let phases: Vec<&str> =
+        r["task_phases"].as_array().unwrap().iter().map(|p| p.as_str().unwrap()).collect();
+    assert_eq!(phases.len() as u64, r["tasks"].as_u64().unwrap());
+    assert!(phases.first() == Some(&"dry") && phases.last() == Some(&"heavy"), "{phases:?}");
+    assert!(phases.windows(2).all(|w| !(w[0] == "heavy" && w[1] == "dry")), "after, not interleaved");
+    assert_eq!(r["mpc_models"], serde_json::json!({ "baseline": "nominal", "collect": "nominal" }));
+    let tests = r["methods"]["naive"]["tests"]["S1-heavy"].as_array().unwrap();
+    assert_eq!(tests.len(), phases.len(), "one drive after each task");
+    assert!(r["baseline_tests"]["mpc"]["S1-heavy"]["max_abs_ey"].as_f64().is_some());
+    // Without phases and with the true model neither key is written.
+    let r = experiment_results("quick", "plain-experiment");
+    assert!(r.get("task_phases").is_none() && r.get("mpc_models").is_none());
+}

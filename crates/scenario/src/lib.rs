@@ -16,6 +16,7 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod adaptation;
 pub mod world;
 
 use lpt_base::settings::Checker;
@@ -44,7 +45,7 @@ pub const HIGHEST_EVAL_RULES: &str =
     "memory_full = \"highest-eval\"\nmemory_offer = \"stream\"\nmemory_eval = \"steering-effort\"\n";
 
 /// The names of the built-in scenarios, in [`built_in`]'s order.
-pub const BUILT_IN_NAMES: [&str; 10] = [
+pub const BUILT_IN_NAMES: [&str; 14] = [
     "paper",
     "paper-strict",
     "paper-highest-eval",
@@ -55,6 +56,10 @@ pub const BUILT_IN_NAMES: [&str; 10] = [
     "paper-strict-highest-eval-linear",
     "quick",
     "quick-linear",
+    "adapt-wet",
+    "adapt-wet-control",
+    "adapt-load",
+    "adapt-load-control",
 ];
 
 /// The linear-in-load tyres of the paper's car, as every result before the load-sensitive
@@ -136,6 +141,10 @@ pub fn built_in(name: &str) -> Option<(std::borrow::Cow<'static, str>, &'static 
             with_highest_eval_rules(&with_linear_tyres(PAPER_STRICT_TOML, "paper-strict", name), name, name)
                 .into(),
             "scenarios/paper-strict.toml + the evaluated memory's earlier rules, on the linear-in-load tyres (built in)",
+        ),
+        "adapt-wet" | "adapt-wet-control" | "adapt-load" | "adapt-load-control" => (
+            adaptation::adaptation_scenario(PAPER_TOML, name)?.into(),
+            "scenarios/paper.toml with a second phase of its stream (built in, crates/scenario/src/adaptation.rs)",
         ),
         _ => return None,
     })

@@ -145,6 +145,11 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
     if plan.baselines.iter().any(|b| b.file.is_some()) {
         fields.insert("baseline_files".into(), files_json(plan.baselines));
     }
+    if tasks.iter().any(|t| t.run.phase.is_some()) {
+        let phases: Vec<Option<&str>> =
+            tasks.iter().map(|t| t.run.phase.as_ref().map(|p| p.name.as_str())).collect();
+        fields.insert("task_phases".into(), serde_json::to_value(phases)?);
+    }
     if let Some(models) = mpc_models_json(&world.scenario.mpc) {
         fields.insert("mpc_models".into(), models);
     }

@@ -1,0 +1,115 @@
+//! The built-in adaptation scenarios: `paper` with a second phase of its task stream in which
+//! the plant changes, and their control streams, in which it does not.
+//!
+//! - `adapt-wet`: the paper's runs on the dry road, then the same runs on a road of friction
+//!   0.75 (the MPC that collects them is told nothing of the friction; no MPC is).
+//! - `adapt-load`: the paper's runs with the paper's car, then with the car loaded: mass and yaw
+//!   inertia +30 % (2600 kg, 5200 kg m^2), the CG 0.2 m further back (a = 1.6 m) and 0.15 m
+//!   higher (0.5 m), on the load-sensitive tyres. The collecting MPC knows the car
+//!   (`collect_model = "true"`: the labels are the expert's); the baseline MPC plans on the
+//!   paper car (`model = "nominal"`), the MPC tuned once and gone stale.
+//! - `adapt-wet-control`, `adapt-load-control`: the same stream length, the second phase on the
+//!   unchanged car and road (the same runs again, with the later runs' offsets and noise), so
+//!   that "more data" and "adaptation" are told apart.
+//!
+//! Each drives, after every task, the evaluation on S1 with the first car (the paper's test)
+//! and a further test on S1 with the second (`S1-wet`, `S1-loaded`; the control streams drive
+//! it too, never learning on it).
+
+/// Two `[[tasks.phases]]`: `first` with the scenario's car and road, then `second` with the
+/// table lines `changes` (none: a control phase, the same plant again).
+fn two_phases(first: &str, second: &str, changes: &str) -> String {
+    format!("\n[[tasks.phases]]\nname = \"{first}\"\n\n[[tasks.phases]]\nname = \"{second}\"\n{changes}")
+}
+
+/// The road friction of `adapt-wet`'s second phase and test.
+const WET_FRICTION: &str = "friction = 0.75\n";
+
+/// The loaded car: the paper's car on the load-sensitive tyres (its `[vehicle]`) with overrides.
+const LOADED_CAR: &str = "vehicle = { preset = \"paper-load-sensitive\", mass = 2600.0, yaw_inertia = 5200.0, \
+                          cg_to_front = 1.6, cg_to_rear = 1.4, cg_height = 0.5 }\n";
+
+/// The MPC settings of `adapt-load` and its control: the baseline plans on the paper car.
+const LOAD_MPC: &str = "model = \"nominal\"\ncollect_model = \"true\"\n";
+
+/// A further test on S1 at the paper's test speed, named `name`, with the table lines `plant`.
+fn s1_test(name: &str, plant: &str) -> String {
+    format!("\n[[evaluation.tests]]\nname = \"{name}\"\nsection = \"S1\"\nspeed = 10.0\n{plant}")
+}
+
+/// The TOML of built-in adaptation scenario `name` (from `paper`'s text, named `paper`), or
+/// `None` when it is not one.
+pub fn adaptation_scenario(paper: &str, name: &str) -> Option<String> {
+    let (phases, mpc, test) = match name {
+        "adapt-wet" => (two_phases("dry", "wet", WET_FRICTION), "", s1_test("S1-wet", WET_FRICTION)),
+        "adapt-wet-control" => (two_phases("dry", "dry-again", ""), "", s1_test("S1-wet", WET_FRICTION)),
+        "adapt-load" => {
+            (two_phases("nominal", "loaded", LOADED_CAR), LOAD_MPC, s1_test("S1-loaded", LOADED_CAR))
+        }
+        "adapt-load-control" => {
+            (two_phases("nominal", "nominal-again", ""), LOAD_MPC, s1_test("S1-loaded", LOADED_CAR))
+        }
+        _ => return None,
+    };
+    let renamed = paper.replacen("name = \"paper\"", &format!("name = \"{name}\""), 1);
+    let with_mpc = renamed.replacen("[mpc]\n", &format!("[mpc]\n{mpc}"), 1);
+    // The phases go into [tasks] (before [learner], the last table), the test at the end.
+    let at = with_mpc.find("\n[learner]")?;
+    Some(format!("{}\n{phases}{}\n{test}", &with_mpc[..at], &with_mpc[at..]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::World;
+    use crate::{PAPER_TOML, Scenario};
+    use lpt_collect::tasks::plan;
+    use lpt_sim::control::mpc::MpcModel;
+    use lpt_sim::vehicle::VehicleConfig;
+
+    fn read(name: &str) -> Scenario {
+        Scenario::from_toml_str(&adaptation_scenario(PAPER_TOML, name).unwrap(), "adapt.toml").unwrap()
+    }
+
+    /// Each is `paper` twice over, the second phase on the changed plant (or, for the control,
+    /// the same one), with the test of the second plant; the loaded test car is the phase's.
+    #[test]
+    fn the_adaptation_scenarios_change_the_plant_in_their_second_phase() {
+        let paper = Scenario::paper();
+        for name in ["adapt-wet", "adapt-wet-control", "adapt-load", "adapt-load-control"] {
+            let s = read(name);
+            assert_eq!((s.name.as_str(), s.tasks.phases.len()), (name, 2));
+            assert_eq!(
+                Scenario {
+                    name: "paper".into(),
+                    tasks: paper.tasks.clone(),
+                    mpc: paper.mpc.clone(),
+                    evaluation: paper.evaluation.clone(),
+                    ..s.clone()
+                },
+                paper,
+                "{name}: only the stream, the MPC and the tests differ"
+            );
+            let w = World::new(s.clone()).unwrap();
+            let runs = plan(&w);
+            assert_eq!(runs.len(), 2 * plan(&World::new(paper.clone()).unwrap()).len(), "{name}");
+            let second = &w.phases[1];
+            let control = name.ends_with("-control");
+            let changed = second.road.friction_at(1.0) != 1.0 || second.config.vehicle != paper.vehicle;
+            assert_eq!(changed, !control, "{name}");
+            assert_eq!(s.evaluation.tests.len(), 1);
+        }
+        let load = read("adapt-load");
+        assert_eq!(load.tasks.phases[1].vehicle.as_ref(), load.evaluation.tests[0].vehicle.as_ref());
+        // The preset is the paper's [vehicle]: the loaded car differs in the overrides only.
+        let preset = lpt_sim::vehicle::presets::preset("paper-load-sensitive").unwrap();
+        assert_eq!(VehicleConfig { preset: None, ..preset }, paper.vehicle);
+        assert_eq!(load.tasks.phases[1].vehicle.as_ref().map(|v| v.mass), Some(2600.0));
+        assert_eq!(
+            (load.mpc.model.clone(), load.mpc.collect_model.clone()),
+            (MpcModel::Nominal, Some(MpcModel::True))
+        );
+        assert_eq!(read("adapt-wet").evaluation.tests[0].friction, Some(0.75));
+        assert_eq!(adaptation_scenario(PAPER_TOML, "adapt-snow"), None);
+    }
+}
