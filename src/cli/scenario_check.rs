@@ -42,7 +42,7 @@ pub fn run(file: &str) -> anyhow::Result<()> {
             tw.road.section(&spec.section).ok_or_else(|| anyhow::anyhow!("test {}: no section", t.name))?;
         let own = tw.scenario.road.source.as_ref().and_then(|x| x.xodr.clone().or(x.csv.clone()));
         outln!(
-            "test {}: {} {:.1} .. {:.1} m (length {:.1} m, min radius {:.1} m) at {} m/s ({}), car {}",
+            "test {}: {} {:.1} .. {:.1} m (length {:.1} m, min radius {:.1} m) at {} m/s ({}), car {}{}",
             t.name,
             own.map_or("this road".into(), |f| format!("road {f}")),
             sec.start,
@@ -55,7 +55,8 @@ pub fn run(file: &str) -> anyhow::Result<()> {
                 "this scenario's"
             } else {
                 "typed"
-            })
+            }),
+            tw.scenario.road.friction.map_or(String::new(), |f| format!(", friction {f}"))
         )?;
     }
     let v = &s.vehicle;
@@ -101,7 +102,8 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         s.simulation.control_period,
         s.simulation.dt
     )?;
-    let runs: usize = s.tasks.entries.iter().map(|e| e.speeds.len() * e.profiles.len() * e.repetitions).sum();
+    let plan = lpt_collect::tasks::plan(&world);
+    let runs = plan.len();
     outln!(
         "evaluation: {} at {} m/s ({}); task stream: {runs} runs; learner: {:?} hidden, {} passes, methods {}",
         s.evaluation.section,
@@ -111,6 +113,26 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         s.learner.precision.name(),
         s.learner.methods.join(",")
     )?;
+    for (i, p) in s.tasks.phases.iter().enumerate() {
+        let tag = plan.iter().find_map(|r| r.phase.as_ref().filter(|t| t.index == i));
+        let n = plan.iter().filter(|r| r.phase.as_ref().is_some_and(|t| t.index == i)).count();
+        outln!(
+            "  phase {} `{}`: {n} runs, car {}, friction {}{}",
+            i + 1,
+            p.name,
+            tag.map_or("-", |t| t.car.as_str()),
+            tag.map_or(1.0, |t| t.friction),
+            if i > 0 && p.schedule == lpt_collect::config::PhaseSchedule::Interleave {
+                ", interleaved"
+            } else {
+                ""
+            }
+        )?;
+    }
+    let collect = s.mpc.collect_model.as_ref().unwrap_or(&s.mpc.model);
+    if !s.mpc.model.is_true() || !collect.is_true() {
+        outln!("MPC model: baseline {}, collecting {}", s.mpc.model.label(), collect.label())?;
+    }
     let l = &s.learner;
     outln!(
         "evaluated memory (agem-me): capacity {}, eta {}, full {}, offer {}{}, EVAL {}",

@@ -124,7 +124,7 @@ fn car_difference(base: &lpt_sim::vehicle::VehicleConfig, car: &lpt_sim::vehicle
     }
 }
 
-/// The leaves of a JSON value by dotted path.
+/// The leaves of a JSON value by dotted path (a zero of either sign as `0.0`).
 fn flatten(prefix: &str, v: &serde_json::Value, out: &mut std::collections::BTreeMap<String, String>) {
     match v {
         serde_json::Value::Object(m) => {
@@ -132,6 +132,10 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut std::collections::BTre
                 let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
                 flatten(&key, v, out);
             }
+        }
+        // -0.0 and 0.0 are one value (a preset may compute the one a file writes as the other).
+        serde_json::Value::Number(n) if n.as_f64() == Some(0.0) => {
+            out.insert(prefix.to_string(), "0.0".into());
         }
         other => {
             out.insert(prefix.to_string(), other.to_string());

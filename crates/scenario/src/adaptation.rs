@@ -110,6 +110,13 @@ mod tests {
             (MpcModel::Nominal, Some(MpcModel::True))
         );
         assert_eq!(read("adapt-wet").evaluation.tests[0].friction, Some(0.75));
+        // The loaded phase's tag names the overrides only (the preset's -0.0 is the file's 0.0).
+        let w = World::new(load).unwrap();
+        let tag = plan(&w).last().and_then(|r| r.phase.clone()).unwrap();
+        assert_eq!(
+            tag.car,
+            "cg_height=0.5, cg_to_front=1.6, cg_to_rear=1.4, mass=2600.0, yaw_inertia=5200.0"
+        );
         assert_eq!(adaptation_scenario(PAPER_TOML, "adapt-snow"), None);
     }
 }
