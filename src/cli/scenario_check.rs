@@ -129,9 +129,12 @@ pub fn run(file: &str) -> anyhow::Result<()> {
             }
         )?;
     }
-    let collect = s.mpc.collect_model.as_ref().unwrap_or(&s.mpc.model);
-    if !s.mpc.model.is_true() || !collect.is_true() {
-        outln!("MPC model: baseline {}, collecting {}", s.mpc.model.label(), collect.label())?;
+    if !s.mpc.both_true() {
+        outln!(
+            "MPC model: baseline {}, collecting {}",
+            s.mpc.model.label(),
+            s.mpc.collecting_model().label()
+        )?;
     }
     let l = &s.learner;
     outln!(

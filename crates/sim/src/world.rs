@@ -69,7 +69,7 @@ impl World {
         };
         let mpc = &self.config.mpc;
         self.mpc_plan = plan(&mpc.model);
-        self.collect_mpc_plan = plan(mpc.collect_model.as_ref().unwrap_or(&mpc.model));
+        self.collect_mpc_plan = plan(mpc.collecting_model());
         self
     }
 

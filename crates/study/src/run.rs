@@ -367,9 +367,9 @@ pub fn summary(
 /// "collect": "true"}`), written only when one of them is not the true car, so the files of
 /// every scenario without `mpc.model` stay as they were.
 pub fn mpc_models_json(mpc: &lpt_sim::control::mpc::MpcConfig) -> Option<serde_json::Value> {
-    let collect = mpc.collect_model.as_ref().unwrap_or(&mpc.model);
-    (!mpc.model.is_true() || !collect.is_true())
-        .then(|| serde_json::json!({ "baseline": mpc.model.label(), "collect": collect.label() }))
+    (!mpc.both_true()).then(
+        || serde_json::json!({ "baseline": mpc.model.label(), "collect": mpc.collecting_model().label() }),
+    )
 }
 
 #[cfg(test)]

@@ -89,8 +89,8 @@ impl Workbench {
             parts.push(phase);
         }
         let mpc = &self.world.scenario.mpc;
-        let collect = mpc.collect_model.as_ref().unwrap_or(&mpc.model);
-        if !mpc.model.is_true() || !collect.is_true() {
+        let collect = mpc.collecting_model();
+        if !mpc.both_true() {
             let mut m = format!("MPC {}", mpc.model.label());
             if collect != &mpc.model {
                 m.push_str(&format!(" (collects: {})", collect.label()));

@@ -226,6 +226,16 @@ impl From<MpcModel> for String {
 }
 
 impl MpcConfig {
+    /// The model of the MPC that collects the task stream: `collect_model`, else `model`.
+    pub fn collecting_model(&self) -> &MpcModel {
+        self.collect_model.as_ref().unwrap_or(&self.model)
+    }
+
+    /// Whether both MPCs plan on the true car (then results name no model).
+    pub fn both_true(&self) -> bool {
+        self.model.is_true() && self.collecting_model().is_true()
+    }
+
     /// Range checks under `[mpc]`.
     pub fn check(&self, c: &mut Checker) {
         let m = self;
