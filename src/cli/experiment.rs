@@ -33,8 +33,9 @@ pub struct ExperimentArgs {
     /// (1-based, clamped to the number of tasks).
     #[arg(long, value_name = "K", default_value_t = lpt_study::summary::LATE_TASK)]
     pub trace_task: usize,
-    /// A policy from a file driven as a further fixed baseline beside PP and MPC, on the same
-    /// tests: `onnx:FILE` or `safetensors:FILE` (repeatable).
+    /// A further fixed baseline beside PP and MPC, on the same tests: an MPC variant
+    /// `mpc:MODEL` (`mpc:adaptive`, `mpc:true`, `mpc:nominal`) or a policy from a file,
+    /// `onnx:FILE` or `safetensors:FILE` (repeatable).
     #[arg(long, value_name = "CONTROLLER")]
     pub baseline: Vec<String>,
     /// Output folder.

@@ -32,7 +32,8 @@ pub struct ReproduceArgs {
     /// Comma-separated methods; default: the scenario's `learner.methods`.
     #[arg(long, help = super::experiment::methods_help())]
     pub methods: Option<String>,
-    /// A policy from a file driven on every seed as a further fixed baseline beside PP and MPC:
+    /// A further fixed baseline driven on every seed beside PP and MPC: an MPC variant
+    /// `mpc:MODEL` (`mpc:adaptive`, `mpc:true`, `mpc:nominal`) or a policy from a file,
     /// `onnx:FILE` or `safetensors:FILE` (repeatable).
     #[arg(long, value_name = "CONTROLLER", conflicts_with = "merge")]
     pub baseline: Vec<String>,

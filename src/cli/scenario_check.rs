@@ -117,7 +117,7 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         let tag = plan.iter().find_map(|r| r.phase.as_ref().filter(|t| t.index == i));
         let n = plan.iter().filter(|r| r.phase.as_ref().is_some_and(|t| t.index == i)).count();
         outln!(
-            "  phase {} `{}`: {n} runs, car {}, friction {}{}",
+            "  phase {} `{}`: {n} runs, car {}, friction {}{}; judged on {}",
             i + 1,
             p.name,
             tag.map_or("-", |t| t.car.as_str()),
@@ -126,7 +126,8 @@ pub fn run(file: &str) -> anyhow::Result<()> {
                 ", interleaved"
             } else {
                 ""
-            }
+            },
+            p.test.as_deref().unwrap_or("the evaluation")
         )?;
     }
     if !s.mpc.both_true() {
@@ -135,6 +136,9 @@ pub fn run(file: &str) -> anyhow::Result<()> {
             s.mpc.model.label(),
             s.mpc.collecting_model().label()
         )?;
+    }
+    if !s.evaluation.baselines.is_empty() {
+        outln!("baselines: pp, mpc, {}", s.evaluation.baselines.join(", "))?;
     }
     let l = &s.learner;
     outln!(

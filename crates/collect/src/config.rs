@@ -70,6 +70,11 @@ pub struct PhaseConfig {
     /// runs of the phase before it (`interleave`, two cars in turn).
     #[serde(default, skip_serializing_if = "PhaseSchedule::is_after")]
     pub schedule: PhaseSchedule,
+    /// The closed-loop test this phase's adaptation is judged on (a `[[evaluation.tests]]`
+    /// name; absent: the evaluation test): recovery after the switch into it, its completion
+    /// over the phase (`adaptation` in `summary.json`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub test: Option<String>,
 }
 
 /// Where a phase's runs go in the stream.

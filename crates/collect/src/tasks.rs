@@ -561,6 +561,7 @@ mod tests {
             section_friction: Default::default(),
             entries: None,
             schedule: crate::config::PhaseSchedule::After,
+            test: None,
         }
     }
 

@@ -45,7 +45,7 @@ pub const HIGHEST_EVAL_RULES: &str =
     "memory_full = \"highest-eval\"\nmemory_offer = \"stream\"\nmemory_eval = \"steering-effort\"\n";
 
 /// The names of the built-in scenarios, in [`built_in`]'s order.
-pub const BUILT_IN_NAMES: [&str; 14] = [
+pub const BUILT_IN_NAMES: [&str; 16] = [
     "paper",
     "paper-strict",
     "paper-highest-eval",
@@ -58,8 +58,10 @@ pub const BUILT_IN_NAMES: [&str; 14] = [
     "quick-linear",
     "adapt-wet",
     "adapt-wet-control",
+    "adapt-wet-alone",
     "adapt-load",
     "adapt-load-control",
+    "adapt-load-alone",
 ];
 
 /// The linear-in-load tyres of the paper's car, as every result before the load-sensitive
@@ -142,9 +144,9 @@ pub fn built_in(name: &str) -> Option<(std::borrow::Cow<'static, str>, &'static 
                 .into(),
             "scenarios/paper-strict.toml + the evaluated memory's earlier rules, on the linear-in-load tyres (built in)",
         ),
-        "adapt-wet" | "adapt-wet-control" | "adapt-load" | "adapt-load-control" => (
+        n if adaptation::NAMES.contains(&n) => (
             adaptation::adaptation_scenario(PAPER_TOML, name)?.into(),
-            "scenarios/paper.toml with a second phase of its stream (built in, crates/scenario/src/adaptation.rs)",
+            "scenarios/paper.toml with phases of its stream on a changed plant (built in, crates/scenario/src/adaptation.rs)",
         ),
         _ => return None,
     })
@@ -314,6 +316,15 @@ impl Scenario {
         self.sim().check(&mut c);
         self.tasks.check(&mut c, &self.road, self.simulation.control_period);
         self.learner.check(&mut c, Method::parse);
+        for (i, ph) in self.tasks.phases.iter().enumerate() {
+            if let Some(test) = &ph.test
+                && !self.evaluation.tests.iter().any(|t| t.name == *test)
+            {
+                let known: Vec<&str> = self.evaluation.tests.iter().map(|t| t.name.as_str()).collect();
+                let known = if known.is_empty() { "none".to_string() } else { known.join(", ") };
+                c.fail(&format!("tasks.phases[{i}].test"), &format!("no test `{test}` (the tests: {known})"));
+            }
+        }
         if !c.failed() {
             self.check_method_settings(&mut c);
         }
@@ -862,6 +873,23 @@ mod tests {
         );
         let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
         assert!(e.contains("evaluation.validation[0].section") && e.contains("unknown section"), "{e}");
+        for (list, needle) in [
+            ("[\"pp\"]", "expected mpc:MODEL"),
+            ("[\"mpc:wet\"]", "expected \"true\""),
+            ("[\"mpc:nominal:nope\"]", "unknown vehicle preset"),
+            ("[\"mpc:true\", \"mpc:true\"]", "named twice"),
+        ] {
+            let bad = PAPER_STRICT_TOML.replacen(
+                "[evaluation]\n",
+                &format!("[evaluation]\nbaselines = {list}\n"),
+                1,
+            );
+            let e = Scenario::from_toml_str(&bad, "x.toml").unwrap_err().to_string();
+            assert!(e.contains("evaluation.baselines[") && e.contains(needle), "{list}: {e}");
+        }
+        let good =
+            PAPER_STRICT_TOML.replacen("[evaluation]\n", "[evaluation]\nbaselines = [\"mpc:adaptive\"]\n", 1);
+        assert_eq!(Scenario::from_toml_str(&good, "x.toml").unwrap().evaluation.baselines, ["mpc:adaptive"]);
     }
 
     #[test]

@@ -87,6 +87,8 @@ fn bad_phases_are_refused_with_their_field() {
     assert!(e.contains("tasks.phases[0].friction"), "{e}");
     let e = err("[[tasks.phases]]\nname = \"a\"\n[[tasks.phases]]\nname = \"a\"\n");
     assert!(e.contains("tasks.phases[1].name") && e.contains("duplicate"), "{e}");
+    let e = err("[[tasks.phases]]\nname = \"a\"\ntest = \"S1-wet\"\n");
+    assert!(e.contains("tasks.phases[0].test") && e.contains("no test `S1-wet`"), "{e}");
     let e = err("[[tasks.phases]]\nname = \"a\"\nschedule = \"interleave\"\n");
     assert!(e.contains("tasks.phases[0].schedule"), "{e}");
     let e = err("[[tasks.phases]]\nname = \"a\"\nvehicle = { mass = -1.0 }\n");

@@ -10,7 +10,7 @@ use lpt_sim::control::Controller;
 use lpt_sim::episode::EpisodeMetrics;
 use std::sync::Arc;
 
-pub use lpt_sim::world::BASELINES;
+pub use lpt_sim::world::{BASELINES, mpc_variant};
 
 /// Scenario plus its simulator world, shared (cheaply cloned) by episodes.
 #[derive(Debug, Clone)]
@@ -86,9 +86,10 @@ impl World {
         }
         match name {
             "pp" | "mpc" => self.sim.baseline(name),
-            other => {
-                Err(format!("unknown controller `{other}` (expected pp, mpc, onnx:FILE or safetensors:FILE)"))
-            }
+            other if other.starts_with("mpc:") => self.sim.baseline(name),
+            other => Err(format!(
+                "unknown controller `{other}` (expected pp, mpc, mpc:MODEL, onnx:FILE or safetensors:FILE)"
+            )),
         }
     }
 

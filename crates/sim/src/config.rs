@@ -45,6 +45,11 @@ pub struct EvaluationConfig {
     /// sections, speeds, roads and cars, reported beside the main test above.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub tests: Vec<TestDrive>,
+    /// MPC variants driven beside `pp` and `mpc` on the evaluation and every further test
+    /// (`baselines = ["mpc:adaptive", "mpc:true"]`, see [`crate::world::mpc_variant`]): the
+    /// stale, true and adaptive MPC side by side whatever `mpc.model` is.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub baselines: Vec<String>,
 }
 
 /// One further closed-loop test: a stretch of a road at a speed, with a car.
@@ -134,6 +139,17 @@ impl SimConfig {
             }
         }
         c.check(e.tests.len() <= MAX_TESTS, "evaluation.tests", &format!("at most {MAX_TESTS} tests"));
+        for (i, b) in e.baselines.iter().enumerate() {
+            let field = format!("evaluation.baselines[{i}]");
+            match crate::world::mpc_variant(b) {
+                None => c.fail(&field, &format!("`{b}`: expected mpc:MODEL (pp and mpc are always driven)")),
+                Some(Err(m)) => c.fail(&field, &m),
+                Some(Ok(_)) if e.baselines.iter().take(i).any(|o| o == b) => {
+                    c.fail(&field, &format!("`{b}` is named twice"))
+                }
+                Some(Ok(_)) => {}
+            }
+        }
     }
 
     /// The settings further test `i` drives: these with the test's road (its stretch added as
@@ -192,6 +208,7 @@ impl SimConfig {
             profile: t.profile.clone(),
             validation: Vec::new(),
             tests: Vec::new(),
+            baselines: Vec::new(),
         };
         if let Some(f) = t.friction {
             road.friction = Some(f);

@@ -19,6 +19,9 @@ pub struct World {
     pub mpc_plan: MpcPlan,
     /// What the collecting MPC plans on (`mpc.collect_model`, else `mpc.model`).
     pub collect_mpc_plan: MpcPlan,
+    /// The car `nominal` names (the scenario's `[vehicle]`; `None`: this world's car), for the
+    /// MPC variants driven as baselines (`mpc:MODEL`).
+    pub nominal_car: Option<VehicleConfig>,
 }
 
 /// The car an MPC plans on, resolved from an [`MpcModel`] for one world.
@@ -31,6 +34,19 @@ pub struct MpcPlan {
 }
 
 impl MpcPlan {
+    /// The plan of `model`, `nominal` (and the adaptive model's prior) being `nominal_car`.
+    pub fn of(model: &MpcModel, nominal_car: &VehicleConfig) -> Self {
+        match model {
+            MpcModel::True => MpcPlan::default(),
+            MpcModel::Nominal => MpcPlan { car: Some(nominal_car.clone()), adaptive: false },
+            MpcModel::Preset(name) => MpcPlan { car: crate::vehicle::presets::preset(name), adaptive: false },
+            MpcModel::Adaptive(None) => MpcPlan { car: Some(nominal_car.clone()), adaptive: true },
+            MpcModel::Adaptive(Some(name)) => {
+                MpcPlan { car: crate::vehicle::presets::preset(name), adaptive: true }
+            }
+        }
+    }
+
     /// The MPC of this plan in `world`.
     fn build(&self, world: &World) -> Mpc {
         let s = &world.config;
@@ -42,6 +58,14 @@ impl MpcPlan {
 /// The built-in baseline controllers, by name.
 pub const BASELINES: [&str; 2] = ["pp", "mpc"];
 
+/// An MPC variant driven as a further baseline: `mpc:MODEL` (`mpc:adaptive`, `mpc:true`,
+/// `mpc:nominal:PRESET`, ...), the MPC planning on the [`MpcModel`] `MODEL` names whatever
+/// `mpc.model` says. `None` when `name` is not of that form; the error when `MODEL` is not a model.
+pub fn mpc_variant(name: &str) -> Option<Result<MpcModel, String>> {
+    let model = name.strip_prefix("mpc:")?;
+    Some(MpcModel::try_from(model.to_string()).map_err(|e| format!("`{name}`: {e}")))
+}
+
 impl World {
     /// Build the road of checked settings. The error names the field.
     pub fn new(config: SimConfig) -> Result<Self, String> {
@@ -52,24 +76,17 @@ impl World {
             road: Arc::new(road),
             mpc_plan: MpcPlan::default(),
             collect_mpc_plan: MpcPlan::default(),
+            nominal_car: None,
         })
     }
 
     /// This world with its MPCs planning on the cars `mpc.model` and `mpc.collect_model` name,
     /// `nominal` (and the adaptive model's prior) being `nominal_car` (the scenario's `[vehicle]`).
     pub fn with_mpc_models(mut self, nominal_car: &VehicleConfig) -> Self {
-        let plan = |m: &MpcModel| match m {
-            MpcModel::True => MpcPlan::default(),
-            MpcModel::Nominal => MpcPlan { car: Some(nominal_car.clone()), adaptive: false },
-            MpcModel::Preset(name) => MpcPlan { car: crate::vehicle::presets::preset(name), adaptive: false },
-            MpcModel::Adaptive(None) => MpcPlan { car: Some(nominal_car.clone()), adaptive: true },
-            MpcModel::Adaptive(Some(name)) => {
-                MpcPlan { car: crate::vehicle::presets::preset(name), adaptive: true }
-            }
-        };
         let mpc = &self.config.mpc;
-        self.mpc_plan = plan(&mpc.model);
-        self.collect_mpc_plan = plan(mpc.collecting_model());
+        self.mpc_plan = MpcPlan::of(&mpc.model, nominal_car);
+        self.collect_mpc_plan = MpcPlan::of(mpc.collecting_model(), nominal_car);
+        self.nominal_car = Some(nominal_car.clone());
         self
     }
 
@@ -80,13 +97,18 @@ impl World {
     }
 
     /// A built-in baseline controller by name: `pp` (pure pursuit) or `mpc` (dynamic MPC),
-    /// for this world's car (the MPC planning on the car `mpc.model` names).
+    /// for this world's car (the MPC planning on the car `mpc.model` names), or an MPC variant
+    /// `mpc:MODEL` ([`mpc_variant`]).
     pub fn baseline(&self, name: &str) -> Result<Box<dyn Controller>, String> {
         let s = &self.config;
+        if let Some(model) = mpc_variant(name) {
+            let plan = MpcPlan::of(&model?, self.nominal_car.as_ref().unwrap_or(&s.vehicle));
+            return Ok(Box::new(plan.build(self)));
+        }
         match name {
             "pp" => Ok(Box::new(PurePursuit::new(&s.pure_pursuit, &s.vehicle))),
             "mpc" => Ok(Box::new(self.mpc_plan.build(self))),
-            other => Err(format!("unknown controller `{other}` (expected pp or mpc)")),
+            other => Err(format!("unknown controller `{other}` (expected pp, mpc or mpc:MODEL)")),
         }
     }
 

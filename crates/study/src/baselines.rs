@@ -9,6 +9,7 @@
 //! the same bytes were driven.
 
 use lpt_scenario::world::{BASELINES, World, is_file_controller};
+
 use std::path::Path;
 
 /// One fixed controller of a run.
@@ -49,16 +50,27 @@ pub fn builtin() -> Vec<Baseline> {
     BASELINES.iter().map(|n| Baseline { key: n.to_string(), spec: n.to_string(), file: None }).collect()
 }
 
-/// The baselines of a run: `pp`, `mpc`, then each of `extra` (`onnx:FILE` or
-/// `safetensors:FILE`) in the order given. Each extra one is loaded once in `world` here, so a
-/// file that does not fit the input contract is refused before any learning starts. Refused:
-/// another kind of name, a file named twice, two files with one key.
+/// The baselines of a run: `pp`, `mpc`, the scenario's MPC variants (`evaluation.baselines`,
+/// `mpc:MODEL`), then each of `extra` (`mpc:MODEL`, `onnx:FILE` or `safetensors:FILE`) in the
+/// order given. Each extra one is loaded once in `world` here, so a file that does not fit the
+/// input contract is refused before any learning starts. Refused: another kind of name, a
+/// baseline named twice, two files with one key.
 pub fn baselines(world: &World, extra: &[String]) -> Result<Vec<Baseline>, String> {
     let mut out = builtin();
+    let variant = |spec: &String| Baseline { key: spec.clone(), spec: spec.clone(), file: None };
+    out.extend(world.scenario.evaluation.baselines.iter().map(variant));
     for spec in extra {
+        if let Some(model) = lpt_scenario::world::mpc_variant(spec) {
+            model.map_err(|e| format!("--baseline {e}"))?;
+            if out.iter().any(|b| b.key == *spec) {
+                return Err(format!("--baseline `{spec}`: already driven"));
+            }
+            out.push(variant(spec));
+            continue;
+        }
         if !is_file_controller(spec) {
             return Err(format!(
-                "--baseline `{spec}`: expected onnx:FILE or safetensors:FILE (pp and mpc are always driven)"
+                "--baseline `{spec}`: expected mpc:MODEL, onnx:FILE or safetensors:FILE (pp and mpc are always driven)"
             ));
         }
         let (prefix, path) = spec.split_once(':').ok_or_else(|| format!("--baseline `{spec}`: no prefix"))?;
@@ -105,6 +117,23 @@ mod tests {
         path.to_string_lossy().into_owned()
     }
 
+    /// The scenario's MPC variants follow `pp` and `mpc`, then those of the command line;
+    /// `mpc:true` drives as `mpc` does (the true model), a bad model or a repeat is refused.
+    #[test]
+    fn mpc_variants_come_from_the_scenario_and_the_command_line() {
+        let mut s = Scenario::quick();
+        s.evaluation.baselines = vec!["mpc:nominal".into()];
+        let w = World::new(s).unwrap();
+        let got = baselines(&w, &["mpc:adaptive".into(), "mpc:true".into()]).unwrap();
+        let keys: Vec<&str> = got.iter().map(|b| b.key.as_str()).collect();
+        assert_eq!(keys, ["pp", "mpc", "mpc:nominal", "mpc:adaptive", "mpc:true"]);
+        assert_eq!(w.evaluate_baseline("mpc:true").unwrap(), w.evaluate_baseline("mpc").unwrap());
+        let e = baselines(&w, &["mpc:nominal".into()]).unwrap_err();
+        assert!(e.contains("already driven"), "{e}");
+        let e = baselines(&w, &["mpc:wrong".into()]).unwrap_err();
+        assert!(e.contains("expected \"true\""), "{e}");
+    }
+
     #[test]
     fn pp_and_mpc_come_first_then_files_keyed_by_file_name() {
         let dir = std::env::temp_dir().join(format!("lpt-baselines-{}", std::process::id()));
@@ -123,7 +152,7 @@ mod tests {
         let e = baselines(&w, &[format!("onnx:{a}"), format!("onnx:{b}")]).unwrap_err();
         assert!(e.contains("already taken"), "{e}");
         let e = baselines(&w, &["mpc".into()]).unwrap_err();
-        assert!(e.contains("expected onnx:FILE"), "{e}");
+        assert!(e.contains("expected mpc:MODEL, onnx:FILE"), "{e}");
         let junk = dir.join("junk.onnx");
         std::fs::write(&junk, b"not a model").unwrap();
         let e = baselines(&w, &[format!("onnx:{}", junk.display())]).unwrap_err();

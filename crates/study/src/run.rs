@@ -149,6 +149,13 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
         let phases: Vec<Option<&str>> =
             tasks.iter().map(|t| t.run.phase.as_ref().map(|p| p.name.as_str())).collect();
         fields.insert("task_phases".into(), serde_json::to_value(phases)?);
+        // What recovery after a switch is counted in: training samples and seconds driven.
+        let samples: Vec<usize> = tasks.iter().map(|t| t.train.samples.len()).collect();
+        let period = world.scenario.simulation.control_period;
+        let seconds: Vec<f64> =
+            tasks.iter().map(|t| (t.train.samples.len() + t.test.samples.len()) as f64 * period).collect();
+        fields.insert("task_samples".into(), samples.into());
+        fields.insert("task_seconds".into(), seconds.into());
     }
     if let Some(models) = mpc_models_json(&world.scenario.mpc) {
         fields.insert("mpc_models".into(), models);
