@@ -156,6 +156,10 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
             tasks.iter().map(|t| (t.train.samples.len() + t.test.samples.len()) as f64 * period).collect();
         fields.insert("task_samples".into(), samples.into());
         fields.insert("task_seconds".into(), seconds.into());
+        // Each phase's judging test (`null`: the evaluation), in the scenario's order.
+        let judged: serde_json::Map<String, serde_json::Value> =
+            world.scenario.tasks.phases.iter().map(|p| (p.name.clone(), p.test.clone().into())).collect();
+        fields.insert("phase_tests".into(), judged.into());
     }
     if let Some(models) = mpc_models_json(&world.scenario.mpc) {
         fields.insert("mpc_models".into(), models);
