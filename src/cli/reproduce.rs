@@ -11,7 +11,7 @@ use lpt_scenario::Scenario;
 use lpt_scenario::world::World;
 use lpt_study::baselines::{Baseline, baselines};
 use lpt_study::run::{Plan, Progress, run_experiment};
-use lpt_study::summary::{LATE_TASK, SeedInput, SeedResults, parse_timing, summarise};
+use lpt_study::summary::{LATE_TASK, SeedInput, SeedResults, parse_timing, summarise_with};
 use lpt_study::trace;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
@@ -56,6 +56,10 @@ pub struct ReproduceArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Phased scenarios: a phase has recovered at the first test that completes with the next
+    /// K (summary.json `adaptation`; see docs/results.md, "Adaptation").
+    #[arg(long, value_name = "K", default_value_t = lpt_study::adaptation::DEFAULT_RECOVERY_WINDOW)]
+    pub recovery_window: usize,
 }
 
 pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
@@ -355,7 +359,7 @@ fn finish(
     scenario: Option<&Scenario>,
 ) -> anyhow::Result<()> {
     let seeds: Vec<SeedInput> = inputs.iter().map(|(_, i)| i.clone()).collect();
-    let summary = summarise(&seeds, methods).map_err(anyhow::Error::msg)?;
+    let summary = summarise_with(&seeds, methods, a.recovery_window).map_err(anyhow::Error::msg)?;
     let out = &a.out;
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let json = serde_json::to_string_pretty(&summary)? + "\n";
@@ -366,6 +370,11 @@ fn finish(
     let seeds: Vec<SeedInput> = sorted.iter().map(|(_, i)| i.clone()).collect();
     lpt_study::report::seeds::fig3(&seeds, methods, &out.join("fig3_average_mse.svg"))?;
     lpt_study::report::seeds::fig4(&seeds, methods, &out.join("fig4_max_deviation.svg"))?;
+    // A phased stream: Fig. 4 on each phase's judging test too, the switches marked.
+    for test in summary.adaptation.iter().flat_map(|a| &a.phases).filter_map(|p| p.test.as_deref()) {
+        let file = lpt_study::report::seeds::fig4_file(test);
+        lpt_study::report::seeds::fig4_on(&seeds, methods, Some(test), &out.join(file))?;
+    }
     let Some(fig5_seed) = a.fig5_seed.or(summary.seeds.first().copied()) else {
         bail!("no seed to draw Fig. 5 for");
     };

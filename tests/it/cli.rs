@@ -356,14 +356,18 @@ fn experiment_results(scenario: &str, out: &str) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(exp.join("results.json")).unwrap()).unwrap()
 }
 
-/// An experiment on a phased stream with a stale MPC: `results.json` says each task's phase and
-/// which car each MPC planned on, and the loaded car's further test is driven after each task.
+/// An experiment on a phased stream with a stale MPC: `results.json` says each task's phase,
+/// its judging test, samples and seconds, which car each MPC planned on, and the loaded car's
+/// further test is driven after each task by the policies, `mpc` and the variant `mpc:true`.
+/// Its summary (`lpt reproduce --merge`) holds the adaptation of each phase with Fig. 4 of the
+/// judging test, and `lpt compare` pairs the last phases.
 #[test]
 fn a_phased_experiment_records_phases_and_mpc_models() {
     let text = lpt_scenario::QUICK_TOML.replacen("[mpc]\n", "[mpc]\nmodel = \"nominal\"\n", 1);
+    let text = text.replacen("[evaluation]\n", "[evaluation]\nbaselines = [\"mpc:true\"]\n", 1);
     let at = text.find("[learner]").unwrap();
     let phases = "[[tasks.phases]]\nname = \"dry\"\n[[tasks.phases]]\nname = \"heavy\"\nfriction = 0.8\n\
-                  vehicle = { mass = 2600.0 }\n";
+                  vehicle = { mass = 2600.0 }\ntest = \"S1-heavy\"\n";
     let test = "[[evaluation.tests]]\nname = \"S1-heavy\"\nsection = \"S1\"\nspeed = 8.0\nfriction = 0.8\n\
                 vehicle = { preset = \"paper-load-sensitive\", mass = 2600.0 }\n";
     let file = tmp("phased.toml");
@@ -371,14 +375,46 @@ fn a_phased_experiment_records_phases_and_mpc_models() {
     let r = experiment_results(file.to_str().unwrap(), "phased-experiment");
     let phases: Vec<&str> =
         r["task_phases"].as_array().unwrap().iter().map(|p| p.as_str().unwrap()).collect();
-    assert_eq!(phases.len() as u64, r["tasks"].as_u64().unwrap());
+    let tasks = r["tasks"].as_u64().unwrap() as usize;
+    assert_eq!(phases.len(), tasks);
     assert!(phases.first() == Some(&"dry") && phases.last() == Some(&"heavy"), "{phases:?}");
     assert!(phases.windows(2).all(|w| !(w[0] == "heavy" && w[1] == "dry")), "after, not interleaved");
+    assert_eq!(r["phase_tests"], serde_json::json!({ "dry": null, "heavy": "S1-heavy" }));
+    assert_eq!(r["task_samples"].as_array().unwrap().len(), tasks);
+    assert!(r["task_seconds"].as_array().unwrap().iter().all(|s| s.as_f64().unwrap() > 0.0));
     assert_eq!(r["mpc_models"], serde_json::json!({ "baseline": "nominal", "collect": "nominal" }));
     let tests = r["methods"]["naive"]["tests"]["S1-heavy"].as_array().unwrap();
     assert_eq!(tests.len(), phases.len(), "one drive after each task");
-    assert!(r["baseline_tests"]["mpc"]["S1-heavy"]["max_abs_ey"].as_f64().is_some());
+    let ey = |b: &str| r["baseline_tests"][b]["S1-heavy"]["max_abs_ey"].as_f64().unwrap();
+    assert_ne!(ey("mpc"), ey("mpc:true"), "the stale MPC and the true one drive differently");
+    // The summary: both phases, the heavy one judged on its test from its first task.
+    let sum = tmp("phased-summary");
+    let exp = tmp("phased-experiment");
+    let run =
+        lpt(&["reproduce", "--merge", exp.to_str().unwrap(), "--out", sum.to_str().unwrap(), "--quiet"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sum.join("summary.json")).unwrap()).unwrap();
+    let a = &s["adaptation"];
+    assert_eq!(a["recovery_window"], 3);
+    let heavy = &a["phases"][1];
+    assert_eq!((heavy["name"].as_str(), heavy["test"].as_str()), (Some("heavy"), Some("S1-heavy")));
+    let first = phases.iter().position(|p| *p == "heavy").unwrap() + 1;
+    assert_eq!(heavy["first_task_per_seed"][0].as_u64(), Some(first as u64));
+    assert!(heavy["methods"]["naive"]["recovery_tasks_censored"]["per_seed"][0].as_f64().is_some());
+    assert!(heavy["baselines"]["mpc:true"]["completed_per_seed"].is_array());
+    assert!(std::fs::read_to_string(sum.join("summary.md")).unwrap().contains("### Phase 2 `heavy`"));
+    assert!(
+        std::fs::read_to_string(sum.join("fig4_max_deviation_S1-heavy.svg"))
+            .unwrap()
+            .contains("switch to heavy")
+    );
+    let cmp = lpt(&["compare", exp.to_str().unwrap(), exp.to_str().unwrap()]);
+    assert!(cmp.status.success(), "{}", String::from_utf8_lossy(&cmp.stderr));
+    assert!(String::from_utf8_lossy(&cmp.stdout).contains("heavy/heavy: recovery_tasks_censored"));
     // Without phases and with the true model neither key is written.
     let r = experiment_results("quick", "plain-experiment");
-    assert!(r.get("task_phases").is_none() && r.get("mpc_models").is_none());
+    assert!(
+        r.get("task_phases").is_none() && r.get("mpc_models").is_none() && r.get("task_samples").is_none()
+    );
 }

@@ -6,6 +6,7 @@
 //! statistics ([`stats`]); the comparison of two runs paired by seed ([`run_comparison`]); and
 //! the figures of one experiment and of many seeds ([`report`]).
 
+pub mod adaptation;
 pub mod baselines;
 pub mod coverage;
 pub mod experiment;

@@ -45,6 +45,11 @@ pub struct RunComparison {
     /// Seeds both runs hold, ascending.
     pub seeds: Vec<u64>,
     pub metrics: Vec<MetricComparison>,
+    /// Phased runs: A's last phase against B's last phase, per method and adaptation metric
+    /// (a changed plant against its control stream, or against the phase learned alone:
+    /// forward transfer). Empty unless both runs have phases.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub adaptation: Vec<MetricComparison>,
 }
 
 /// What a run is: its label (the folder given), scenario name and hash.
@@ -96,7 +101,33 @@ pub fn compare_runs(la: &str, a: &Summary, lb: &str, b: &Summary) -> Result<RunC
             });
         }
     }
-    Ok(RunComparison { a: RunLabel::of(la, a), b: RunLabel::of(lb, b), seeds, metrics })
+    let adaptation = last_phases(la, a, lb, b, &seeds);
+    Ok(RunComparison { a: RunLabel::of(la, a), b: RunLabel::of(lb, b), seeds, metrics, adaptation })
+}
+
+/// A's last phase against B's (see [`RunComparison::adaptation`]); the metric is named
+/// `PHASE_A/PHASE_B: NAME`.
+fn last_phases(la: &str, a: &Summary, lb: &str, b: &Summary, seeds: &[u64]) -> Vec<MetricComparison> {
+    let last = |s: &Summary| s.adaptation.as_ref().and_then(|x| x.phases.last().cloned());
+    let (Some(pa), Some(pb)) = (last(a), last(b)) else { return Vec::new() };
+    let mut out = Vec::new();
+    for (m, fa) in &pa.methods {
+        let Some(fb) = pb.methods.get(m) else { continue };
+        for (name, _) in super::adaptation::FIELDS {
+            let (xa, xb) = (at_seeds(&fa[name], &a.seeds, seeds), at_seeds(&fb[name], &b.seeds, seeds));
+            if xa.stats.is_none() && xb.stats.is_none() {
+                continue;
+            }
+            let metric = format!("{}/{}: {name}", pa.name, pb.name);
+            out.push(MetricComparison {
+                method: m.clone(),
+                mean_a: xa.stats.as_ref().map(|s| s.mean),
+                mean_b: xb.stats.as_ref().map(|s| s.mean),
+                paired: compare(la, lb, &metric, seeds, &xa, &xb),
+            });
+        }
+    }
+    out
 }
 
 impl RunComparison {
@@ -124,7 +155,7 @@ impl RunComparison {
         let _ = writeln!(s, "| method | metric | mean A | mean B | median A - B | pairs | A > B | p |");
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
         let num = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4e}"));
-        for c in &self.metrics {
+        for c in self.metrics.iter().chain(&self.adaptation) {
             let p = &c.paired;
             let above = p.differences.iter().filter(|d| **d > 0.0).count();
             let pv = p.wilcoxon.as_ref().map_or("-".to_string(), |w| format!("{:.3}", w.p_value));

@@ -110,6 +110,17 @@ pub struct SeedResults {
     /// The policy files driven as baselines (`--baseline onnx:FILE`), by key.
     #[serde(default)]
     pub baseline_files: BTreeMap<String, crate::baselines::FileIdentity>,
+    /// Per task, its phase's name (absent without phases).
+    #[serde(default)]
+    pub task_phases: Vec<Option<String>>,
+    /// Per phase name, its judging test (`null`: the evaluation; absent without phases).
+    #[serde(default)]
+    pub phase_tests: BTreeMap<String, Option<String>>,
+    /// Per task, its training samples and seconds driven (absent without phases).
+    #[serde(default)]
+    pub task_samples: Vec<usize>,
+    #[serde(default)]
+    pub task_seconds: Vec<f64>,
 }
 
 impl SeedResults {
@@ -380,15 +391,28 @@ pub struct Summary {
     /// The further tests (`[[evaluation.tests]]`), when the scenario has any.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub tests: Vec<super::further_tests::TestSummary>,
+    /// Per phase of a phased stream, its adaptation ([`super::adaptation`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adaptation: Option<super::adaptation::AdaptationSummary>,
 }
 
 /// The rule text written into the summary.
 pub const LATE_RULE: &str = "tests after 1-based task k > 20; a seed with fewer than 21 tasks uses the \
                              second half of its tasks, k > floor(T/2)";
 
-/// Aggregate `seeds` (sorted by seed here) for `methods`. Errors when the inputs disagree
-/// (scenario hash), repeat a seed, or lack a method's complete record.
+/// Aggregate `seeds` (sorted by seed here) for `methods`, with the default recovery window.
+/// Errors when the inputs disagree (scenario hash), repeat a seed, or lack a method's complete
+/// record.
 pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, String> {
+    summarise_with(seeds, methods, super::adaptation::DEFAULT_RECOVERY_WINDOW)
+}
+
+/// [`summarise`] with recovery window `recovery_window` ([`super::adaptation`]).
+pub fn summarise_with(
+    seeds: &[SeedInput],
+    methods: &[String],
+    recovery_window: usize,
+) -> Result<Summary, String> {
     let mut seeds: Vec<&SeedInput> = seeds.iter().collect();
     seeds.sort_by_key(|s| s.results.seed);
     let first = &seeds.first().ok_or("no seed to summarise")?.results;
@@ -414,6 +438,7 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
         }
     }
     let tests = super::further_tests::summarise(&seeds, methods)?;
+    let adaptation = super::adaptation::summarise(&seeds, methods, recovery_window)?;
     let per_seed: BTreeMap<&str, Vec<SeedMetrics>> = methods
         .iter()
         .map(|m| {
@@ -531,6 +556,7 @@ pub fn summarise(seeds: &[SeedInput], methods: &[String]) -> Result<Summary, Str
         comparisons,
         timing: TimingSummary { samples_per_second },
         tests,
+        adaptation,
     })
 }
 
@@ -570,6 +596,17 @@ fn num(v: f64, style: Style) -> String {
         Style::Fixed => format!("{v:.3}"),
         Style::Kilo => format!("{:.0}k", v / 1e3),
     }
+}
+
+/// [`cell`] of an adaptation metric, in the style its name implies (errors in rad^2
+/// scientific, counts of samples in thousands, the rest fixed).
+pub(crate) fn cell_of(m: &Metric, name: &str) -> String {
+    let style = match name {
+        "final_B" | "bwt" | "forgetting" | "zero_shot_mse" => Style::Sci,
+        "recovery_samples" => Style::Kilo,
+        _ => Style::Fixed,
+    };
+    cell(m, style)
 }
 
 /// `mean ± sd [lo, hi] (n)`, or `-` when undefined.
@@ -701,6 +738,9 @@ impl Summary {
             );
         }
         s.push_str(&super::further_tests::to_markdown(&self.tests, n));
+        if let Some(a) = &self.adaptation {
+            s.push_str(&a.to_markdown());
+        }
         if !self.comparisons.is_empty() {
             let _ = writeln!(s, "\n## Paired comparisons (Wilcoxon signed-rank, two-sided)\n");
             let _ = writeln!(
@@ -736,10 +776,10 @@ impl Summary {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn entry(task: usize, completed: bool, max: f64) -> ClosedLoopEntry {
+    pub(crate) fn entry(task: usize, completed: bool, max: f64) -> ClosedLoopEntry {
         ClosedLoopEntry {
             task,
             completed,
@@ -763,7 +803,7 @@ mod tests {
         }
     }
 
-    fn seed(seed: u64, t: usize, scale: f64) -> SeedInput {
+    pub(crate) fn seed(seed: u64, t: usize, scale: f64) -> SeedInput {
         let base = BaselineRecord {
             completed: true,
             failure: None,
@@ -786,6 +826,10 @@ mod tests {
                 tests_list: Vec::new(),
                 baseline_tests: BTreeMap::new(),
                 baseline_files: BTreeMap::new(),
+                task_phases: Vec::new(),
+                phase_tests: BTreeMap::new(),
+                task_samples: Vec::new(),
+                task_seconds: Vec::new(),
             },
             samples_per_second: Some([("naive".to_string(), 1000.0)].into()),
         }

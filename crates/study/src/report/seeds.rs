@@ -18,11 +18,16 @@ type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 const PP_COLOR: RGBColor = RGBColor(128, 128, 128);
 const MPC_COLOR: RGBColor = BLACK;
 const FILE_BASELINE_COLOR: RGBColor = RGBColor(140, 86, 75);
+/// The MPC variants (`mpc:MODEL`): the adaptive one purple, the others teal.
+const MPC_ADAPTIVE_COLOR: RGBColor = RGBColor(148, 103, 189);
+const MPC_VARIANT_COLOR: RGBColor = RGBColor(23, 160, 170);
 
 fn color_of(name: &str, methods: &[String]) -> RGBColor {
     match name {
         "pp" => PP_COLOR,
         "mpc" => MPC_COLOR,
+        _ if name.starts_with("mpc:adaptive") => MPC_ADAPTIVE_COLOR,
+        _ if name.starts_with("mpc:") => MPC_VARIANT_COLOR,
         _ if lpt_scenario::world::is_file_controller(name) => FILE_BASELINE_COLOR,
         _ => {
             let i = methods.iter().position(|m| m == name).unwrap_or(0);
@@ -139,15 +144,55 @@ pub fn fig3(seeds: &[SeedInput], methods: &[String], path: &Path) -> anyhow::Res
 }
 
 /// Fig. 4: closed-loop max |e_y| per task (median over the seeds whose test completed, min-max
-/// band) with PP and MPC as horizontal lines (median over seeds); below, the share of seeds
+/// band) with the baselines as horizontal lines (median over seeds); below, the share of seeds
 /// whose test failed after each task.
 pub fn fig4(seeds: &[SeedInput], methods: &[String], path: &Path) -> anyhow::Result<()> {
+    fig4_on(seeds, methods, None, path)
+}
+
+/// The tasks (1-based) after which a phased stream switched phase on the first seed: a phase's
+/// first task `s` (0-based) puts the switch between the tests after tasks `s` and `s + 1`.
+fn switches(seeds: &[SeedInput]) -> Vec<(usize, String)> {
+    let Some(first) = seeds.first() else { return Vec::new() };
+    let phases = &first.results.task_phases;
+    (1..phases.len())
+        .filter(|&i| phases[i] != phases[i - 1])
+        .filter_map(|i| Some((i, phases[i].clone()?)))
+        .collect()
+}
+
+/// The file Fig. 4 of further test `test` is written to: `fig4_max_deviation_TEST.svg`, any
+/// character of the name but ASCII letters, digits, `-` and `_` written as `_`.
+pub fn fig4_file(test: &str) -> String {
+    let safe: String = test
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+        .collect();
+    format!("fig4_max_deviation_{safe}.svg")
+}
+
+/// [`fig4`] on test `test` (`None`: the evaluation; else a further test by name, with the
+/// baselines' drives of it), a dashed vertical line at each phase switch.
+pub fn fig4_on(
+    seeds: &[SeedInput],
+    methods: &[String],
+    test: Option<&str>,
+    path: &Path,
+) -> anyhow::Result<()> {
     let t = max_tasks(seeds);
     let n = seeds.len().max(1) as f64;
     let mut bands = Vec::new();
     let mut failed = Vec::new();
     for m in methods {
-        let tests = |k: usize| seeds.iter().filter_map(move |s| s.results.methods.get(m)?.closed_loop.get(k));
+        let tests = |k: usize| {
+            seeds.iter().filter_map(move |s| {
+                let rec = s.results.methods.get(m)?;
+                match test {
+                    None => rec.closed_loop.get(k),
+                    Some(name) => rec.tests.get(name)?.get(k),
+                }
+            })
+        };
         let per_task: Vec<Vec<f64>> =
             (0..t).map(|k| tests(k).filter(|c| c.completed).filter_map(|c| c.max_abs_ey).collect()).collect();
         bands.push(band(&per_task));
@@ -164,7 +209,13 @@ pub fn fig4(seeds: &[SeedInput], methods: &[String], path: &Path) -> anyhow::Res
     let baselines: Vec<(String, f64)> = baseline_names(seeds)
         .into_iter()
         .filter_map(|b| {
-            let v: Vec<f64> = seeds.iter().filter_map(|s| s.results.baselines.get(&b)?.max_abs_ey).collect();
+            let v: Vec<f64> = seeds
+                .iter()
+                .filter_map(|s| match test {
+                    None => s.results.baselines.get(&b)?.max_abs_ey,
+                    Some(name) => s.results.baseline_tests.get(&b)?.get(name)?.max_abs_ey,
+                })
+                .collect();
             let m = median(&v)?;
             Some((b, m))
         })
@@ -175,10 +226,11 @@ pub fn fig4(seeds: &[SeedInput], methods: &[String], path: &Path) -> anyhow::Res
     root.fill(&WHITE)?;
     let (top, bottom) = root.split_vertically(430);
     let x_range = 0.5f64..t as f64 + 0.5;
+    let on = test.map_or("the test episode".to_string(), |name| format!("test `{name}`"));
     let mut chart = ChartBuilder::on(&top)
         .caption(
             format!(
-                "closed-loop max |e_y| on the test episode after each task ({} seeds; median of completed, min-max)",
+                "closed-loop max |e_y| on {on} after each task ({} seeds; median of completed, min-max)",
                 seeds.len()
             ),
             ("sans-serif", 16),
@@ -197,6 +249,16 @@ pub fn fig4(seeds: &[SeedInput], methods: &[String], path: &Path) -> anyhow::Res
             .draw_series(DashedLineSeries::new([(0.5, *e), (t as f64 + 0.5, *e)], 8, 5, style))?
             .label(format!("{name} (baseline)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    for (s, name) in switches(seeds) {
+        let x = s as f64 + 0.5;
+        let style = RED.stroke_width(1);
+        chart.draw_series(DashedLineSeries::new([(x, 0.0), (x, hi)], 4, 4, style))?;
+        chart.draw_series(std::iter::once(Text::new(
+            format!("switch to {name}"),
+            (x + 0.3, hi * 0.97),
+            ("sans-serif", 13).into_font().color(&RED),
+        )))?;
     }
     legend(&mut chart)?;
     draw_failed_share(&bottom, x_range, methods, &failed)?;
