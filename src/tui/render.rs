@@ -367,7 +367,7 @@ pub const WORKFLOW: [&str; 5] = [
 
 /// The `:` vocabulary in the help.
 pub const COMMAND_LINE_HELP: &str = ": collect N|all, learn N|all, evaluate, method M, controller C, episode S V [C], \
-                                     tick N, run, stop, save F, load F, assert EXPR, help, q";
+                                     tick N, run, stop, car NAME [MU], save F, load F, assert EXPR, help, q";
 
 /// The help overlay: the workflow, every [`KEYMAP`] binding (in as many columns as fit),
 /// then the `:` vocabulary; scrolled by `help_scroll` when taller than the frame. Modal:

@@ -75,6 +75,12 @@ pub struct PhaseConfig {
     /// over the phase (`adaptation` in `summary.json`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub test: Option<String>,
+    /// A phase that takes over: from this 0-based run of the plan on, the runs the earlier
+    /// phases (or the stream without phases) planned are driven on this phase's car and road;
+    /// it plans no runs of its own. What the workbench's `car` command adds: the plant changes
+    /// for the runs not collected yet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from_run: Option<usize>,
 }
 
 /// Where a phase's runs go in the stream.
@@ -96,6 +102,11 @@ impl PhaseSchedule {
 }
 
 impl PhaseConfig {
+    /// Whether it takes over runs planned before it (`from_run`) instead of planning its own.
+    pub fn takes_over(&self) -> bool {
+        self.from_run.is_some()
+    }
+
     /// The runs of this phase: its own entries or the stream's.
     pub fn entries<'a>(&'a self, stream: &'a TaskStreamConfig) -> &'a [TaskEntry] {
         self.entries.as_deref().unwrap_or(&stream.entries)
@@ -169,16 +180,39 @@ impl TaskStreamConfig {
                 &format!("{field}.schedule"),
                 "the first phase has nothing to interleave with",
             );
+            if let Some(from) = ph.from_run {
+                let later = t.phases.iter().skip(i + 1).any(|o| !o.takes_over());
+                c.check(
+                    !later,
+                    &format!("{field}.from_run"),
+                    "a phase that takes over comes after every phase that plans runs",
+                );
+                c.check(
+                    ph.entries.is_none(),
+                    &format!("{field}.entries"),
+                    "a phase that takes over (from_run) plans no runs",
+                );
+                c.check(
+                    ph.schedule == PhaseSchedule::After,
+                    &format!("{field}.schedule"),
+                    "a phase that takes over (from_run) is not interleaved",
+                );
+                let runs = self.planned_runs();
+                c.check(
+                    from < runs,
+                    &format!("{field}.from_run"),
+                    &format!("run {from}: the stream plans {runs} runs (0-based)"),
+                );
+            }
         }
     }
 
-    /// The phases the stream drives: its `phases`, or the one implicit phase (`None`).
+    /// The runs each planning phase adds: its `phases` that plan runs (not those that take
+    /// over), or the one implicit phase when there is none.
     pub fn phase_entries(&self) -> Vec<&[TaskEntry]> {
-        if self.phases.is_empty() {
-            vec![&self.entries]
-        } else {
-            self.phases.iter().map(|p| p.entries(self)).collect()
-        }
+        let planning: Vec<&[TaskEntry]> =
+            self.phases.iter().filter(|p| !p.takes_over()).map(|p| p.entries(self)).collect();
+        if planning.is_empty() { vec![&self.entries] } else { planning }
     }
 
     /// The bounds on the plan's size ([`MAX_PLANNED_RUNS`], [`MAX_PLANNED_SAMPLES`]) on a road

@@ -239,7 +239,7 @@ fn combos_of(entries: &[crate::config::TaskEntry], phase: Option<usize>) -> Vec<
 /// `interleave` joins the group before it, the group shuffled together (`phase-interleave`,
 /// p) or, unshuffled, alternating run by run.
 fn ordered_combos(tasks: &TaskStreamConfig, seed: u64) -> Vec<Combo> {
-    if tasks.phases.is_empty() {
+    if tasks.phases.iter().all(|p| p.takes_over()) {
         let mut combos = combos_of(&tasks.entries, None);
         if tasks.shuffle {
             combos.shuffle(&mut lpt_base::seed::rng(seed, "task-order", 0));
@@ -247,7 +247,7 @@ fn ordered_combos(tasks: &TaskStreamConfig, seed: u64) -> Vec<Combo> {
         return combos;
     }
     let mut groups: Vec<Vec<Combo>> = Vec::new();
-    for (p, phase) in tasks.phases.iter().enumerate() {
+    for (p, phase) in tasks.phases.iter().enumerate().filter(|(_, p)| !p.takes_over()) {
         let mut combos = combos_of(phase.entries(tasks), Some(p));
         if tasks.shuffle {
             combos.shuffle(&mut lpt_base::seed::rng(seed, "task-order", p as u64));
@@ -302,7 +302,12 @@ pub fn plan(source: &impl StreamSource) -> Vec<RunSpec> {
             };
             let disturbance =
                 Disturbance::from_config(ex, lpt_base::seed::derive(seed, "run-excitation", id as u64));
-            let phase = phase.and_then(|p| tags.get(p).cloned().flatten());
+            // The last phase that takes over at or before this run, else the run's own.
+            let over = (tasks.phases.iter().enumerate())
+                .filter(|(_, p)| p.from_run.is_some_and(|from| from <= id))
+                .max_by_key(|(i, p)| (p.from_run, *i))
+                .map(|(i, _)| i);
+            let phase = over.or(phase).and_then(|p| tags.get(p).cloned().flatten());
             RunSpec {
                 id,
                 section,
@@ -562,6 +567,7 @@ mod tests {
             entries: None,
             schedule: crate::config::PhaseSchedule::After,
             test: None,
+            from_run: None,
         }
     }
 
@@ -604,6 +610,59 @@ mod tests {
         // The stream's world drives a run of phase 0; the run world of a phase-1 run is its own
         // (the default of the trait: the stream's world).
         assert!(std::ptr::eq(source.run_world(&with[n]), source.world()));
+    }
+
+    /// A phase that takes over (`from_run`) plans no runs: the runs before it are the stream's
+    /// as planned, bit for bit; from its run on, the same runs on its car. A later takeover
+    /// takes over from the earlier one; the checks refuse what would not make sense.
+    #[test]
+    fn a_phase_that_takes_over_retags_the_runs_from_its_run_on() {
+        let mut source = crate::testing::QuickStream::new();
+        let without = plan(&source);
+        let n = without.len();
+        let mut heavy = phase("heavy");
+        heavy.from_run = Some(2);
+        heavy.vehicle =
+            Some(lpt_sim::vehicle::VehicleConfig { mass: 2600.0, ..source.world.config.vehicle.clone() });
+        let mut wet = phase("wet");
+        wet.from_run = Some(4);
+        wet.friction = Some(0.8);
+        source.stream.phases = vec![heavy, wet];
+        let with = plan(&source);
+        assert_eq!(with.len(), n);
+        assert_eq!(with[..2], without[..2]);
+        for (a, b) in without.iter().zip(&with).skip(2) {
+            assert_eq!(RunSpec { phase: None, ..b.clone() }, *a);
+            let tag = b.phase.as_ref().unwrap();
+            let want = if b.id < 4 { (0, "heavy", "mass=2600.0", 1.0) } else { (1, "wet", "[vehicle]", 0.8) };
+            assert_eq!((tag.index, tag.name.as_str(), tag.car.as_str(), tag.friction), want);
+        }
+        // After a planning phase: its runs, then the takeover's tag from its run on.
+        let mut over = phase("over");
+        over.from_run = Some(n + 1);
+        source.stream.phases = vec![phase("dry"), phase("again"), over.clone()];
+        let with = plan(&source);
+        assert_eq!(with.len(), 2 * n);
+        assert_eq!(with[n].phase.as_ref().unwrap().name, "again");
+        assert!(with[n + 1..].iter().all(|r| r.phase.as_ref().unwrap().index == 2));
+        let road = source.world.config.road.clone();
+        let refused = |phases: Vec<crate::config::PhaseConfig>| {
+            let mut t = source.stream.clone();
+            t.phases = phases;
+            let mut c = lpt_base::settings::Checker::default();
+            t.check(&mut c, &road, 0.02);
+            let (field, message) = c.done().unwrap_err();
+            format!("{field}: {message}")
+        };
+        let mut late = over.clone();
+        late.from_run = Some(2 * n);
+        assert!(refused(vec![phase("dry"), phase("again"), late]).contains("from_run"));
+        assert!(
+            refused(vec![phase("dry"), over.clone(), phase("again")]).contains("comes after every phase")
+        );
+        let mut own = over;
+        own.entries = Some(Vec::new());
+        assert!(refused(vec![phase("dry"), own]).contains("plans no runs"));
     }
 
     /// `interleave` mixes a phase's runs with the group before it: alternating without the

@@ -15,6 +15,9 @@
 //!             | 'tick' N                       -- advance the episode N control steps
 //!             | 'run'                          -- run the episode to its end
 //!             | 'stop'                         -- stop the running work at the next safe point
+//!             | 'car' NAME [FRICTION]          -- the runs not collected yet drive this car (a
+//!                                                 preset, or `scenario`: [vehicle]) and road
+//!                                                 friction (default: the road's own)
 //!             | 'save' PATH | 'load' PATH      -- snapshot (a name without '/' -> saves/NAME.json)
 //!             | 'export' METHOD PATH           -- the method's policy as .onnx or .safetensors
 //!             | 'assert' EXPR                  -- see [`super::assert`]
@@ -90,6 +93,9 @@ pub enum Command {
     /// Stop the running work at the next consistent point: an episode at once, a collection
     /// after the run being driven, learning after the task being learned (and its evaluation).
     Stop,
+    /// Drive the runs not collected yet on another car (a preset, or `scenario` for the
+    /// scenario's `[vehicle]`) and road friction: a phase that takes over from the next run.
+    Car { car: String, friction: Option<f64> },
     /// Write a snapshot.
     Save(String),
     /// Replace the workbench by a snapshot.
@@ -105,7 +111,7 @@ impl Command {
     pub const LEARN_ALL: Command = Command::Learn(Count::All);
 
     /// The vocabulary words, in the order of the grammar.
-    pub const WORDS: [&'static str; 14] = [
+    pub const WORDS: [&'static str; 15] = [
         "collect",
         "learn",
         "evaluate",
@@ -115,6 +121,7 @@ impl Command {
         "tick",
         "run",
         "stop",
+        "car",
         "save",
         "load",
         "assert",
@@ -134,6 +141,7 @@ impl Command {
             Command::Tick(_) => "tick",
             Command::Run => "run",
             Command::Stop => "stop",
+            Command::Car { .. } => "car",
             Command::Save(_) => "save",
             Command::Load(_) => "load",
             Command::Assert(_) => "assert",
@@ -213,6 +221,15 @@ impl Command {
                     speed,
                     controller: args.get(2).map(|s| s.to_string()),
                 }
+            }
+            "car" => {
+                arity(1, 2, "car NAME [FRICTION] (NAME: a vehicle preset or `scenario`)")?;
+                check_car(arg(0)).map_err(at_arg(0))?;
+                let friction = match args.get(1) {
+                    None => None,
+                    Some(f) => Some(parse_friction(f).map_err(at_arg(1))?),
+                };
+                Command::Car { car: arg(0).to_string(), friction }
             }
             "tick" => {
                 arity(1, 1, "tick N")?;
@@ -314,6 +331,27 @@ fn parse_speed(a: &str) -> Result<f64, String> {
     Ok(speed)
 }
 
+/// `scenario` or a vehicle preset's name.
+fn check_car(name: &str) -> Result<(), String> {
+    if name == "scenario" || lpt_sim::vehicle::presets::preset(name).is_some() {
+        return Ok(());
+    }
+    Err(format!(
+        "unknown car `{name}` (expected `scenario` or a preset: {})",
+        lpt_sim::vehicle::presets::names()
+    ))
+}
+
+/// A road's relative friction within the scenario range.
+fn parse_friction(a: &str) -> Result<f64, String> {
+    let f: f64 = a.parse().map_err(|_| format!("friction `{a}` is not a number"))?;
+    let (lo, hi) = lpt_sim::road::FRICTION_RANGE;
+    if !(f.is_finite() && (lo..=hi).contains(&f)) {
+        return Err(format!("friction must be within [{lo}, {hi}], got {a}"));
+    }
+    Ok(f)
+}
+
 /// `pp`, `mpc` or a method name (whether the scenario has the method is known when it runs).
 fn check_controller_name(name: &str) -> Result<(), String> {
     if BASELINES.contains(&name)
@@ -357,6 +395,13 @@ impl fmt::Display for Command {
             Command::Tick(n) => write!(f, "tick {n}"),
             Command::Run => write!(f, "run"),
             Command::Stop => write!(f, "stop"),
+            Command::Car { car, friction } => {
+                write!(f, "car {car}")?;
+                if let Some(mu) = friction {
+                    write!(f, " {mu}")?;
+                }
+                Ok(())
+            }
             Command::Save(p) => write!(f, "save {p}"),
             Command::Load(p) => write!(f, "load {p}"),
             Command::Assert(a) => write!(f, "assert {a}"),
@@ -418,6 +463,8 @@ mod tests {
             "tick 50",
             "run",
             "stop",
+            "car scenario",
+            "car commonroad-bmw-320i 0.75",
             "save quick",
             "load saves/quick.json",
             "assert completed",
@@ -471,6 +518,10 @@ mod tests {
             ("tick 1.5", "not a whole number"),
             ("tick 0", "N must be >= 1"),
             ("save", "usage: save PATH"),
+            ("car", "usage: car NAME [FRICTION]"),
+            ("car truck", "car: unknown car `truck` (expected `scenario` or a preset"),
+            ("car scenario wet", "friction `wet` is not a number"),
+            ("car scenario 0", "friction must be within [0.05, 2]"),
             ("export agem", "usage: export METHOD PATH"),
             ("export agem p.bin", "export: `p.bin` must end in .onnx or .safetensors"),
             ("export sgd p.onnx", "export: unknown method `sgd`"),

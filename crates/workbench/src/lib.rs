@@ -59,6 +59,7 @@ pub mod event;
 pub mod export;
 mod jobs;
 mod overlay;
+mod plant;
 mod queries;
 pub mod save;
 pub mod script;
@@ -226,6 +227,7 @@ impl Workbench {
                 self.stop();
                 Ok(())
             }
+            Command::Car { car, friction } => self.switch_plant(&car, friction),
             Command::Save(name) => self.save(&name),
             Command::Export { method, path } => self.export_policy(&method, &path),
             Command::Load(name) => self.load(&name),
