@@ -273,6 +273,7 @@ impl AppLike for WorkbenchApp {
             .map(|(spec, status)| {
                 let label = spec.label();
                 let mut row = TaskRow::planned(spec.id, label);
+                row.phase = TaskRow::phase_of(spec);
                 match status {
                     RunStatus::Planned | RunStatus::Collecting => {}
                     RunStatus::Dropped { reason } => row.status = TaskStatus::Dropped(reason),

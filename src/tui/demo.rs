@@ -67,6 +67,7 @@ impl DemoData {
                 status,
                 train: 800 + rng.random_range(0..200),
                 test: 200 + rng.random_range(0..50),
+                phase: None,
             });
             task += 1;
             run += 1;

@@ -868,6 +868,9 @@ fn method_chart(
 /// The Tasks table (scrolled by `ui.tasks_scroll`, else following the current run); returns
 /// the rows it shows. Runs and tasks are numbered from 1; B_k and max |e_y| are the selected
 /// method's, named in the header.
+/// The colours of the Tasks pane's phase bands, by phase index.
+const PHASE_COLOURS: [Color; 4] = [Color::Blue, Color::Magenta, Color::Yellow, Color::Cyan];
+
 fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, theme: Theme) -> usize {
     let visible = area.height.saturating_sub(1) as usize;
     let sel = vm.selected_method().map(|i| &vm.methods[i]);
@@ -901,7 +904,15 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
     let mut k = keep.iter();
     columns.retain(|_| *k.next().unwrap_or(&true));
     let others = if area.width >= full_width { full_width - 12 } else { full_width - 12 - 5 - 4 - 2 };
-    let label_w = (area.width.saturating_sub(others) as usize).max(12);
+    let band_w = if vm.runs.iter().any(|r| r.phase.is_some()) { 2 } else { 0 };
+    let label_w = (area.width.saturating_sub(others + band_w) as usize).max(12);
+    // Phase bands: a coloured bar per phase before the run number, the car named on the
+    // first row of each phase.
+    let phased = vm.runs.iter().any(|r| r.phase.is_some());
+    if phased {
+        columns.insert(0, (String::new(), Constraint::Length(1)));
+    }
+    let keep: Vec<bool> = if phased { std::iter::once(true).chain(keep).collect() } else { keep };
     let header = Row::new(columns.iter().map(|c| c.0.clone()).collect::<Vec<_>>())
         .style(theme.em(Color::Yellow).add_modifier(Modifier::BOLD));
     let rows: Vec<Row> = vm
@@ -924,10 +935,16 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
                 .map_or("-".into(), |(e, ok)| {
                     format!("{}{}", numbers::fit(e, 8, 3).trim_start(), if ok { "" } else { "!" })
                 });
-            let label = match &r.status {
+            let mut label = match &r.status {
                 TaskStatus::Dropped(why) if !why.is_empty() => format!("{} ({why})", r.label),
                 _ => r.label.clone(),
             };
+            let starts_phase = i == 0
+                || vm.runs.get(i - 1).map(|p| p.phase.as_ref().map(|x| x.0))
+                    != Some(r.phase.as_ref().map(|x| x.0));
+            if let Some((_, car)) = r.phase.as_ref().filter(|(_, car)| starts_phase && car != "[vehicle]") {
+                label.push_str(&format!(" · {car}"));
+            }
             // Shortened after a whole word to the room the label column gets.
             let label = super::theme::wrap_words(&label, label_w, 1).pop().unwrap_or_default();
             let color = match r.status {
@@ -940,6 +957,7 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
             if i == current {
                 style = style.add_modifier(Modifier::BOLD | Modifier::REVERSED);
             }
+            let band = r.phase.as_ref().map_or(" ".to_string(), |_| "▌".to_string());
             let cells = [
                 format!("{:>3}", r.run + 1),
                 k.map_or(format!("{:>3}", "-"), |k| format!("{:>3}", k + 1)),
@@ -950,6 +968,12 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
                 bk,
                 ey,
             ];
+            let mut cells: Vec<ratatui::widgets::Cell> =
+                cells.into_iter().map(ratatui::widgets::Cell::from).collect();
+            if phased {
+                let colour = PHASE_COLOURS[r.phase.as_ref().map_or(0, |p| p.0) % PHASE_COLOURS.len()];
+                cells.insert(0, ratatui::widgets::Cell::from(band).style(theme.fg(colour)));
+            }
             Row::new(cells.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(c, _)| c).collect::<Vec<_>>())
                 .style(style)
         })

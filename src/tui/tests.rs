@@ -686,3 +686,34 @@ fn tasks_pane_shows_the_further_tests() {
     let t = text(&draw(80, 24, &vm, &UiState { pane: Pane::Tasks, ..UiState::default() }));
     assert!(!t.contains("tests after task"), "{t}");
 }
+
+/// A phased stream: every row carries its phase band, the first row of a phase names its car,
+/// and a stream without phases has no band column.
+#[test]
+fn tasks_pane_bands_the_phases_and_names_their_car() {
+    let d = demo();
+    let mut vm = d.view_model();
+    let n = vm.runs.len();
+    for (i, r) in vm.runs.iter_mut().enumerate() {
+        let (phase, car) = if i < n / 2 { (0, "[vehicle]") } else { (1, "mass=2600.0") };
+        r.phase = Some((phase, car.into()));
+    }
+    let ui = UiState { pane: Pane::Tasks, tasks_scroll: Some(n / 2 - 1), ..UiState::default() };
+    let buf = draw(200, 50, &vm, &ui);
+    let t = text(&buf);
+    assert!(t.contains("· mass=2600.0"), "{t}");
+    assert_eq!(t.matches("· mass=2600.0").count(), 1, "only the phase's first row: {t}");
+    let bands: Vec<&str> = t.lines().filter(|l| l.contains('▌')).collect();
+    assert!(bands.len() >= 5, "{t}");
+    // The band of a second-phase row is another colour than a first-phase row's.
+    let colour_at = |needle: &str| {
+        let y = t.lines().position(|l| l.contains(needle)).unwrap() as u16;
+        (0..200).map(|x| &buf[(x, y)]).find(|c| c.symbol() == "▌").unwrap().fg
+    };
+    let first = vm.runs[n / 2 - 1].label.clone();
+    assert_ne!(colour_at(&first), colour_at("· mass=2600.0"));
+    for r in vm.runs.iter_mut() {
+        r.phase = None;
+    }
+    assert!(!text(&draw(200, 50, &vm, &ui)).contains('▌'));
+}

@@ -73,12 +73,19 @@ pub struct TaskRow {
     /// Training / test samples (0 until collected).
     pub train: usize,
     pub test: usize,
+    /// Its phase of a phased stream: index and car (`[vehicle]`, a preset, the fields changed).
+    pub phase: Option<(usize, String)>,
 }
 
 impl TaskRow {
     /// A planned, not yet driven run.
     pub fn planned(run: usize, label: String) -> TaskRow {
-        TaskRow { run, task: None, label, status: TaskStatus::Planned, train: 0, test: 0 }
+        TaskRow { run, task: None, label, status: TaskStatus::Planned, train: 0, test: 0, phase: None }
+    }
+
+    /// The phase of a run as a row shows it.
+    pub fn phase_of(spec: &lpt_collect::tasks::RunSpec) -> Option<(usize, String)> {
+        spec.phase.as_ref().map(|p| (p.index, p.car.clone()))
     }
 
     /// A driven run; `learned` is the number of tasks the selected method has learned.
@@ -97,6 +104,7 @@ impl TaskRow {
             status,
             train: task.map_or(0, |t| t.train.len()),
             test: task.map_or(0, |t| t.test.len()),
+            phase: TaskRow::phase_of(&rec.spec),
         }
     }
 
