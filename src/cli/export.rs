@@ -35,7 +35,7 @@ pub fn run(a: ExportArgs) -> anyhow::Result<()> {
             a.out.display()
         ),
     };
-    let path = save::resolve_for_load(&a.save);
+    let path = save::locate(&a.save).map_err(anyhow::Error::msg)?;
     let wb = Workbench::load_file(&path).map_err(anyhow::Error::msg)?;
     let method = match &a.method {
         Some(m) => Method::parse(m).map_err(anyhow::Error::msg)?,

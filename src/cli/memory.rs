@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct MemoryArgs {
-    /// Save file (a name without `/` means `saves/NAME.json`).
+    /// Save file (a name without `/` means `saves/NAME.lptsave`, or an older `saves/NAME.json`).
     pub save: String,
     /// Method whose memory to export; default: the method selected in the save.
     #[arg(long)]
@@ -22,7 +22,7 @@ pub struct MemoryArgs {
 }
 
 pub fn run(a: MemoryArgs) -> anyhow::Result<()> {
-    let path = save::resolve_for_load(&a.save);
+    let path = save::locate(&a.save).map_err(anyhow::Error::msg)?;
     // Loaded as `load` does, so an inconsistent save is refused here too.
     let wb = Workbench::load_file(&path).map_err(anyhow::Error::msg)?;
     let method = match &a.method {

@@ -45,6 +45,23 @@ pub struct WorkbenchApp {
 }
 
 impl WorkbenchApp {
+    /// A parse error of the command line with what this scenario and the TUI accept: the
+    /// scenario's methods and controllers after a method or controller error, its sections
+    /// after an episode's, and the TUI's own words after an unknown command.
+    fn with_this_scenario(&self, e: &str) -> String {
+        let methods: Vec<String> =
+            self.wb.controller_names().into_iter().skip(lpt_scenario::world::BASELINES.len()).collect();
+        if e.starts_with("method:") {
+            format!("{e}; this scenario learns {}", methods.join(", "))
+        } else if e.starts_with("controller:") || (e.starts_with("episode:") && e.contains("controller")) {
+            format!("{e}; here: {}", self.wb.controller_names().join(", "))
+        } else if e.starts_with("unknown command") {
+            format!("{e}, or help, q")
+        } else {
+            e.to_string()
+        }
+    }
+
     pub fn new(mut wb: Workbench) -> Self {
         wb.set_overlays(true);
         let saved_learned = wb.learned();
@@ -240,7 +257,9 @@ impl WorkbenchApp {
                 }
                 self.message = match &cmd {
                     Command::Method(m) => {
-                        format!("method {m}: the Memory pane and the next policy episode use it")
+                        format!(
+                            "method {m}: the Memory pane and the curves show it (c chooses what r drives)"
+                        )
                     }
                     Command::Controller(c) => format!("controller {c}: the next episode uses it"),
                     _ => format!("{cmd}: ok"),
@@ -436,7 +455,7 @@ impl AppLike for WorkbenchApp {
         match Command::parse(line) {
             Ok(Some(cmd)) => self.submit(cmd),
             Ok(None) => {}
-            Err(e) => self.message = format!("`{line}`: {e}"),
+            Err(e) => self.message = format!("`{line}`: {}", self.with_this_scenario(&e)),
         }
     }
 
@@ -456,6 +475,24 @@ mod tests {
 
     fn fresh() -> Workbench {
         Workbench::from_scenario(Scenario::quick()).unwrap()
+    }
+
+    /// A refused command line names what this scenario accepts: its methods, its controllers,
+    /// its sections, and the TUI's own words.
+    #[test]
+    fn command_line_errors_name_what_this_scenario_accepts() {
+        let mut app = WorkbenchApp::new(fresh());
+        for (line, want) in [
+            ("method foo", "this scenario learns naive, agem, agem-me"),
+            ("controller xyz", "here: pp, mpc, naive, agem, agem-me"),
+            ("fly", "or help, q"),
+        ] {
+            app.on_command_line(line);
+            assert!(app.message.contains(want), "{line}: {}", app.message);
+        }
+        app.on_command_line("episode S9 10");
+        app.wb.run_until_idle().unwrap();
+        assert!(app.message.contains("(known: S1, S2, S3)"), "{}", app.message);
     }
 
     /// Typing keys and running the equivalent script give the same workbench, bit for bit.

@@ -362,12 +362,12 @@ pub const WORKFLOW: [&str; 5] = [
     "2 l learns the next task with every method (L: all); esc stops any job",
     "3 m picks a method, c a controller: pp, mpc or a method's learned policy",
     "4 space or r drives the test section with it; the status line gives the result",
-    "5 e evaluates (B, BWT, F, closed loop) and v shows the results; S saves",
+    "5 e evaluates (B, BWT, F, closed loop); v toggles the results; S saves",
 ];
 
 /// The `:` vocabulary in the help.
 pub const COMMAND_LINE_HELP: &str = ": collect N|all, learn N|all, evaluate, method M, controller C, episode S V [C], \
-                                     tick N, run, stop, car NAME [MU], save F, load F, assert EXPR, help, q";
+                                     tick N, run, stop, car NAME [MU], save F, load F, export M F, assert EXPR, help, q";
 
 /// The help overlay: the workflow, every [`KEYMAP`] binding (in as many columns as fit),
 /// then the `:` vocabulary; scrolled by `help_scroll` when taller than the frame. Modal:

@@ -55,7 +55,7 @@ pub fn summarise(
         let range =
             if n == 1 { format!("task {}", first + 1) } else { format!("tasks {}-{}", first + 1, last + 1) };
         parts.push(format!(
-            "learned {n} task{} x {} method{}{} ({range} of {tasks}; v shows the results)",
+            "learned {n} task{} x {} method{}{} ({range} of {tasks}; v toggles the results)",
             plural(n),
             methods.len(),
             plural(methods.len()),
@@ -86,7 +86,7 @@ pub fn summarise(
     for e in events {
         match e {
             Event::Evaluate { learned, methods, .. } => parts.push(format!(
-                "evaluated {} method{} after task {learned}{}: v shows the results",
+                "evaluated {} method{} after task {learned}{}: v toggles the results",
                 methods.len(),
                 plural(methods.len()),
                 took(elapsed)
@@ -156,7 +156,7 @@ mod tests {
         let s = Some(Duration::from_millis(21_400));
         assert_eq!(
             summarise(&[learned(0), learned(1)], s, None).unwrap(),
-            "learned 2 tasks x 2 methods in 21s (tasks 1-2 of 4; v shows the results)"
+            "learned 2 tasks x 2 methods in 21s (tasks 1-2 of 4; v toggles the results)"
         );
         let collected = |kept: bool, reason: Option<&str>| Event::Collected {
             run: 0,

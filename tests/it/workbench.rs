@@ -282,7 +282,7 @@ fn damaged_saves_are_refused_and_nothing_changes() {
         assert!(wb.snapshot_bytes() == before_state, "{name}: the workbench changed");
     }
     let missing = wb.apply(Command::Load(dir.join("nope.json").display().to_string())).unwrap_err();
-    assert!(missing.to_string().contains("nope.json: cannot read"), "{missing}");
+    assert!(missing.to_string().contains("nope.json: no such save (looked for"), "{missing}");
     assert_eq!(files(&dir), before_files, "files changed");
     assert_eq!(wb.events().len(), before_events);
     assert_eq!(wb.episode_steps(), 10);
@@ -347,7 +347,13 @@ fn script_errors_exit_non_zero_with_the_line_number() {
 
     let out = lpt_run(&dir, "load missing\n", &[]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(text(&out.stderr).contains(".lpt:1: load refused: saves/missing.lptsave: cannot read"));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains(
+            ".lpt:1: load refused: missing: no such save (looked for missing, saves/missing.lptsave"
+        ),
+        "{err}"
+    );
 }
 
 #[test]

@@ -373,8 +373,8 @@ impl TaskStream {
     /// `Ok` when the stream is what collecting a prefix of `plan` gives: run `i` the planned
     /// run `i`, the kept runs numbering the tasks in order (a dropped run has none), as many
     /// tasks as kept runs, task `k` with index `k`, the spec of the run that made it and at
-    /// least 10 samples of which one or more for training (as a kept run has). Else the
-    /// refusal naming the field under `path`. Sample values are data and are not looked at.
+    /// least 10 samples of which one or more for training (as a kept run has), every sample
+    /// finite. Else the refusal naming the field under `path`.
     pub fn check_against(&self, plan: &[RunSpec], path: &str) -> Checked {
         ensure(self.runs.len() <= plan.len(), || {
             (format!("{path}.runs"), format!("{} runs, the scenario plans {}", self.runs.len(), plan.len()))

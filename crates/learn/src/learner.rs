@@ -276,7 +276,8 @@ impl Learner {
     /// per training step, a memory of the same configuration consistent with those tasks
     /// ([`EpisodicMemory::validate`]) exactly when the method keeps one, and EWC state (over
     /// the parameters) exactly when the method is EWC and has learned a task. Else the refusal
-    /// naming the field under `path`. Weights, moments and scores are not looked at.
+    /// naming the field under `path`. Of the values, the invariants every run keeps are
+    /// checked (finite weights, Adam's moments bounded and `v >= 0`); scores are data.
     pub fn check_restored(&self, fresh: &Learner, learned_tasks: &[Task], path: &str) -> Checked {
         let at = |field: &str| format!("{path}.{field}");
         ensure(self.method == fresh.method, || {

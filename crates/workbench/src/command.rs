@@ -18,7 +18,7 @@
 //!             | 'car' NAME [FRICTION]          -- the runs not collected yet drive this car (a
 //!                                                 preset, or `scenario`: [vehicle]) and road
 //!                                                 friction (default: the road's own)
-//!             | 'save' PATH | 'load' PATH      -- snapshot (a name without '/' -> saves/NAME.json)
+//!             | 'save' PATH | 'load' PATH      -- snapshot (a name without '/' -> saves/NAME.lptsave)
 //!             | 'export' METHOD PATH           -- the method's policy as .onnx or .safetensors
 //!             | 'assert' EXPR                  -- see [`super::assert`]
 //! count      := N (an integer >= 1) | 'all'

@@ -245,9 +245,13 @@ pub fn resolve(name: &str) -> PathBuf {
     }
 }
 
-/// Where `load NAME` reads: [`resolve`], or, for a bare name whose `.lptsave` does not exist,
+/// Where `load NAME` reads: `NAME` itself when it is a file as given (`mine.lptsave` in the
+/// current folder); else [`resolve`], or, for a bare name whose `.lptsave` does not exist,
 /// `saves/NAME.json` when that exists (a save written before the extension changed).
 pub fn resolve_for_load(name: &str) -> PathBuf {
+    if Path::new(name).is_file() {
+        return PathBuf::from(name);
+    }
     let path = resolve(name);
     if path.exists()
         || path.extension().is_some_and(|e| e != EXTENSION)
@@ -257,6 +261,21 @@ pub fn resolve_for_load(name: &str) -> PathBuf {
     }
     let old = path.with_extension("json");
     if old.is_file() { old } else { path }
+}
+
+/// The save `load NAME` reads ([`resolve_for_load`]), or, when there is none, an error that
+/// says where it looked.
+pub fn locate(name: &str) -> Result<PathBuf, String> {
+    let path = resolve_for_load(name);
+    if path.exists() {
+        return Ok(path);
+    }
+    let mut looked = vec![name.to_string(), path.display().to_string()];
+    if path.extension().is_some_and(|e| e == EXTENSION) && !name.ends_with(&format!(".{EXTENSION}")) {
+        looked.push(path.with_extension("json").display().to_string());
+    }
+    looked.dedup();
+    Err(format!("{name}: no such save (looked for {})", looked.join(", ")))
 }
 
 /// The snapshot's document: its MessagePack, uncompressed (deterministic: equal snapshots
@@ -781,5 +800,19 @@ mod tests {
         );
         assert_eq!(resolve("/tmp/x.sav"), Path::new("/tmp/x.sav"));
         assert_eq!(resolve("./x"), Path::new("./x"));
+        // A file named as given loads from where it is; a miss says where it looked.
+        let here = format!("lpt-resolve-{}.lptsave", std::process::id());
+        std::fs::write(&here, b"x").unwrap();
+        assert_eq!(
+            (resolve_for_load(&here), locate(&here)),
+            (PathBuf::from(&here), Ok(PathBuf::from(&here)))
+        );
+        std::fs::remove_file(&here).unwrap();
+        let e = locate("no-such-save-anywhere").unwrap_err();
+        assert_eq!(
+            e,
+            "no-such-save-anywhere: no such save (looked for no-such-save-anywhere, \
+             saves/no-such-save-anywhere.lptsave, saves/no-such-save-anywhere.json)"
+        );
     }
 }

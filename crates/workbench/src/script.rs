@@ -192,7 +192,7 @@ mod tests {
         assert_eq!(e.to_string(), "t.lpt:2:8: tick: N must be >= 1");
         let (_, lines, r) = run("collect 1\nepisode S9 10\n", None);
         assert_eq!(lines.len(), 1, "{lines:?}");
-        assert_eq!(r.unwrap_err().to_string(), "t.lpt:2: episode: unknown section `S9`");
+        assert_eq!(r.unwrap_err().to_string(), "t.lpt:2: episode: unknown section `S9` (known: S1, S2, S3)");
         let (_, _, r) = run("tick 3\n", None);
         assert!(r.unwrap_err().to_string().starts_with("t.lpt:1: tick: no episode"));
         let (_, _, r) = run("assert tasks > 0\n", None);

@@ -55,7 +55,8 @@ impl Workbench {
     /// in the saved document (``inconsistent snapshot at `learners[1].adam.m`: ...``); an accepted
     /// snapshot is one the commands could have produced, as far as sizes, indices and counters
     /// go, so nothing that later uses it (learning, evaluating, an episode, drawing) panics.
-    /// Values are data: NaN weights or metrics load as they were saved.
+    /// Values that every run keeps finite are checked (weights, Adam's moments, samples: a NaN
+    /// weight is refused); recorded outcomes are data (a failed episode's NaN metric loads).
     pub fn from_snapshot(s: Snapshot) -> std::result::Result<Self, String> {
         s.scenario
             .validate()
@@ -243,7 +244,7 @@ impl Workbench {
     }
 
     pub(super) fn load(&mut self, name: &str) -> Result<()> {
-        let path = save::resolve_for_load(name);
+        let path = save::locate(name).map_err(WorkbenchError::Load)?;
         let loaded = Self::load_file(&path).map_err(WorkbenchError::Load)?;
         let events = std::mem::take(&mut self.events);
         let overlays = self.overlays_enabled;

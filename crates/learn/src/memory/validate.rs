@@ -15,8 +15,8 @@ impl EpisodicMemory {
     /// per task with as many decisions as the selection offers, counts that sum the
     /// decisions, sizes within the capacity, the last update's size the memory's and the next
     /// id the number of entries the log made. Else the
-    /// refusal naming the field under `path`. Stored states, actions and scores are data and
-    /// are not looked at.
+    /// refusal naming the field under `path`. Stored states, actions and scores are data here
+    /// (that each entry holds the sample it names is [`Self::check_entries_match`]'s check).
     pub fn validate(&self, train_lens: &[usize], offered: &[usize], path: &str) -> Checked {
         lpt_base::check::check_rng(
             &self.rng,

@@ -188,10 +188,10 @@ impl Episode {
     /// heading along the road turned by `initial_heading`, at the profile's initial reference
     /// speed.
     pub fn new(config: &SimConfig, road: Arc<Road>, spec: EpisodeSpec) -> Result<Self, String> {
-        let section = road
-            .section(&spec.section)
-            .cloned()
-            .ok_or_else(|| format!("unknown section `{}`", spec.section))?;
+        let section = road.section(&spec.section).cloned().ok_or_else(|| {
+            let known: Vec<&str> = road.sections().iter().map(|s| s.name.as_str()).collect();
+            format!("unknown section `{}` (known: {})", spec.section, known.join(", "))
+        })?;
         let profile = SpeedProfile::parse(&spec.profile)?;
         if !(spec.speed.is_finite() && spec.speed > 0.0) {
             return Err(format!("speed must be > 0, got {}", spec.speed));
