@@ -36,6 +36,8 @@ pub struct WorkbenchApp {
     saved_learned: usize,
     /// `q` was pressed with unsaved learning: the next `q` (or `y`) quits.
     quit_armed: bool,
+    /// `O` was pressed once with unsaved learning: a second `O` loads.
+    load_armed: bool,
     /// When the running job started (for its elapsed time and estimate), and the first of
     /// the workbench's events it emitted (for the line that reports it when it ends).
     job_started: Option<Instant>,
@@ -75,6 +77,7 @@ impl WorkbenchApp {
             queue: VecDeque::new(),
             saved_learned,
             quit_armed: false,
+            load_armed: false,
             job_started: None,
             job_events_from: 0,
             evaluations: 0,
@@ -392,15 +395,27 @@ impl AppLike for WorkbenchApp {
 
     fn on_action(&mut self, action: Action) -> bool {
         let armed = std::mem::take(&mut self.quit_armed);
+        let load_armed = std::mem::take(&mut self.load_armed);
+        let unsaved = || {
+            let n = self.wb.learned().abs_diff(self.saved_learned);
+            format!(
+                "unsaved learning ({n} task{} since the last save{})",
+                plural(n),
+                if self.wb.is_learning() { ", one running" } else { "" }
+            )
+        };
         match action {
             Action::Quit if armed || !self.unsaved_learning() => return true,
             Action::Quit => {
                 self.quit_armed = true;
-                let n = self.wb.learned().abs_diff(self.saved_learned);
+                self.message = format!("{}: q or y quits, S saves (and stays)", unsaved());
+            }
+            Action::Load if !load_armed && self.unsaved_learning() && !self.last_save.is_empty() => {
+                self.load_armed = true;
                 self.message = format!(
-                    "unsaved learning ({n} task{} since the last save{}): q or y quits, S saves first",
-                    plural(n),
-                    if self.wb.is_learning() { ", one running" } else { "" }
+                    "{}: O again loads {} (the learning is lost), S saves first",
+                    unsaved(),
+                    self.last_save
                 );
             }
             Action::Stop => self.stop(),
@@ -685,6 +700,44 @@ mod queue_tests {
         std::fs::create_dir_all(&dir).unwrap();
         app.apply(Command::Save(dir.join("q.lptsave").display().to_string()));
         assert!(app.on_action(Action::Quit), "{}", app.message);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// `O` with unsaved learning asks first (as `q` does): the first press only says what
+    /// would be lost, another key withdraws it, a second `O` loads.
+    #[test]
+    fn loading_over_unsaved_learning_asks_once() {
+        let dir = std::env::temp_dir().join(format!("lpt-load-ask-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut app = WorkbenchApp::new(Workbench::from_scenario(Scenario::quick()).unwrap());
+        let save = dir.join("o.lptsave").display().to_string();
+        app.apply(Command::Save(save.clone()));
+        assert_eq!(app.last_save, save);
+        for cmd in [
+            Command::Collect(lpt_workbench::command::Count::N(1)),
+            Command::Learn(lpt_workbench::command::Count::N(1)),
+        ] {
+            app.apply(cmd);
+            while app.wb.busy() {
+                app.tick_units(1 << 14);
+            }
+        }
+        assert_eq!(app.wb.learned(), 1, "{}", app.message);
+        assert!(!app.on_action(Action::Load));
+        assert!(
+            app.message.contains("O again loads") && app.message.contains("unsaved learning"),
+            "{}",
+            app.message
+        );
+        assert_eq!(app.wb.learned(), 1, "nothing loaded yet");
+        app.on_action(Action::CycleMethod);
+        app.on_action(Action::Load);
+        assert_eq!(app.wb.learned(), 1, "another key withdrew the question");
+        app.on_action(Action::Load);
+        while app.wb.busy() {
+            app.tick_units(1 << 14);
+        }
+        assert_eq!(app.wb.learned(), 0, "the second O loaded the save: {}", app.message);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
