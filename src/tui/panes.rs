@@ -457,7 +457,10 @@ fn memory_table(
     let n = mem.len();
     let first = ui.memory_scroll.min(n.saturating_sub(visible));
     let skip = usize::from(!x_ref);
-    let names = ["task", "x_ref", "y_ref", "vx", "vy", "r", "a rad", "EVAL"];
+    // A random memory (A-GEM's) scores nothing: its column says so instead of 0.
+    let evaluated = matches!(mem.config().selection, lpt_learn::memory::Selection::Evaluated { .. });
+    let eval_header = if evaluated { "EVAL" } else { "no EVAL" };
+    let names = ["task", "x_ref", "y_ref", "vx", "vy", "r", "a rad", eval_header];
     let header = Row::new(names.iter().enumerate().filter(|(i, _)| *i != 1 || x_ref).map(|(_, h)| *h))
         .style(theme.em(Color::Yellow).add_modifier(Modifier::BOLD));
     let rows: Vec<Row> = mem.entries()[first..(first + visible).min(n)]
@@ -467,7 +470,7 @@ fn memory_table(
             // Never cut by the cell (see `numbers`): 1e308 reads `1e308`, not `100000`.
             cells.extend(e.state[skip..].iter().map(|v| numbers::fit(*v, 6, 2)));
             cells.push(numbers::fit(e.action, 7, 4));
-            cells.push(numbers::fit_sci(e.eval, 8, 2));
+            cells.push(if evaluated { numbers::fit_sci(e.eval, 8, 2) } else { format!("{:>8}", "-") });
             Row::new(cells).style(theme.fg(super::theme::PALETTE[e.task % 8]))
         })
         .collect();
@@ -489,13 +492,13 @@ fn memory_text(mem: &EpisodicMemory, ui: &UiState, visible: usize, theme: Theme)
         (first + visible).min(n)
     ))];
     match mem.last_update() {
-        Some(u) => lines.push(Line::from(vec![
-            Span::raw(format!("task {}: ", u.task + 1)),
-            // A count and its word never wrap apart (no-break spaces).
-            Span::styled(format!("+{}\u{a0}inserted ", u.counts.inserted), theme.fg(Color::Green)),
-            Span::styled(format!("~{}\u{a0}replaced ", u.counts.replaced), theme.fg(Color::Yellow)),
-            Span::styled(format!("x{}\u{a0}rejected", u.counts.rejected), theme.fg(Color::Red)),
-        ])),
+        Some(u) => {
+            // One count per line: a narrow column never splits them unevenly.
+            lines.push(Line::from(format!("task {} offered:", u.task + 1)));
+            lines.push(Line::styled(format!(" +{} inserted", u.counts.inserted), theme.fg(Color::Green)));
+            lines.push(Line::styled(format!(" ~{} replaced", u.counts.replaced), theme.fg(Color::Yellow)));
+            lines.push(Line::styled(format!(" x{} rejected", u.counts.rejected), theme.fg(Color::Red)));
+        }
         None => lines.push(Line::from("no update yet")),
     }
     // Every task's count while they fit a few lines; the range when there are many.
@@ -551,7 +554,7 @@ fn memory_diagnostics_text(d: Option<&MemoryDiagnostics>, theme: Theme, compact:
     let ks = d.action_ks_low.map_or("-".to_string(), |k| format!("{k:.2}"));
     let flag = if d.departs { " LESS STEERING THAN DATA" } else { "" };
     let style = if d.departs { theme.fg(Color::Red) } else { theme.fg(Color::Reset) };
-    lines.push(Line::styled(format!("KS low {ks}{flag}"), style));
+    lines.push(Line::styled(format!("KS |a| mem<data {ks}{flag}"), style));
     lines
 }
 
@@ -896,7 +899,7 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
         ("train".into(), Constraint::Length(5)),
         ("test".into(), Constraint::Length(4)),
         (format!("B_k {who}"), Constraint::Length(b_w)),
-        ("max|ey| m".into(), Constraint::Length(9)),
+        ("max|e_y|".into(), Constraint::Length(9)),
     ];
     let full_width = 3 + 4 + 12 + 7 + 5 + 4 + b_w + 9 + 7;
     let keep: Vec<bool> =
@@ -933,7 +936,7 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
                     })
                 })
                 .map_or("-".into(), |(e, ok)| {
-                    format!("{}{}", numbers::fit(e, 8, 3).trim_start(), if ok { "" } else { "!" })
+                    if ok { numbers::fit(e, 8, 3).trim_start().to_string() } else { "failed".to_string() }
                 });
             let mut label = match &r.status {
                 TaskStatus::Dropped(why) if !why.is_empty() => format!("{} ({why})", r.label),

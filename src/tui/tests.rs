@@ -263,10 +263,11 @@ fn extreme_memory_values_render() {
             draw(160, 48, &vm, &ui);
         }
     }
-    // The table writes them as they are: `1e308`, never a cut `100000` or `-1.00e30`.
+    // The table writes them as they are: `1e308`, never a cut `100000` or `-1.00e30`; a random
+    // memory (A-GEM's) scores nothing, so its EVAL column says so.
     let t = text(&draw(160, 48, &vm, &UiState::default()));
     assert!(
-        t.contains(" 1e308 ") && t.contains("-1e308 ") && t.contains(" 1.00e308 ") && t.contains("1.0e154"),
+        t.contains(" 1e308 ") && t.contains("-1e308 ") && t.contains("no EVAL") && t.contains("1.0e154"),
         "{t}"
     );
     let rows: Vec<&str> = t.lines().filter(|l| l.contains("│   1 ")).collect();
