@@ -301,6 +301,7 @@ fn busy_workbench_refuses_state_changes_and_stops_cleanly() {
     assert!(wb.busy());
     let a = wb.activity().unwrap();
     assert!(a.label.starts_with("learning task 1/2"), "{}", a.label);
+    assert!(a.label.ends_with("(task 1 of the 2 this job learns)"), "the bar's scope is named: {}", a.label);
     for c in ["save x", "collect", "evaluate", "episode S1 10", "assert tasks == 2"] {
         assert!(matches!(wb.apply(cmd(c)), Err(WorkbenchError::Busy(_))), "{c}");
     }

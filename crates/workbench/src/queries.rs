@@ -310,8 +310,14 @@ impl Workbench {
                     }
                     LearnPhase::Test(i, _) => format!("testing {}", self.learners[*i].method.name()),
                 };
+                // The step counts within the task; the bar (done / total) counts the job's tasks.
+                let job = if *total > 1 {
+                    format!(" (task {} of the {total} this job learns)", done + 1)
+                } else {
+                    String::new()
+                };
                 Activity {
-                    label: format!("learning task {}/{n_tasks}: {what}", task + 1),
+                    label: format!("learning task {}/{n_tasks}: {what}{job}", task + 1),
                     done: *done,
                     total: *total,
                 }
