@@ -123,11 +123,20 @@ fn toml_string(s: &str) -> String {
     toml::Value::String(s.to_string()).to_string()
 }
 
-/// `file` relative to the folder `dir` (both must exist), with `..` where they part.
+/// `file` relative to the folder `dir` (both must exist), with `..` where they part (a plain
+/// `../roads/x.csv`, never `./`); the absolute path when they share no folder but the root (a
+/// climb to `/` and down again says nothing the absolute path does not).
 fn relative_path(dir: &Path, file: &Path) -> anyhow::Result<PathBuf> {
     let d = dir.canonicalize().with_context(|| format!("{}: no such folder", dir.display()))?;
     let f = file.canonicalize().with_context(|| format!("{}: cannot read", file.display()))?;
     let common = d.components().zip(f.components()).take_while(|(a, b)| a == b).count();
+    let roots = f
+        .components()
+        .take_while(|c| matches!(c, std::path::Component::RootDir | std::path::Component::Prefix(_)))
+        .count();
+    if common <= roots && roots > 0 {
+        return Ok(f);
+    }
     let mut r = PathBuf::new();
     for _ in d.components().skip(common) {
         r.push("..");
@@ -136,4 +145,26 @@ fn relative_path(dir: &Path, file: &Path) -> anyhow::Result<PathBuf> {
         r.push(c);
     }
     Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::relative_path;
+    use std::path::PathBuf;
+
+    /// A sibling folder's file is `../roads/x.csv`; one that shares only the root is absolute.
+    #[test]
+    fn road_paths_are_plain() {
+        let base = std::env::temp_dir().join(format!("lpt-relpath-{}", std::process::id()));
+        std::fs::create_dir_all(base.join("scenarios")).unwrap();
+        std::fs::create_dir_all(base.join("roads")).unwrap();
+        let road = base.join("roads/x.csv");
+        std::fs::write(&road, "0,0\n").unwrap();
+        assert_eq!(relative_path(&base.join("scenarios"), &road).unwrap(), PathBuf::from("../roads/x.csv"));
+        assert_eq!(relative_path(&base.join("roads"), &road).unwrap(), PathBuf::from("x.csv"));
+        // A folder that shares only the root with the road (the root itself): the absolute path.
+        let abs = road.canonicalize().unwrap();
+        assert_eq!(relative_path(std::path::Path::new("/"), &road).unwrap(), abs);
+        std::fs::remove_dir_all(&base).unwrap();
+    }
 }
