@@ -457,3 +457,48 @@ proptest! {
         }
     }
 }
+
+/// The memory's diagnostics are derived data: a save whose diagnostics disagree with the memory
+/// and its decision log (per-task counts that sum right but split wrong, evictions the log does
+/// not show, a `filled_at` for a memory that was never full) is refused by the field; the save
+/// as written loads.
+#[test]
+fn memory_diagnostics_that_disagree_with_the_memory_are_refused() {
+    let snap = save::from_bytes(&base().file).unwrap();
+    let i = snap.learners.iter().position(|l| l.memory.is_some()).unwrap();
+    let k = snap.results[i].memory.len() - 1;
+    assert!(Workbench::from_snapshot(snap.clone()).is_ok());
+    let refused = |change: &dyn Fn(&mut lpt_learn::memory::diagnostics::MemoryDiagnostics)| {
+        let mut bad = snap.clone();
+        change(&mut bad.results[i].memory[k]);
+        let file = save::to_bytes(&bad).unwrap();
+        let e = Workbench::from_snapshot(save::from_bytes(&file).unwrap()).err().unwrap();
+        named_place(&e).unwrap_or_default().to_string()
+    };
+    let field = |f: &str| format!("results[{i}].memory[{k}].{f}");
+    let split_wrong = |d: &mut lpt_learn::memory::diagnostics::MemoryDiagnostics| {
+        let (task, n) = d.per_task[0];
+        d.per_task[0] = (task, n - 1);
+        d.per_task.push((task + 100, 1)); // the same total, another split
+    };
+    assert_eq!(refused(&split_wrong), field("per_task"));
+    assert_eq!(refused(&|d| d.evictions.similar = 1_000_000_000), field("evictions"));
+    let not_full = snap.results[i].memory[k].filled_at.is_none();
+    assert!(not_full, "one task learned: the memory is not full");
+    assert_eq!(refused(&|d| d.filled_at = Some(0)), field("filled_at"));
+    assert_eq!(refused(&|d| d.capacity += 1), field("capacity"));
+}
+
+/// A task may hold no more samples than its run could drive: a task not learned yet padded with
+/// 200,000 zero samples (its run drives a few thousand control steps) is refused by the field.
+#[test]
+fn a_task_with_more_samples_than_its_run_drives_is_refused() {
+    let mut snap = save::from_bytes(&base().file).unwrap();
+    assert_eq!((snap.learned, snap.stream.tasks.len()), (1, 2));
+    let zero = lpt_learn::dataset::Sample { state: [0.0; 5], action: 0.0 };
+    snap.stream.tasks[1].train.samples = vec![zero; 200_000];
+    let file = save::to_bytes(&snap).unwrap();
+    let e = Workbench::from_snapshot(save::from_bytes(&file).unwrap()).err().unwrap();
+    assert_eq!(named_place(&e), Some("stream.tasks[1].train"), "{e}");
+    assert!(e.contains("200") && e.contains("control steps"), "{e}");
+}

@@ -138,6 +138,21 @@ impl Workbench {
         }
         s.stream.check_against(&self.plan, "stream")?;
         let tasks = &s.stream.tasks;
+        // No task holds more samples than its run could drive (its time-out in control steps).
+        for (k, t) in tasks.iter().enumerate() {
+            use lpt_collect::tasks::StreamSource;
+            let world = self.world.run_world(&t.run);
+            let spec = lpt_collect::tasks::run_episode_spec(&t.run);
+            let bound = lpt_sim::episode::max_steps(&world.config, &world.road, &spec)
+                .map_err(|e| (format!("stream.tasks[{k}].run"), e))?;
+            let n = t.train.samples.len().saturating_add(t.test.samples.len());
+            ensure(n <= bound, || {
+                (
+                    format!("stream.tasks[{k}].train"),
+                    format!("{n} samples; its run drives at most {bound} control steps"),
+                )
+            })?;
+        }
         ensure(s.learned <= tasks.len(), || {
             ("learned".into(), format!("{} tasks learned of {} collected", s.learned, tasks.len()))
         })?;
@@ -163,6 +178,13 @@ impl Workbench {
                 None => vec![0; s.learned],
             };
             r.check_against(l.method, tasks.len(), &sizes, drives, &format!("results[{i}]"))?;
+            if let Some(m) = &l.memory {
+                lpt_learn::memory::diagnostics::check_against_log(
+                    &r.memory,
+                    m,
+                    &format!("results[{i}].memory"),
+                )?;
+            }
         }
         self.method_index(s.method).map_err(|e| ("method".to_string(), e.to_string()))?;
         self.check_controller(&s.controller).map_err(|e| ("controller".to_string(), e.to_string()))?;

@@ -206,6 +206,53 @@ impl MemoryDiagnostics {
     }
 }
 
+/// The diagnostics after each learned task (`diags[k]` after task k) against the memory they
+/// describe and its decision log: the capacity the memory's; `filled_at` and `evictions` what
+/// the log up to task k gives (the first update that found the memory full; the evictions of
+/// the last update at or before task k, as [`MemoryView::of`] took them); and the last
+/// diagnostics' `per_task` the memory's entries by task now (the memory is what the last
+/// task left). Else the refusal naming the field under `path` (`path[k].field`).
+pub fn check_against_log(
+    diags: &[MemoryDiagnostics],
+    memory: &EpisodicMemory,
+    path: &str,
+) -> lpt_base::check::Checked {
+    use lpt_base::check::ensure;
+    let capacity = memory.capacity();
+    let updates = memory.updates();
+    let full_at = updates
+        .iter()
+        .find(|u| u.len_after >= capacity || u.decisions.iter().any(Decision::met_a_full_memory))
+        .map(|u| u.task);
+    for (k, d) in diags.iter().enumerate() {
+        let at = |field: &str| format!("{path}[{k}].{field}");
+        ensure(d.capacity == capacity, || {
+            (at("capacity"), format!("{}, the memory's is {capacity}", d.capacity))
+        })?;
+        let filled = full_at.filter(|t| *t <= k);
+        ensure(d.filled_at == filled, || {
+            let what = filled.map_or("never full by then".to_string(), |t| format!("full since task {t}"));
+            (at("filled_at"), format!("{:?}; the decision log says {what}", d.filled_at))
+        })?;
+        let evictions = updates
+            .iter()
+            .rev()
+            .find(|u| u.task <= k)
+            .map(|u| Evictions::of(&u.decisions))
+            .unwrap_or_default();
+        ensure(d.evictions == evictions, || {
+            (at("evictions"), format!("{:?}; the decision log gives {evictions:?}", d.evictions))
+        })?;
+    }
+    if let Some((k, d)) = diags.iter().enumerate().next_back() {
+        let now = memory.composition();
+        ensure(d.per_task == now, || {
+            (format!("{path}[{k}].per_task"), format!("{:?}; the memory holds {now:?} by task", d.per_task))
+        })?;
+    }
+    Ok(())
+}
+
 /// Bin edges of the `|a|` histograms, rad: [0, 0.005), [0.005, 0.01), ..., [0.2, inf).
 pub const HISTOGRAM_EDGES: [f64; 7] = [0.0, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2];
 

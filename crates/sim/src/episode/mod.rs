@@ -183,6 +183,22 @@ pub struct Episode {
     kicked: bool,
 }
 
+/// An episode's time-out, s: `failure.timeout_factor` x the section's `length` / the lowest
+/// speed the profile asks of reference speed `speed` (floored at 1 m/s), + 10 s.
+fn timeout(config: &SimConfig, length: f64, speed: f64, profile: &SpeedProfile) -> f64 {
+    let min_speed = (speed - speed_dip(profile)).max(1.0);
+    config.failure.timeout_factor * length / min_speed + 10.0
+}
+
+/// The most control steps an episode of `spec` on `road` can take: its time-out over the
+/// control period, and the step that ends it. (What bounds a driven run's samples.)
+pub fn max_steps(config: &SimConfig, road: &Road, spec: &EpisodeSpec) -> Result<usize, String> {
+    let section = road.section(&spec.section).ok_or_else(|| format!("unknown section `{}`", spec.section))?;
+    let profile = SpeedProfile::parse(&spec.profile)?;
+    let t = timeout(config, section.end - section.start, spec.speed, &profile);
+    Ok((t / config.simulation.control_period).ceil() as usize + 1)
+}
+
 impl Episode {
     /// Place the vehicle at the section start (offset to the left by `initial_offset`),
     /// heading along the road turned by `initial_heading`, at the profile's initial reference
@@ -208,9 +224,8 @@ impl Episode {
         };
         let sim = &config.simulation;
         let substeps = (sim.control_period / sim.dt).round() as usize;
-        let min_speed = (spec.speed - speed_dip(&profile)).max(1.0);
         Ok(Episode {
-            timeout: config.failure.timeout_factor * length / min_speed + 10.0,
+            timeout: timeout(config, length, spec.speed, &profile),
             profile,
             plant: Plant::new(&config.vehicle, sim.min_slip_speed),
             speed: SpeedController::new(&config.speed_control),
