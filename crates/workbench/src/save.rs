@@ -376,30 +376,103 @@ pub fn from_bytes(bytes: &[u8]) -> Result<Snapshot, String> {
     }
     let de = &mut rmp_serde::Deserializer::from_read_ref(&doc);
     let snapshot: Snapshot = serde_path_to_error::deserialize(de)
-        .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))?;
+        .map_err(|e| format!("invalid snapshot at `{}`: {}", shorten(&e.path().to_string()), e.inner()))?;
     // Version 4 is version 5 without the document length in its header.
     if version >= 4 {
         return Ok(snapshot);
     }
     let de = &mut rmp_serde::Deserializer::from_read_ref(&doc);
     let written: WrittenRules = serde_path_to_error::deserialize(de)
-        .map_err(|e| format!("invalid snapshot at `{}`: {}", e.path(), e.inner()))?;
+        .map_err(|e| format!("invalid snapshot at `{}`: {}", shorten(&e.path().to_string()), e.inner()))?;
     Ok(migrate(version, &written, snapshot))
+}
+
+/// One open container of the walk in [`msgpack_value_len`].
+struct Open {
+    map: bool,
+    /// Children begun so far (a map's keys and values both count).
+    begun: u64,
+    /// Children not begun yet.
+    left: u64,
+    /// The last key begun, when it was a string.
+    key: Option<String>,
+}
+
+/// A document path as an error names it, at most [`PATH_SEGMENTS`] segments: a deeper one
+/// keeps its first and last segments around `...(N more)...`.
+pub fn short_path(segments: &[String]) -> String {
+    if segments.len() <= PATH_SEGMENTS {
+        return segments.concat();
+    }
+    let (head, tail) = (PATH_SEGMENTS / 2, PATH_SEGMENTS / 2 - 1);
+    let hidden = segments.len() - head - tail;
+    let first: String = segments.iter().take(head).map(String::as_str).collect();
+    let last: String = segments.iter().skip(head + hidden).map(String::as_str).collect();
+    format!("{first}...({hidden} more)...{last}")
+}
+
+/// The most segments a path in an error shows (see [`short_path`]).
+pub const PATH_SEGMENTS: usize = 12;
+
+/// [`short_path`] of a path as `serde_path_to_error` writes it (`a.b[3].c`).
+fn shorten(path: &str) -> String {
+    if path.split('.').all(str::is_empty) {
+        return path.to_string(); // the top: `.` as serde_path_to_error writes it
+    }
+    let mut segments: Vec<String> = Vec::new();
+    for (i, part) in path.split('.').enumerate() {
+        let (name, indices) = part.find('[').map_or((part, ""), |at| part.split_at(at));
+        if !name.is_empty() {
+            segments.push(if i == 0 { name.to_string() } else { format!(".{name}") });
+        }
+        segments.extend(indices.split_inclusive(']').map(String::from));
+    }
+    short_path(&segments)
 }
 
 /// The length of the first MessagePack value in `doc`, found by walking its markers without
 /// decoding anything (every value takes at least its marker byte, so the walk is bounded by
-/// `doc`'s length); an error when `doc` ends inside it.
+/// `doc`'s length); an error when `doc` ends inside it, naming the path the walk reached
+/// (`learners[1].memory.entries[3]`, shortened by [`short_path`]).
 pub fn msgpack_value_len(doc: &[u8]) -> Result<usize, String> {
-    let ends = || "corrupt: the document ends inside a value".to_string();
+    let mut open: Vec<Open> = Vec::new();
+    let path = |open: &[Open]| -> String {
+        let segments: Vec<String> = open
+            .iter()
+            .filter(|o| o.begun > 0) // a container announced, none of its values begun
+            .map(|o| {
+                let child = o.begun.saturating_sub(1);
+                match (o.map, child % 2, &o.key) {
+                    (false, _, _) => format!("[{child}]"),
+                    (true, 1, Some(k)) => format!(".{k}"),
+                    (true, 1, None) => format!("[value {}]", child / 2),
+                    (true, _, _) => format!("[key {}]", child / 2),
+                }
+            })
+            .collect();
+        let p = short_path(&segments);
+        if p.is_empty() { "the top".into() } else { format!("`{}`", p.trim_start_matches('.')) }
+    };
+    let ends = |open: &[Open]| format!("corrupt: the document ends inside the value at {}", path(open));
     let (mut at, mut pending): (usize, u64) = (0, 1);
     // A big-endian length of `n` bytes at `at`.
-    let be = |at: usize, n: usize| -> Result<u64, String> {
-        let bytes = doc.get(at..at + n).ok_or_else(ends)?;
+    let be = |at: usize, n: usize, open: &[Open]| -> Result<u64, String> {
+        let bytes = doc.get(at..at + n).ok_or_else(|| ends(open))?;
         Ok(bytes.iter().fold(0u64, |acc, b| acc << 8 | u64::from(*b)))
     };
-    while pending > 0 {
-        let m = *doc.get(at).ok_or_else(ends)?;
+    loop {
+        while open.last().is_some_and(|o| o.left == 0) {
+            open.pop();
+        }
+        if pending == 0 {
+            return Ok(at);
+        }
+        let key_position = open.last_mut().is_some_and(|o| {
+            o.begun += 1;
+            o.left -= 1;
+            o.map && o.begun % 2 == 1
+        });
+        let m = *doc.get(at).ok_or_else(|| ends(&open))?;
         at += 1;
         pending -= 1;
         // (bytes of payload to skip, child values that follow)
@@ -408,12 +481,12 @@ pub fn msgpack_value_len(doc: &[u8]) -> Result<usize, String> {
             0x80..=0x8f => (0, 2 * u64::from(m & 0x0f)),
             0x90..=0x9f => (0, u64::from(m & 0x0f)),
             0xa0..=0xbf => (u64::from(m & 0x1f), 0),
-            0xc4 | 0xd9 => (1 + be(at, 1)?, 0),
-            0xc5 | 0xda => (2 + be(at, 2)?, 0),
-            0xc6 | 0xdb => (4 + be(at, 4)?, 0),
-            0xc7 => (2 + be(at, 1)?, 0),
-            0xc8 => (3 + be(at, 2)?, 0),
-            0xc9 => (5 + be(at, 4)?, 0),
+            0xc4 | 0xd9 => (1 + be(at, 1, &open)?, 0),
+            0xc5 | 0xda => (2 + be(at, 2, &open)?, 0),
+            0xc6 | 0xdb => (4 + be(at, 4, &open)?, 0),
+            0xc7 => (2 + be(at, 1, &open)?, 0),
+            0xc8 => (3 + be(at, 2, &open)?, 0),
+            0xc9 => (5 + be(at, 4, &open)?, 0),
             0xca | 0xce | 0xd2 => (4, 0),
             0xcb | 0xcf | 0xd3 => (8, 0),
             0xcc | 0xd0 => (1, 0),
@@ -423,26 +496,48 @@ pub fn msgpack_value_len(doc: &[u8]) -> Result<usize, String> {
             0xd6 => (5, 0),
             0xd7 => (9, 0),
             0xd8 => (17, 0),
-            0xdc => (2, be(at, 2)?),
-            0xdd => (4, be(at, 4)?),
-            0xde => (2, 2 * be(at, 2)?),
-            0xdf => (4, 2 * be(at, 4)?),
+            0xdc => (2, be(at, 2, &open)?),
+            0xdd => (4, be(at, 4, &open)?),
+            0xde => (2, 2 * be(at, 2, &open)?),
+            0xdf => (4, 2 * be(at, 4, &open)?),
             0xc1 => {
-                return Err(format!("corrupt: byte {} of the document is the reserved marker 0xc1", at - 1));
+                return Err(format!(
+                    "corrupt: byte {} of the document (at {}) is the reserved marker 0xc1",
+                    at - 1,
+                    path(&open)
+                ));
             }
         };
-        at = usize::try_from(skip)
-            .ok()
-            .and_then(|s| at.checked_add(s))
-            .filter(|&a| a <= doc.len())
-            .ok_or_else(ends)?;
+        let end = usize::try_from(skip).ok().and_then(|s| at.checked_add(s)).filter(|&a| a <= doc.len());
+        let end = end.ok_or_else(|| ends(&open))?;
+        // A map's string key names the value after it.
+        if key_position {
+            let text = match m {
+                0xa0..=0xbf => doc.get(at..end),
+                0xd9 => doc.get(at + 1..end),
+                0xda => doc.get(at + 2..end),
+                0xdb => doc.get(at + 4..end),
+                _ => None,
+            };
+            if let Some(o) = open.last_mut() {
+                o.key = text.map(|t| String::from_utf8_lossy(t).chars().take(40).collect());
+            }
+        }
+        at = end;
+        if children > 0 {
+            open.push(Open {
+                map: matches!(m, 0x80..=0x8f | 0xde | 0xdf),
+                begun: 0,
+                left: children,
+                key: None,
+            });
+        }
         pending = pending.saturating_add(children);
         // More values announced than bytes left: the document ends inside them.
         if pending > (doc.len() - at) as u64 {
-            return Err(ends());
+            return Err(ends(&open));
         }
     }
-    Ok(at)
 }
 
 /// Which evaluated-memory rules an older document wrote, for [`migrate`]: its scenario's and
@@ -653,6 +748,35 @@ mod tests {
         // An array32 announcing 4 billion values in 5 bytes.
         assert!(msgpack_value_len(&[0xdd, 0xff, 0xff, 0xff, 0xff]).is_err());
         assert!(msgpack_value_len(&[0xc1]).unwrap_err().contains("reserved"));
+        // A length near 2^32 inside the document names the path the walk reached.
+        let v = rmpv::Value::Map(vec![(
+            rmpv::Value::from("learners"),
+            rmpv::Value::Array(vec![
+                rmpv::Value::Nil,
+                rmpv::Value::Map(vec![(rmpv::Value::from("memory"), rmpv::Value::Nil)]),
+            ]),
+        )]);
+        let mut b = Vec::new();
+        rmpv::encode::write_value(&mut b, &v).unwrap();
+        let nil = b.len() - 1;
+        b.truncate(nil);
+        b.extend([0xdd, 0xff, 0xff, 0xff, 0xfe]);
+        let e = msgpack_value_len(&b).unwrap_err();
+        assert_eq!(e, "corrupt: the document ends inside the value at `learners[1].memory`");
+        // 200,000 nested arrays: the path is cut to its ends.
+        let deep: Vec<u8> = std::iter::repeat_n(0x91, 200_000).collect();
+        let e = msgpack_value_len(&deep).unwrap_err();
+        assert!(e.len() < 200 && e.contains("more)..."), "{} bytes: {e}", e.len());
+    }
+
+    /// A path is kept as written up to 12 segments and cut to its ends beyond.
+    #[test]
+    fn paths_in_errors_are_short() {
+        assert_eq!(shorten("learners[1].adam.m[3]"), "learners[1].adam.m[3]");
+        assert_eq!(shorten("."), ".");
+        let deep = format!("scenario.road{}", "[0]".repeat(1000));
+        let cut = shorten(&deep);
+        assert_eq!(cut, format!("scenario.road[0][0][0][0]...(991 more)...{}", "[0]".repeat(5)));
     }
 
     /// A small workbench state with special floats in the stream, a learner and the results.
