@@ -46,6 +46,8 @@ pub enum Action {
     ToggleResults,
     /// Toggle the zoom window around the vehicle (Trace, Steering, Road).
     ToggleZoom,
+    /// Show the focused pane on the whole screen (again: every pane).
+    ToggleMaximise,
     /// Narrow the zoom window.
     ZoomIn,
     /// Widen the zoom window.
@@ -83,6 +85,7 @@ impl Action {
             Help | ToggleResults
                 | CommandLine
                 | ToggleZoom
+                | ToggleMaximise
                 | ZoomIn
                 | ZoomOut
                 | NextPane
@@ -200,6 +203,7 @@ pub static KEYMAP: &[Binding] = &[
     b(Key::ch('S'), Action::Save, "save workbench", None),
     b(Key::ch('O'), Action::Load, "load last save", None),
     b(Key::ch('z'), Action::ToggleZoom, "zoom around vehicle", Some("zoom")),
+    b(Key::ch('f'), Action::ToggleMaximise, "focused pane full screen", None),
     b(Key::ch('+'), Action::ZoomIn, "narrow zoom window", None),
     b(Key::ch('-'), Action::ZoomOut, "widen zoom window", None),
     b(Key::plain(KeyCode::Tab), Action::NextPane, "next pane", Some("pane")),
@@ -292,6 +296,7 @@ mod tests {
             (KeyCode::Char('c'), KeyModifiers::CONTROL, Action::Quit),
             (KeyCode::Char('?'), KeyModifiers::SHIFT, Action::Help),
             (KeyCode::Char('z'), KeyModifiers::NONE, Action::ToggleZoom),
+            (KeyCode::Char('f'), KeyModifiers::NONE, Action::ToggleMaximise),
             (KeyCode::Tab, KeyModifiers::NONE, Action::NextPane),
             (KeyCode::BackTab, KeyModifiers::SHIFT, Action::PrevPane),
             (KeyCode::Down, KeyModifiers::NONE, Action::ScrollDown),

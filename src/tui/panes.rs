@@ -412,7 +412,7 @@ pub(crate) fn memory(
     let side_fits = inner_w >= MEMORY_TABLE_NARROW_W + MEMORY_SIDE_MIN_W;
     let x_ref = !side_fits || inner_w >= MEMORY_TABLE_W + MEMORY_SIDE_GOOD_W;
     let table_w = if x_ref { MEMORY_TABLE_W } else { MEMORY_TABLE_NARROW_W };
-    let more = if side_fits { "" } else { "(widen: counts, scatter) " };
+    let more = if side_fits { "" } else { "(f: full screen shows counts, scatter) " };
     let title = format!(" Memory ({}) {}/{} {more}", vm.method, mem.len(), mem.capacity());
     let block = theme.pane_block(Line::from(title), focused);
     let inner = block.inner(area);

@@ -5,7 +5,8 @@
 //! - **full** (>= 120x36): Road | Trace over Steering on top; Memory | Tasks below; a two-line
 //!   status bar. The focused pane (tab / shift-tab / 1-5) has a double border.
 //! - **compact** (>= 80x24): a tab bar naming every pane, the selected pane on the whole
-//!   screen (tab / shift-tab / 1-5 switch), the status bar.
+//!   screen (tab / shift-tab / 1-5 switch), the status bar. `f` shows the full layout this
+//!   way too (the focused pane full screen), and `f` again goes back.
 //! - below 80x24: the message "terminal too small (need 80x24)" and nothing else.
 //!
 //! NO_COLOR ([`UiState::no_color`]): no cell gets a colour; series are told apart by glyphs
@@ -77,7 +78,12 @@ pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) -> Re
     let theme = Theme { mono: ui.no_color };
     let status_bar = StatusBar::new(vm, area.width, theme);
     let status_height = Constraint::Length(status_bar.height());
-    match LayoutKind::of(area) {
+    // `f`: the focused pane on the whole screen, as the compact layout shows one.
+    let kind = match LayoutKind::of(area) {
+        LayoutKind::Full if ui.maximised => LayoutKind::Compact,
+        kind => kind,
+    };
+    match kind {
         LayoutKind::TooSmall => {
             render_too_small(frame, area);
             return rendered;

@@ -72,6 +72,8 @@ pub struct UiState {
     pub results_seen: usize,
     /// Trace, Steering and Road show a window of +-`zoom_half_width` m around the vehicle.
     pub zoom: bool,
+    /// The focused pane fills the screen in the full layout (as the compact layout shows it).
+    pub maximised: bool,
     pub zoom_half_width: f64,
     /// Compact layout: the pane shown. Full layout: the focused pane (highlighted border).
     pub pane: Pane,
@@ -101,6 +103,7 @@ impl Default for UiState {
             show_results: false,
             results_seen: 0,
             zoom: false,
+            maximised: false,
             zoom_half_width: 20.0,
             pane: Pane::Road,
             memory_scroll: 0,
@@ -153,6 +156,7 @@ impl UiState {
             Action::Stop if self.show_results => self.show_results = false,
             Action::ToggleResults => self.show_results = !self.show_results,
             Action::ToggleZoom => self.zoom = !self.zoom,
+            Action::ToggleMaximise => self.maximised = !self.maximised,
             Action::ZoomIn => self.zoom_half_width = (self.zoom_half_width / 2.0).max(ZOOM_MIN),
             Action::ZoomOut => self.zoom_half_width = (self.zoom_half_width * 2.0).min(ZOOM_MAX),
             Action::NextPane => self.pane = Pane::ALL[(self.pane.index() + 1) % Pane::ALL.len()],

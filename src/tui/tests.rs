@@ -718,3 +718,20 @@ fn tasks_pane_bands_the_phases_and_names_their_car() {
     }
     assert!(!text(&draw(200, 50, &vm, &ui)).contains('▌'));
 }
+
+/// `f` shows the focused pane on the whole screen in the full layout (the Memory pane then has
+/// room for its counts and scatter), and `f` again brings every pane back.
+#[test]
+fn f_shows_the_focused_pane_full_screen() {
+    let d = demo();
+    let vm = d.view_model();
+    let mut ui = UiState { pane: Pane::Memory, ..UiState::default() };
+    let every = text(&draw(120, 36, &vm, &ui));
+    assert!(every.contains("Tasks:") && every.contains("f: full screen"), "{every}");
+    ui.handle(crate::tui::keymap::Action::ToggleMaximise, &vm);
+    let one = text(&draw(120, 36, &vm, &ui));
+    assert!(!one.contains("Tasks:") && !one.contains("f: full screen"), "{one}");
+    assert!(one.contains("x:y_ref"), "the scatter shows: {one}");
+    ui.handle(crate::tui::keymap::Action::ToggleMaximise, &vm);
+    assert_eq!(text(&draw(120, 36, &vm, &ui)), every);
+}
