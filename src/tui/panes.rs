@@ -946,10 +946,12 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
                 || vm.runs.get(i - 1).map(|p| p.phase.as_ref().map(|x| x.0))
                     != Some(r.phase.as_ref().map(|x| x.0));
             // Within a phase the band says which: only its first row keeps the `[phase]` prefix.
-            if r.phase.is_some() && !(starts_phase || i == first) && label.starts_with('[') {
-                if let Some(at) = label.find("] ") {
-                    label = label[at + 2..].to_string();
-                }
+            if r.phase.is_some()
+                && !(starts_phase || i == first)
+                && label.starts_with('[')
+                && let Some(at) = label.find("] ")
+            {
+                label = label[at + 2..].to_string();
             }
             if let Some((_, car)) = r.phase.as_ref().filter(|(_, car)| starts_phase && car != "[vehicle]") {
                 label.push_str(&format!(" · {car}"));
