@@ -67,12 +67,22 @@ impl WorkbenchApp {
     pub fn new(mut wb: Workbench) -> Self {
         wb.set_overlays(true);
         let saved_learned = wb.learned();
+        // Started from a save (`--load`): say what was loaded, and O loads it again.
+        let loaded = match wb.events().last() {
+            Some(e @ lpt_workbench::event::Event::Loaded { path, .. }) => Some((e.to_string(), path.clone())),
+            _ => None,
+        };
+        let message = match &loaded {
+            Some((what, _)) => format!("{what}: l learns on, r drives the selected controller; ? help"),
+            None => "start: n collects a task, l learns it, c picks a controller, r drives; ? help".into(),
+        };
+        let last_save = loaded.map_or_else(|| TUI_SAVE.to_string(), |(_, path)| path);
         WorkbenchApp {
             wb,
             playing: false,
-            message: "start: n collects a task, l learns it, c picks a controller, r drives; ? help".into(),
+            message,
             save_name: TUI_SAVE.into(),
-            last_save: TUI_SAVE.into(),
+            last_save,
             log: CommandLog::default(),
             queue: VecDeque::new(),
             saved_learned,
@@ -700,6 +710,27 @@ mod queue_tests {
         std::fs::create_dir_all(&dir).unwrap();
         app.apply(Command::Save(dir.join("q.lptsave").display().to_string()));
         assert!(app.on_action(Action::Quit), "{}", app.message);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Started from a save, the first message says what was loaded and `O` loads it again.
+    #[test]
+    fn starting_from_a_save_says_what_was_loaded() {
+        let dir = std::env::temp_dir().join(format!("lpt-start-load-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let save = dir.join("s.lptsave").display().to_string();
+        let mut wb = Workbench::from_scenario(Scenario::quick()).unwrap();
+        wb.execute(Command::Save(save.clone())).unwrap();
+        let mut wb = Workbench::from_scenario(Scenario::quick()).unwrap();
+        wb.execute(Command::Load(save.clone())).unwrap();
+        let app = WorkbenchApp::new(wb);
+        assert!(app.message.starts_with(&format!("loaded {save} (0 tasks, 0 learned)")), "{}", app.message);
+        assert_eq!(app.last_save, save);
+        assert!(
+            WorkbenchApp::new(Workbench::from_scenario(Scenario::quick()).unwrap())
+                .message
+                .starts_with("start: ")
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 
