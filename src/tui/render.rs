@@ -31,7 +31,7 @@ pub const FULL_WIDTH: u16 = 120;
 pub const FULL_HEIGHT: u16 = 36;
 
 /// The message shown below [`MIN_WIDTH`] x [`MIN_HEIGHT`].
-pub const TOO_SMALL: &str = "terminal too small (need 80x24)";
+pub const TOO_SMALL: &str = "terminal too small (need 80x24); q quits";
 
 /// Which layout a frame size gets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

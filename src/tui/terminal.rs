@@ -251,8 +251,10 @@ where
 {
     loop {
         let mut rendered = Rendered::default();
+        let mut too_small = false;
         terminal.draw(|f| {
             let vm = app.view_model();
+            too_small = super::render::LayoutKind::of(f.area()) == super::render::LayoutKind::TooSmall;
             rendered = render(f, f.area(), &vm, ui);
         })?;
         // Page sizes for the scroll keys, as drawn.
@@ -262,6 +264,12 @@ where
         while let Some(ev) = events.next_event(timeout)? {
             timeout = Duration::ZERO;
             match ev {
+                // Too small to show anything: only quit acts (nothing happens unseen).
+                Event::Key(k) if too_small => {
+                    if action_for(&k) == Some(Action::Quit) && dispatch(Action::Quit, app, ui) {
+                        return Ok(());
+                    }
+                }
                 Event::Key(k) if ui.command_line.is_some() => {
                     if k.kind == crossterm::event::KeyEventKind::Release {
                         continue;
@@ -374,6 +382,22 @@ mod tests {
         assert!(!ui.show_help && ui.zoom);
         assert_eq!(app.ticks, 3);
         assert_eq!(events.polls, 11);
+    }
+
+    /// In a frame too small to show anything only quit acts: `?` and `l` at 60x20 do nothing,
+    /// and after resizing back the keys act again.
+    #[test]
+    fn keys_do_nothing_unseen_in_a_frame_too_small() {
+        let mut terminal = Terminal::new(TestBackend::new(60, 20)).unwrap();
+        let (mut app, mut ui) = (FakeApp::default(), UiState::default());
+        let mut events = ScriptedEvents::new([key('?'), key('l'), None, key('q')]);
+        run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
+        assert!(!ui.show_help);
+        assert_eq!(app.actions, vec![Action::Quit]);
+        terminal.backend_mut().resize(80, 24);
+        let mut events = ScriptedEvents::new([None, key('l'), key('q')]);
+        run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
+        assert_eq!(app.actions, vec![Action::Quit, Action::Learn, Action::Quit]);
     }
 
     /// `:help` opens the help, `:q` quits; the line joins the history.
