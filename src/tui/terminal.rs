@@ -265,11 +265,14 @@ where
             timeout = Duration::ZERO;
             match ev {
                 // Too small to show anything: only quit acts (nothing happens unseen).
-                Event::Key(k) if too_small => {
-                    if action_for(&k) == Some(Action::Quit) && dispatch(Action::Quit, app, ui) {
-                        return Ok(());
-                    }
+                Event::Key(k)
+                    if too_small
+                        && action_for(&k) == Some(Action::Quit)
+                        && dispatch(Action::Quit, app, ui) =>
+                {
+                    return Ok(());
                 }
+                Event::Key(_) if too_small => {}
                 Event::Key(k) if ui.command_line.is_some() => {
                     if k.kind == crossterm::event::KeyEventKind::Release {
                         continue;
