@@ -871,6 +871,26 @@ fn method_chart(
 /// The Tasks table (scrolled by `ui.tasks_scroll`, else following the current run); returns
 /// the rows it shows. Runs and tasks are numbered from 1; B_k and max |e_y| are the selected
 /// method's, named in the header.
+/// A task label with its speed profiles in short form, for a narrow Tasks table: `constant` ->
+/// `const`, `sine:A:W` -> `~A:W`, `ramp:D` -> `/D`.
+fn short_profiles(label: &str) -> String {
+    label
+        .split(' ')
+        .map(|w| {
+            if w == "constant" {
+                "const".to_string()
+            } else if let Some(rest) = w.strip_prefix("sine:") {
+                format!("~{rest}")
+            } else if let Some(rest) = w.strip_prefix("ramp:") {
+                format!("/{rest}")
+            } else {
+                w.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// The colours of the Tasks pane's phase bands, by phase index.
 const PHASE_COLOURS: [Color; 4] = [Color::Blue, Color::Magenta, Color::Yellow, Color::Cyan];
 
@@ -956,7 +976,9 @@ fn tasks_table(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState, them
             if let Some((_, car)) = r.phase.as_ref().filter(|(_, car)| starts_phase && car != "[vehicle]") {
                 label.push_str(&format!(" · {car}"));
             }
-            // Shortened after a whole word to the room the label column gets.
+            // Too long for the column: the profiles' short forms first (so `sine` and
+            // `constant` stay apart), then shortened after a whole word.
+            let label = if label.chars().count() > label_w { short_profiles(&label) } else { label };
             let label = super::theme::wrap_words(&label, label_w, 1).pop().unwrap_or_default();
             let color = match r.status {
                 TaskStatus::Learned => Color::Green,

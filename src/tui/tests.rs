@@ -735,3 +735,15 @@ fn f_shows_the_focused_pane_full_screen() {
     ui.handle(crate::tui::keymap::Action::ToggleMaximise, &vm);
     assert_eq!(text(&draw(120, 36, &vm, &ui)), every);
 }
+
+/// At 120x36 the Tasks table's labels keep their profile: `sine` and `constant` runs stay apart
+/// in their short forms (`~1:60`, `const`).
+#[test]
+fn narrow_task_labels_keep_their_profile() {
+    let d = demo();
+    let vm = d.view_model();
+    let ui = UiState { pane: Pane::Tasks, ..UiState::default() };
+    let t = text(&draw(120, 36, &vm, &ui));
+    let rows: Vec<&str> = t.lines().filter(|l| l.contains("S2@") || l.contains("S3@")).collect();
+    assert!(rows.iter().any(|r| r.contains("~1:60")) && rows.iter().any(|r| r.contains("const")), "{t}");
+}
