@@ -145,6 +145,11 @@ mod tests {
             tag.car,
             "cg_height=0.5, cg_to_front=1.6, cg_to_rear=1.4, mass=2600.0, yaw_inertia=5200.0"
         );
+        // The built-in list names every adaptation scenario (it cannot be built from NAMES in
+        // a const, so the two lists are checked against each other).
+        let built_in: Vec<&str> =
+            crate::BUILT_IN_NAMES.iter().copied().filter(|n| n.starts_with("adapt-")).collect();
+        assert_eq!(built_in, NAMES);
         assert_eq!(adaptation_scenario(PAPER_TOML, "adapt-snow"), None);
         assert_eq!(adaptation_scenario(PAPER_TOML, "adapt-wet-twice"), None);
     }
