@@ -35,6 +35,7 @@ fn data(rng: &mut ChaCha8Rng, n: usize) -> Vec<Sample> {
                 rng.random_range(-0.5..0.5),
             ],
             action: rng.random_range(-0.3..0.3),
+            history: Default::default(),
         })
         .collect()
 }

@@ -99,8 +99,13 @@ pub enum Command {
 pub enum ScenarioAction {
     /// Validate a scenario file and print a summary.
     Check {
-        /// Scenario file (or a built-in name: `paper`, `paper-strict`, `paper-highest-eval`, `paper-strict-highest-eval`, each also `-linear`, `quick`, `quick-linear`, `adapt-wet`, `adapt-load`, each also `-control`).
+        /// Scenario file (or a built-in name: `paper`, `paper-strict`, `paper-highest-eval`, `paper-strict-highest-eval`, each also `-linear`, `quick`, `quick-linear`, `adapt-wet`, `adapt-load`, each also `-control` and `-alone`).
         file: String,
+    },
+    /// Print a built-in scenario's TOML (to start a file of your own from it).
+    Show {
+        /// A built-in name (`lpt scenario check` lists them).
+        name: String,
     },
     /// Write a complete scenario (the paper's settings) from a road file, with sections
     /// proposed from curvature.
@@ -166,6 +171,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Memory(a)) => memory::run(a),
         Some(Command::Scenario { action: ScenarioAction::Check { file } }) => scenario_check::run(&file),
         Some(Command::Scenario { action: ScenarioAction::Import(a) }) => scenario_import::run(a),
+        Some(Command::Scenario { action: ScenarioAction::Show { name } }) => show_built_in(&name),
     }
 }
 
@@ -189,6 +195,17 @@ pub fn load_scenario(name: Option<&str>) -> anyhow::Result<Scenario> {
         Some((toml, origin)) => Ok(Scenario::from_toml_str(&toml, origin)?),
         None => anyhow::bail!(
             "{name}: no such scenario file (built-in names: {})",
+            lpt_scenario::BUILT_IN_NAMES.join(", ")
+        ),
+    }
+}
+
+/// `lpt scenario show NAME`: the TOML of a built-in scenario on stdout.
+fn show_built_in(name: &str) -> anyhow::Result<()> {
+    match lpt_scenario::built_in(name) {
+        Some((toml, _)) => out!("{toml}"),
+        None => anyhow::bail!(
+            "{name}: not a built-in scenario (built-in names: {})",
             lpt_scenario::BUILT_IN_NAMES.join(", ")
         ),
     }

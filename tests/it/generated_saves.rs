@@ -495,7 +495,7 @@ fn memory_diagnostics_that_disagree_with_the_memory_are_refused() {
 fn a_task_with_more_samples_than_its_run_drives_is_refused() {
     let mut snap = save::from_bytes(&base().file).unwrap();
     assert_eq!((snap.learned, snap.stream.tasks.len()), (1, 2));
-    let zero = lpt_learn::dataset::Sample { state: [0.0; 5], action: 0.0 };
+    let zero = lpt_learn::dataset::Sample::new([0.0; 5], 0.0);
     snap.stream.tasks[1].train.samples = vec![zero; 200_000];
     let file = save::to_bytes(&snap).unwrap();
     let e = Workbench::from_snapshot(save::from_bytes(&file).unwrap()).err().unwrap();

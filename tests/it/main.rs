@@ -12,6 +12,7 @@ mod generated_inputs;
 mod generated_saves;
 mod generated_scripts;
 mod generated_tasks;
+mod history_inputs;
 mod interrupt;
 mod learning;
 mod policy_files;

@@ -1,6 +1,7 @@
 //! Driving experience as supervised data (paper eq. 5): samples, time-ordered sets of them,
 //! and the contiguous-block train/test split.
 
+use crate::history::{History, NO_HISTORY};
 use serde::{Deserialize, Serialize};
 
 /// Number of state features: `[x_ref, y_ref, vx, vy, r]`.
@@ -8,12 +9,22 @@ pub const STATE_DIM: usize = 5;
 
 /// One relabelled sample `(s_k, a_k)`: the preview point `(x_ref, y_ref)` in the vehicle frame
 /// (m), the body velocities `vx`, `vy` (m/s), the yaw rate `r` (rad/s), and the commanded
-/// steering angle (rad).
+/// steering angle (rad); with history inputs (`learner.inputs`), what the last control steps add
+/// ([`crate::history`]; zeros and not written for the paper's inputs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sample {
     pub state: [f64; STATE_DIM],
     pub action: f64,
+    #[serde(default, skip_serializing_if = "crate::history::is_no_history")]
+    pub history: History,
+}
+
+impl Sample {
+    /// A sample without history (the paper's inputs).
+    pub fn new(state: [f64; STATE_DIM], action: f64) -> Self {
+        Sample { state, action, history: NO_HISTORY }
+    }
 }
 
 /// A time-ordered set of samples (one task's log, a train or test part of it, or a memory).

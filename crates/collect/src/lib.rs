@@ -4,6 +4,7 @@
 
 pub mod config;
 pub mod dataset;
+pub mod history;
 pub mod relabel;
 pub mod task_files;
 pub mod tasks;

@@ -65,14 +65,17 @@ pub fn relabel(log: &[LoggedStep], lookahead: f64) -> Vec<([f64; 5], f64)> {
 }
 
 /// Relabel a log whose path breaks before the rows listed in `breaks` (sorted indices): each
-/// unbroken piece is relabelled by [`relabel`] and the pieces are concatenated in order. With
-/// no breaks this is exactly `relabel(log, lookahead)`.
-pub fn relabel_segments(log: &[LoggedStep], breaks: &[usize], lookahead: f64) -> Vec<([f64; 5], f64)> {
+/// unbroken piece is relabelled by [`relabel`] and the pieces are concatenated in order, each
+/// sample with the log row it was made at. With no breaks the samples are exactly
+/// `relabel(log, lookahead)`, at rows 0, 1, ...
+pub fn relabel_segments(log: &[LoggedStep], breaks: &[usize], lookahead: f64) -> Vec<(usize, [f64; 5], f64)> {
     let mut out = Vec::with_capacity(log.len());
     let mut start = 0;
     for &b in breaks.iter().chain(std::iter::once(&log.len())) {
         let b = b.clamp(start, log.len());
-        out.extend(relabel(&log[start..b], lookahead));
+        out.extend(
+            relabel(&log[start..b], lookahead).into_iter().enumerate().map(|(i, (s, a))| (start + i, s, a)),
+        );
         start = b;
     }
     out
@@ -145,12 +148,14 @@ mod tests {
             .collect();
         let pieces = relabel_segments(&log, &[100], 2.0);
         assert_eq!(pieces.len(), 80 + 80);
-        assert!(pieces.iter().all(|(st, _)| (st[0] - 2.0).abs() < 1e-9 && st[1].abs() < 1e-9));
+        assert!(pieces.iter().all(|(_, st, _)| (st[0] - 2.0).abs() < 1e-9 && st[1].abs() < 1e-9));
         // Actions stay attached to their own rows: 0..=79 and 100..=179.
-        let actions: Vec<f64> = pieces.iter().map(|p| p.1).collect();
+        let actions: Vec<f64> = pieces.iter().map(|p| p.2).collect();
         assert_eq!(actions[79], 79.0);
         assert_eq!(actions[80], 100.0);
-        assert_eq!(relabel_segments(&log, &[], 2.0), relabel(&log, 2.0));
+        assert!(pieces.iter().all(|&(row, _, a)| a == row as f64), "each sample names its row");
+        let whole: Vec<_> = relabel_segments(&log, &[], 2.0).into_iter().map(|(_, s, a)| (s, a)).collect();
+        assert_eq!(whole, relabel(&log, 2.0));
         assert!(relabel(&log, 2.0).iter().any(|(st, _)| st[1].abs() > 0.1));
     }
 

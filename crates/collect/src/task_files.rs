@@ -9,7 +9,8 @@
 //!   (its `index`, `name`, `car` and road `friction`, [`super::tasks::PhaseTag`]);
 //! - per kept run `DIR/task_NNN_train.csv` and `DIR/task_NNN_test.csv` (NNN = the run id) with
 //!   the header `x_ref,y_ref,vx,vy,r,delta` (SI units, shortest round-trip decimals, so reading
-//!   back gives the same bits).
+//!   back gives the same bits); when the samples carry history (`learner.inputs`,
+//!   [`crate::history`]) three more columns, `h_steer,h_r,h_ay`.
 //!
 //! Input-path module: `unwrap`, `expect`, indexing and `panic!` are denied here (a CI gate
 //! checks it); each exception is an `#[expect(..., reason = "...")]` at its site.
@@ -19,6 +20,7 @@
 )]
 
 use super::dataset::{Dataset, Sample};
+use super::history::is_no_history;
 use super::tasks::{ExcitationLog, PhaseTag, RunRecord, RunSpec, Task, TaskStream};
 use anyhow::{Context, bail};
 use lpt_sim::excitation::{Disturbance, Kick};
@@ -60,14 +62,23 @@ fn csv_name(id: usize, part: &str) -> String {
     format!("task_{id:03}_{part}.csv")
 }
 
+/// The header of a task file whose samples carry history (`learner.inputs`).
+pub const CSV_HEADER_WITH_HISTORY: &str = "x_ref,y_ref,vx,vy,r,delta,h_steer,h_r,h_ay";
+
 fn write_csv(path: &Path, data: &Dataset) -> anyhow::Result<()> {
     let mut w = std::io::BufWriter::new(
         std::fs::File::create(path).with_context(|| format!("{}: cannot create", path.display()))?,
     );
-    writeln!(w, "{CSV_HEADER}")?;
+    let history = data.samples.iter().any(|s| !is_no_history(&s.history));
+    writeln!(w, "{}", if history { CSV_HEADER_WITH_HISTORY } else { CSV_HEADER })?;
     for s in &data.samples {
         let [a, b, c, d, e] = s.state;
-        writeln!(w, "{a},{b},{c},{d},{e},{}", s.action)?;
+        write!(w, "{a},{b},{c},{d},{e},{}", s.action)?;
+        if history {
+            let [h0, h1, h2] = s.history;
+            write!(w, ",{h0},{h1},{h2}")?;
+        }
+        writeln!(w)?;
     }
     w.flush()?;
     Ok(())
@@ -76,26 +87,29 @@ fn write_csv(path: &Path, data: &Dataset) -> anyhow::Result<()> {
 fn read_csv(path: &Path) -> anyhow::Result<Dataset> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let mut lines = text.lines();
-    if lines.next() != Some(CSV_HEADER) {
-        bail!("{}:1: expected the header `{CSV_HEADER}`", path.display());
-    }
+    let header = match lines.next() {
+        Some(h) if h == CSV_HEADER || h == CSV_HEADER_WITH_HISTORY => h,
+        _ => bail!("{}:1: expected the header `{CSV_HEADER}` or `{CSV_HEADER_WITH_HISTORY}`", path.display()),
+    };
+    let width = header.split(',').count();
     let mut samples = Vec::new();
     for (i, line) in lines.enumerate() {
         let at = format!("{}:{}", path.display(), i + 2);
         let cells: Vec<&str> = line.split(',').collect();
-        if cells.len() != 6 {
-            bail!("{at}: {} cells, expected 6 (`{CSV_HEADER}`)", cells.len());
+        if cells.len() != width {
+            bail!("{at}: {} cells, expected {width} (`{header}`)", cells.len());
         }
-        let mut v = [0.0; 6];
+        let mut v = [0.0; 9];
         let mut column = 1;
-        for ((slot, cell), name) in v.iter_mut().zip(&cells).zip(CSV_HEADER.split(',')) {
+        for ((slot, cell), name) in v.iter_mut().zip(&cells).zip(header.split(',')) {
             match cell.parse::<f64>() {
                 Ok(x) if x.is_finite() => *slot = x,
                 _ => bail!("{at}:{column}: field `{name}`: `{cell}` is not a finite number"),
             }
             column += cell.len() + 1;
         }
-        samples.push(Sample { state: [v[0], v[1], v[2], v[3], v[4]], action: v[5] });
+        let [a, b, c, d, e, action, h0, h1, h2] = v;
+        samples.push(Sample { state: [a, b, c, d, e], action, history: [h0, h1, h2] });
     }
     Ok(Dataset { samples })
 }

@@ -11,6 +11,7 @@
 //! merged in id order) gives exactly the serial result.
 
 use super::dataset::{Dataset, Sample, split_blocks};
+use super::history::{DEFAULT_HISTORY_STEPS, HistorySpec, Inputs, history_of_log};
 use super::relabel::{LoggedStep, relabel_segments};
 use crate::config::TaskStreamConfig;
 use lpt_base::check::{Checked, ensure};
@@ -211,6 +212,16 @@ pub trait StreamSource: Sync {
     }
     /// The stream's settings.
     fn stream(&self) -> &TaskStreamConfig;
+    /// What history the samples carry (`learner.inputs`; by default none, the paper's inputs).
+    fn history(&self) -> HistorySpec {
+        let config = &self.world().config;
+        HistorySpec {
+            inputs: Inputs::Paper,
+            steps: DEFAULT_HISTORY_STEPS,
+            period: config.simulation.control_period,
+            nominal: lpt_sim::vehicle::bicycle::LinearBicycle::from_config(&config.vehicle),
+        }
+    }
     /// The master seed every run's randomness derives from.
     fn seed(&self) -> u64;
 }
@@ -349,9 +360,13 @@ pub fn episode_samples(
     let log: Vec<LoggedStep> =
         trace.iter().map(|r| LoggedStep { state: r.state(), delta_cmd: r.delta_cmd }).collect();
     let breaks: Vec<usize> = trace.iter().enumerate().filter(|(_, r)| r.kicked).map(|(i, _)| i).collect();
+    let history = source.history();
+    let rows: Vec<(lpt_sim::vehicle::VehicleState, f64)> =
+        log.iter().map(|l| (l.state, l.delta_cmd)).collect();
+    let histories = history_of_log(&rows, &breaks, &history);
     let samples = relabel_segments(&log, &breaks, source.stream().lookahead)
         .into_iter()
-        .map(|(state, action)| Sample { state, action })
+        .map(|(row, state, action)| Sample { state, action, history: histories[row] })
         .collect();
     let noise_rms = if trace.is_empty() {
         0.0
@@ -523,7 +538,7 @@ mod tests {
     fn stream() -> (Vec<RunSpec>, TaskStream) {
         let world = crate::testing::QuickStream::new();
         let plan = plan(&world);
-        let samples: Vec<Sample> = (0..20).map(|i| Sample { state: [i as f64; 5], action: 0.0 }).collect();
+        let samples: Vec<Sample> = (0..20).map(|i| Sample::new([i as f64; 5], 0.0)).collect();
         let mut s = TaskStream::new();
         let driven = || Ok(DrivenRun { samples: samples.clone(), excitation: ExcitationLog::default() });
         s.push_run(&world, plan[0].clone(), driven());

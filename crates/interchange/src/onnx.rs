@@ -12,6 +12,10 @@
 //!
 //! `W_l` is stored `[out, in]` as our [`lpt_learn::mlp::Mlp`] holds it (and PyTorch's
 //! `Linear`), as float32 (the parameters rounded to nearest, as the `f32` passes use them).
+//! With history inputs (`learner.inputs`, [`lpt_collect::history`]) the state is followed by the
+//! history values the policy sees, `[batch, 5 + width]`, and `state_scales` holds their scales
+//! too (`lpt.inputs`, `lpt.history_steps` name them).
+//!
 //! The model's `metadata_props` state the input contract (`lpt.input`, `lpt.output`,
 //! `lpt.lookahead`, `lpt.frame`) and where the policy comes from (`lpt.scenario_hash`,
 //! `lpt.method`, `lpt.task`, `lpt.seed`, ...).
@@ -76,9 +80,10 @@ pub fn policy_model(policy: &Policy, metadata: &[(String, String)]) -> Vec<u8> {
     let mlp = &policy.mlp;
     let sizes = mlp.sizes();
     let params = mlp.params();
-    let scales = &policy.scaling.state_scales;
+    let scales = policy.scaling.input_scales();
+    let width = policy.scaling.input_dim();
     let mut graph = Message::new().string(2, "lpt_policy");
-    graph = graph.message(5, &tensor("state_scales", &[STATE_DIM], scales.iter().map(|s| *s as f32)));
+    graph = graph.message(5, &tensor("state_scales", &[width], scales.iter().map(|s| *s as f32)));
     graph = graph.message(5, &tensor("action_scale", &[1], [policy.scaling.action_scale as f32]));
     graph = graph.message(1, &node("Div", &[INPUT, "state_scales"], "x0", &[]));
     let last = mlp.n_layers() - 1;
@@ -95,7 +100,7 @@ pub fn policy_model(policy: &Policy, metadata: &[(String, String)]) -> Vec<u8> {
         }
     }
     graph = graph.message(1, &node("Mul", &[&format!("z{last}"), "action_scale"], OUTPUT, &[]));
-    graph = graph.message(11, &value_info(INPUT, STATE_DIM)).message(12, &value_info(OUTPUT, 1));
+    graph = graph.message(11, &value_info(INPUT, width)).message(12, &value_info(OUTPUT, 1));
     let mut model = Message::new()
         .int(1, IR_VERSION)
         .string(2, "lpt")
@@ -110,8 +115,31 @@ pub fn policy_model(policy: &Policy, metadata: &[(String, String)]) -> Vec<u8> {
 
 /// The input contract, as metadata: what the model expects and returns, and from where.
 pub fn contract(lookahead: f64) -> Vec<(String, String)> {
-    [
-        ("lpt.input", "state [batch, 5] float32, SI units: x_ref, y_ref (m), vx, vy (m/s), r (rad/s)"),
+    contract_with(lookahead, lpt_collect::history::Inputs::Paper, 0)
+}
+
+/// The contract of a policy whose inputs are `inputs` with means over `history_steps` (the
+/// paper's inputs: exactly [`contract`]).
+pub fn contract_with(
+    lookahead: f64,
+    inputs: lpt_collect::history::Inputs,
+    history_steps: usize,
+) -> Vec<(String, String)> {
+    let input = match inputs.width() {
+        0 => "state [batch, 5] float32, SI units: x_ref, y_ref (m), vx, vy (m/s), r (rad/s)".to_string(),
+        w => format!(
+            "state [batch, {}] float32, SI units: x_ref, y_ref (m), vx, vy (m/s), r (rad/s), then the history of lpt.inputs: {}",
+            STATE_DIM + w,
+            [
+                "previous command (rad)",
+                "yaw-rate value (rad/s; residual: rad/s^2)",
+                "lateral-acceleration value (m/s^2)"
+            ][..w]
+                .join(", ")
+        ),
+    };
+    let mut v: Vec<(String, String)> = [
+        ("lpt.input", input.as_str()),
         (
             "lpt.frame",
             "x_ref, y_ref: the reference road's point lpt.lookahead m ahead of the CG's projection, in the vehicle frame (x forward, y left, ISO 8855); vx, vy: body-frame velocity of the CG; r: yaw rate, counter-clockwise positive",
@@ -121,5 +149,10 @@ pub fn contract(lookahead: f64) -> Vec<(String, String)> {
     .into_iter()
     .map(|(k, v)| (k.to_string(), v.to_string()))
     .chain(std::iter::once(("lpt.lookahead".to_string(), format!("{lookahead}"))))
-    .collect()
+    .collect();
+    if !inputs.is_paper() {
+        v.push(("lpt.inputs".into(), inputs.name().into()));
+        v.push(("lpt.history_steps".into(), history_steps.to_string()));
+    }
+    v
 }

@@ -10,7 +10,7 @@
 //! a round trip gives the same weights bit for bit. `__metadata__` holds the feature scales,
 //! the action scale, the activation and the input contract of [`super::onnx::contract`].
 
-use lpt_learn::dataset::{FeatureScaling, Policy, STATE_DIM};
+use lpt_learn::dataset::{FeatureScaling, History, Inputs, NO_HISTORY, Policy, STATE_DIM};
 use lpt_learn::mlp::Mlp;
 use serde_json::{Map, Value, json};
 use std::collections::BTreeMap;
@@ -35,6 +35,10 @@ pub fn write(policy: &Policy, metadata: &[(String, String)]) -> Vec<u8> {
     let mut meta: BTreeMap<String, String> = metadata.iter().cloned().collect();
     meta.insert("lpt.feature_scales".into(), json!(policy.scaling.state_scales).to_string());
     meta.insert("lpt.action_scale".into(), json!(policy.scaling.action_scale).to_string());
+    if !policy.scaling.inputs.is_paper() {
+        meta.insert("lpt.inputs".into(), policy.scaling.inputs.name().into());
+        meta.insert("lpt.history_scales".into(), json!(policy.scaling.history_scales).to_string());
+    }
     meta.insert("lpt.activation".into(), "tanh".into());
     meta.insert("format".into(), "pt".into());
     header.insert("__metadata__".into(), json!(meta));
@@ -95,7 +99,16 @@ pub fn read(bytes: &[u8], file: &str) -> Result<ReadPolicy, String> {
             .collect(),
         _ => BTreeMap::new(),
     };
-    let mut sizes = vec![STATE_DIM];
+    let inputs = match metadata.get("lpt.inputs") {
+        None => Inputs::Paper,
+        Some(name) => Inputs::ALL.into_iter().find(|i| i.name() == name).ok_or_else(|| {
+            let names: Vec<&str> = Inputs::ALL.iter().map(|i| i.name()).collect();
+            format!("{file}: lpt.inputs `{name}` is not one of {}", names.join(", "))
+        })?,
+    };
+    let history_scales: History =
+        if inputs.is_paper() { NO_HISTORY } else { meta_json(&metadata, "lpt.history_scales", file)? };
+    let mut sizes = vec![STATE_DIM + inputs.width()];
     let mut params = Vec::new();
     let mut l = 0;
     while header.contains_key(&name(l, "weight")) {
@@ -142,13 +155,19 @@ pub fn read(bytes: &[u8], file: &str) -> Result<ReadPolicy, String> {
     }
     let scales: [f64; STATE_DIM] = meta_json(&metadata, "lpt.feature_scales", file)?;
     let action_scale: f64 = meta_json(&metadata, "lpt.action_scale", file)?;
-    if !(scales.iter().all(|s| s.is_finite() && *s > 0.0) && action_scale.is_finite() && action_scale > 0.0) {
+    let history_ok = history_scales[..inputs.width()].iter().all(|s| s.is_finite() && *s > 0.0);
+    if !(scales.iter().all(|s| s.is_finite() && *s > 0.0)
+        && action_scale.is_finite()
+        && action_scale > 0.0
+        && history_ok)
+    {
         return Err(format!(
-            "{file}: the scales must be finite and > 0 (lpt.feature_scales {scales:?}, lpt.action_scale {action_scale})"
+            "{file}: the scales must be finite and > 0 (lpt.feature_scales {scales:?}, lpt.action_scale {action_scale}, lpt.history_scales {history_scales:?})"
         ));
     }
     let mlp = Mlp::from_params(&sizes, params).map_err(|e| format!("{file}: {e}"))?;
-    Ok(ReadPolicy { policy: Policy::new(mlp, FeatureScaling::new(scales, action_scale)), metadata })
+    let scaling = FeatureScaling::new(scales, action_scale).with_history(inputs, history_scales);
+    Ok(ReadPolicy { policy: Policy::new(mlp, scaling), metadata })
 }
 
 /// A metadata entry parsed as JSON.

@@ -4,6 +4,7 @@ use crate::memory::{Eval, MemoryFull, OfferOrder};
 use crate::real::Precision;
 use lpt_base::settings::Checker;
 use lpt_collect::dataset::STATE_DIM;
+use lpt_collect::history::{DEFAULT_HISTORY_STEPS, History, Inputs, MAX_HISTORY_STEPS, NO_HISTORY};
 use serde::{Deserialize, Serialize};
 
 /// Resource bounds of the learner ([`LearnerConfig::check_size`]; the paper scenario's figures in
@@ -85,7 +86,39 @@ pub struct LearnerConfig {
     /// results of the two never share a scenario hash.
     #[serde(default = "default_precision")]
     pub precision: Precision,
+    /// What the policy sees beyond the paper's five features: `"paper"` (nothing, the
+    /// default), `"steer"`, `"measured"` or `"residual"` ([`lpt_collect::history`]). The
+    /// collected samples carry it, so it is also a setting of the task stream. Not serialised
+    /// at its default, so a scenario without it keeps its hash.
+    #[serde(default, skip_serializing_if = "Inputs::is_paper")]
+    pub inputs: Inputs,
+    /// The history's means run over this many control steps (`"measured"`, `"residual"`).
+    /// Optional, default [`DEFAULT_HISTORY_STEPS`]; not serialised at its default.
+    #[serde(default = "default_history_steps", skip_serializing_if = "is_default_history_steps")]
+    pub history_steps: usize,
+    /// Scales of the three history values (the previous command, rad; the yaw-rate value,
+    /// rad/s, or for `"residual"` the yaw-acceleration residual, rad/s^2; the
+    /// lateral-acceleration value, m/s^2): the network sees `h / scale`. Optional;
+    /// absent: [`LearnerConfig::history_scales`] derives them.
+    #[serde(default, rename = "history_scales", skip_serializing_if = "Option::is_none")]
+    pub history_scales_given: Option<History>,
 }
+
+fn default_history_steps() -> usize {
+    DEFAULT_HISTORY_STEPS
+}
+
+fn is_default_history_steps(v: &usize) -> bool {
+    *v == DEFAULT_HISTORY_STEPS
+}
+
+/// The default scale of a lateral acceleration, m/s^2 (half a g).
+pub const DEFAULT_AY_SCALE: f64 = 5.0;
+/// The default scale of the lateral-acceleration residual, m/s^2 (a twentieth of a g).
+pub const DEFAULT_AY_RESIDUAL_SCALE: f64 = 0.5;
+/// The default scale of the yaw-acceleration residual, rad/s^2 (about the lateral one over a
+/// car's wheelbase).
+pub const DEFAULT_YAW_ACCEL_RESIDUAL_SCALE: f64 = 0.2;
 
 /// The default `learner.divergence_factor`: six orders of magnitude above the reference loss.
 pub const DEFAULT_DIVERGENCE_FACTOR: f64 = 1e6;
@@ -166,6 +199,37 @@ impl LearnerConfig {
             }
         }
         c.range(l.divergence_factor, 1.0, 1e300, "learner.divergence_factor");
+        c.check(
+            (1..=MAX_HISTORY_STEPS).contains(&l.history_steps),
+            "learner.history_steps",
+            &format!("must be in 1..={MAX_HISTORY_STEPS}"),
+        );
+        if let Some(scales) = &l.history_scales_given {
+            for (i, sc) in scales.iter().enumerate() {
+                c.range(*sc, 1e-6, 1e6, &format!("learner.history_scales[{i}]"));
+            }
+        }
+    }
+
+    /// The history values' scales: `learner.history_scales` when given, else the action scale
+    /// for the previous command and, for `"measured"`, the yaw rate's feature scale and
+    /// [`DEFAULT_AY_SCALE`]; for `"residual"` [`DEFAULT_YAW_ACCEL_RESIDUAL_SCALE`] and
+    /// [`DEFAULT_AY_RESIDUAL_SCALE`].
+    /// All zero with the paper's inputs.
+    pub fn history_scales(&self) -> History {
+        if self.inputs.is_paper() {
+            return NO_HISTORY;
+        }
+        if let Some(given) = self.history_scales_given {
+            return given;
+        }
+        let (r, ay) = (self.feature_scales[4], DEFAULT_AY_SCALE);
+        match self.inputs {
+            Inputs::Residual => {
+                [self.action_scale, DEFAULT_YAW_ACCEL_RESIDUAL_SCALE, DEFAULT_AY_RESIDUAL_SCALE]
+            }
+            _ => [self.action_scale, r, ay],
+        }
     }
 
     /// The bounds on the network's size ([`MAX_LAYERS`], [`MAX_PARAMETERS`]).
@@ -185,9 +249,9 @@ impl LearnerConfig {
     }
 
     /// Parameters of the policy network: `sum (n_in + 1) n_out` over its layers, from the
-    /// state (5) through `hidden` to the action (1); saturating.
+    /// inputs (5 and the history's width) through `hidden` to the action (1); saturating.
     pub fn network_parameters(&self) -> usize {
-        let mut sizes = vec![STATE_DIM];
+        let mut sizes = vec![STATE_DIM + self.inputs.width()];
         sizes.extend(&self.hidden);
         sizes.push(1);
         sizes.iter().zip(sizes.iter().skip(1)).fold(0usize, |acc, (&n_in, &n_out)| {

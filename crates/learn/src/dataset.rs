@@ -4,35 +4,89 @@
 use serde::{Deserialize, Serialize};
 
 pub use lpt_collect::dataset::{Dataset, STATE_DIM, Sample, split_blocks};
+pub use lpt_collect::history::{HISTORY_DIM, History, Inputs, NO_HISTORY, is_no_history};
 
 use super::mlp::{Mlp, Workspace};
 use crate::config::LearnerConfig;
 use lpt_base::check::{Checked, ensure};
 
-/// Fixed physical feature scaling: the network sees `state[i] / state_scales[i]` and predicts
-/// `action / action_scale`. Set once from the scenario (`learner.feature_scales`,
-/// `learner.action_scale`) before the first task and stored with the policy; never refitted.
+/// Fixed physical feature scaling: the network sees `state[i] / state_scales[i]`, then (with
+/// history inputs, `learner.inputs`) `history[i] / history_scales[i]` for the first
+/// `inputs.width()` history values, and predicts `action / action_scale`. Set once from the
+/// scenario (`learner.feature_scales`, `learner.history_scales`, `learner.action_scale`) before
+/// the first task and stored with the policy; never refitted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FeatureScaling {
     pub state_scales: [f64; STATE_DIM],
     pub action_scale: f64,
+    /// Which history the network sees after the state (absent: none, the paper's inputs).
+    #[serde(default, skip_serializing_if = "Inputs::is_paper")]
+    pub inputs: Inputs,
+    /// The history values' scales (absent with the paper's inputs).
+    #[serde(default, skip_serializing_if = "is_no_history")]
+    pub history_scales: History,
 }
 
+/// Most inputs a policy network takes: the state and the widest history.
+pub const MAX_INPUTS: usize = STATE_DIM + HISTORY_DIM;
+
 impl FeatureScaling {
+    /// The scaling of the paper's five inputs.
     pub fn new(state_scales: [f64; STATE_DIM], action_scale: f64) -> Self {
-        FeatureScaling { state_scales, action_scale }
+        FeatureScaling { state_scales, action_scale, inputs: Inputs::Paper, history_scales: NO_HISTORY }
+    }
+
+    /// The same with the history `inputs` scaled by `history_scales`.
+    pub fn with_history(self, inputs: Inputs, history_scales: History) -> Self {
+        let history_scales = if inputs.is_paper() { NO_HISTORY } else { history_scales };
+        FeatureScaling { inputs, history_scales, ..self }
     }
 
     /// The scales of a (validated) learner configuration.
     pub fn from_config(cfg: &LearnerConfig) -> Self {
-        Self::new(cfg.feature_scales, cfg.action_scale)
+        Self::new(cfg.feature_scales, cfg.action_scale).with_history(cfg.inputs, cfg.history_scales())
     }
 
-    /// Network input for a physical state.
+    /// Network inputs: 5 and the history's width.
+    pub fn input_dim(&self) -> usize {
+        STATE_DIM + self.inputs.width()
+    }
+
+    /// The scales of every network input, in order.
+    pub fn input_scales(&self) -> Vec<f64> {
+        let mut v = self.state_scales.to_vec();
+        v.extend_from_slice(&self.history_scales[..self.inputs.width()]);
+        v
+    }
+
+    /// The scaled state part of the network input.
     #[inline]
     pub fn scale_state(&self, state: &[f64; STATE_DIM]) -> [f64; STATE_DIM] {
         std::array::from_fn(|i| state[i] / self.state_scales[i])
+    }
+
+    /// The network input for a physical state and history: the first [`Self::input_dim`]
+    /// values of the array.
+    #[inline]
+    pub fn scale_input(&self, state: &[f64; STATE_DIM], history: &History) -> [f64; MAX_INPUTS] {
+        std::array::from_fn(|i| {
+            if i < STATE_DIM {
+                state[i] / self.state_scales[i]
+            } else {
+                let j = i - STATE_DIM;
+                if j < self.inputs.width() { history[j] / self.history_scales[j] } else { 0.0 }
+            }
+        })
+    }
+
+    /// Appends the network input of sample `s` to `inputs`.
+    #[inline]
+    fn push_input(&self, s: &Sample, inputs: &mut Vec<f64>) {
+        inputs.extend_from_slice(&self.scale_state(&s.state));
+        for j in 0..self.inputs.width() {
+            inputs.push(s.history[j] / self.history_scales[j]);
+        }
     }
 
     /// Network target for a physical action (rad).
@@ -47,14 +101,14 @@ impl FeatureScaling {
         y * self.action_scale
     }
 
-    /// Packs `samples[indices]` into scaled flat buffers: `inputs` (`n x 5` row-major) and
+    /// Packs `samples[indices]` into scaled flat buffers: `inputs` (`n x input_dim` row-major) and
     /// `targets` (`n`). The buffers are cleared first and reuse their capacity.
     pub fn pack(&self, samples: &[Sample], indices: &[usize], inputs: &mut Vec<f64>, targets: &mut Vec<f64>) {
         inputs.clear();
         targets.clear();
         for &i in indices {
             let s = &samples[i];
-            inputs.extend_from_slice(&self.scale_state(&s.state));
+            self.push_input(s, inputs);
             targets.push(self.scale_action(s.action));
         }
     }
@@ -64,7 +118,7 @@ impl FeatureScaling {
         inputs.clear();
         targets.clear();
         for s in samples {
-            inputs.extend_from_slice(&self.scale_state(&s.state));
+            self.push_input(s, inputs);
             targets.push(self.scale_action(s.action));
         }
     }
@@ -122,14 +176,14 @@ thread_local! {
 
 impl Policy {
     /// # Panics
-    /// If the network is not `5 -> ... -> 1`.
+    /// If the network is not `n -> ... -> 1` with n the scaling's inputs.
     pub fn new(mlp: Mlp, scaling: FeatureScaling) -> Self {
-        assert_eq!(mlp.input_dim(), STATE_DIM, "policy network input must be 5");
+        assert_eq!(mlp.input_dim(), scaling.input_dim(), "policy network input must be the scaling's");
         assert_eq!(mlp.output_dim(), 1, "policy network output must be 1");
         Policy { mlp, scaling }
     }
 
-    /// A freshly initialised `5 -> hidden... -> 1` policy from the learner configuration.
+    /// A freshly initialised `n -> hidden... -> 1` policy (n = 5 and the history's width) from the learner configuration.
     pub fn from_config(cfg: &LearnerConfig, rng: &mut impl rand::Rng) -> Self {
         Self::new(
             Mlp::new(&Self::sizes_of(cfg), rng).with_precision(cfg.precision),
@@ -137,9 +191,9 @@ impl Policy {
         )
     }
 
-    /// The layer sizes of the configuration's network: `5, hidden..., 1`.
+    /// The layer sizes of the configuration's network: `5 + history width, hidden..., 1`.
     pub fn sizes_of(cfg: &LearnerConfig) -> Vec<usize> {
-        let mut sizes = vec![STATE_DIM];
+        let mut sizes = vec![STATE_DIM + cfg.inputs.width()];
         sizes.extend_from_slice(&cfg.hidden);
         sizes.push(1);
         sizes
@@ -174,11 +228,18 @@ impl Policy {
         })
     }
 
-    /// Commanded steering (rad) for a physical state.
+    /// Commanded steering (rad) for a physical state without history (the paper's inputs, or
+    /// the first step of a drive).
     #[inline]
     pub fn predict(&self, state: &[f64; STATE_DIM]) -> f64 {
-        let x = self.scaling.scale_state(state);
-        self.scaling.unscale_action(self.mlp.forward_one(&x))
+        self.predict_with(state, &NO_HISTORY)
+    }
+
+    /// Commanded steering (rad) for a physical state and its history.
+    #[inline]
+    pub fn predict_with(&self, state: &[f64; STATE_DIM], history: &History) -> f64 {
+        let x = self.scaling.scale_input(state, history);
+        self.scaling.unscale_action(self.mlp.forward_one(&x[..self.scaling.input_dim()]))
     }
 
     /// Test MSE in physical units (rad^2): `(1/N) sum (predict(s) - a)^2`; 0 for empty data.
@@ -219,7 +280,7 @@ mod tests {
         for a in [-0.5, -0.01, 0.0, 0.123, 0.6] {
             assert!((sc.unscale_action(sc.scale_action(a)) - a).abs() <= 1e-16);
         }
-        let data = [Sample { state: s, action: 0.15 }, Sample { state: [1.0; 5], action: -0.3 }];
+        let data = [Sample::new(s, 0.15), Sample::new([1.0; 5], -0.3)];
         let mut batch = MiniBatch::new();
         batch.fill(&sc, &data, &[1, 0, 1]);
         assert_eq!(batch.len(), 3);
@@ -237,6 +298,7 @@ mod tests {
             .map(|_| Sample {
                 state: std::array::from_fn(|_| 3.0 * (rng.random::<f64>() - 0.5)),
                 action: 0.2 * (rng.random::<f64>() - 0.5),
+                history: NO_HISTORY,
             })
             .collect();
         let s = data.samples[3].state;
@@ -263,7 +325,7 @@ mod tests {
             (0..n)
                 .map(|_| {
                     let state = std::array::from_fn(|_| 2.0 * rng.random::<f64>() - 1.0);
-                    Sample { state, action: f(&state) }
+                    Sample::new(state, f(&state))
                 })
                 .collect()
         };

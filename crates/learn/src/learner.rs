@@ -45,7 +45,7 @@
 
 use super::adam::Adam;
 use super::dataset::{Policy, Sample};
-use super::memory::{EpisodicMemory, MemoryConfig, MemoryOffer, SampleSource, Selection, State};
+use super::memory::{EpisodicMemory, History, MemoryConfig, MemoryOffer, SampleSource, Selection, State};
 use super::mlp::Workspace;
 use super::strategies::{Context, EwcAnchor, MemoryKind, Pool};
 use super::strategy::Method;
@@ -63,6 +63,9 @@ impl SampleSource for [Sample] {
     fn sample(&self, i: usize) -> (State, f64) {
         (self[i].state, self[i].action)
     }
+    fn history(&self, i: usize) -> History {
+        self[i].history
+    }
 }
 
 impl SampleSource for Vec<Sample> {
@@ -71,6 +74,9 @@ impl SampleSource for Vec<Sample> {
     }
     fn sample(&self, i: usize) -> (State, f64) {
         (self[i].state, self[i].action)
+    }
+    fn history(&self, i: usize) -> History {
+        self[i].history
     }
 }
 
@@ -507,7 +513,7 @@ mod tests {
                 .map(|j| {
                     let y = ((i + j) as f64 * 0.37).sin() * 0.4;
                     let state = [2.0, y, 5.0 + k as f64, 0.1 * y, 0.2 * y];
-                    Sample { state, action: (0.2 + 0.1 * k as f64) * y }
+                    Sample::new(state, (0.2 + 0.1 * k as f64) * y)
                 })
                 .collect();
             Dataset::new(samples)
@@ -661,9 +667,7 @@ mod restore_tests {
         (0..n)
             .map(|index| {
                 let samples = |k: usize| -> Dataset {
-                    (0..k)
-                        .map(|i| Sample { state: [(i + index) as f64 * 0.1; 5], action: 0.01 * i as f64 })
-                        .collect()
+                    (0..k).map(|i| Sample::new([(i + index) as f64 * 0.1; 5], 0.01 * i as f64)).collect()
                 };
                 let run = RunSpec {
                     id: index,

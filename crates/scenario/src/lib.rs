@@ -964,6 +964,37 @@ mod tests {
         assert!(err.contains("q.toml:") && err.contains("learner.precision"), "{err}");
     }
 
+    /// `learner.inputs` (and `history_steps`, `history_scales`): absent, the paper's inputs and
+    /// the hash of before; set, kept, hashed and a wider network; bad values refused by name.
+    #[test]
+    fn history_inputs_parse_default_and_enter_the_hash() {
+        let q = Scenario::quick();
+        assert!(q.learner.inputs.is_paper());
+        let json = serde_json::to_string(&q).unwrap();
+        assert!(!json.contains("inputs") && !json.contains("history"), "{json}");
+        let text =
+            QUICK_TOML.replacen("[learner]\n", "[learner]\ninputs = \"residual\"\nhistory_steps = 3\n", 1);
+        let set = Scenario::from_toml_str(&text, "q.toml").unwrap();
+        assert_eq!(
+            (set.learner.inputs, set.learner.history_steps),
+            (lpt_collect::history::Inputs::Residual, 3)
+        );
+        assert_ne!(set.seedless_hash(), q.seedless_hash());
+        assert_eq!(lpt_learn::dataset::Policy::sizes_of(&set.learner)[0], 8);
+        let back: Scenario = serde_json::from_str(&serde_json::to_string(&set).unwrap()).unwrap();
+        assert_eq!(back, set);
+        assert_eq!(set.learner.history_scales(), [set.learner.action_scale, 0.2, 0.5]);
+        for (line, field) in [
+            ("inputs = \"future\"", "learner.inputs"),
+            ("history_steps = 0", "learner.history_steps"),
+            ("history_scales = [1.0, 0.0, 1.0]", "learner.history_scales[1]"),
+        ] {
+            let bad = QUICK_TOML.replacen("[learner]\n", &format!("[learner]\n{line}\n"), 1);
+            let err = Scenario::from_toml_str(&bad, "q.toml").unwrap_err().to_string();
+            assert!(err.contains("q.toml:") && err.contains(field), "{line}: {err}");
+        }
+    }
+
     #[test]
     fn unknown_key_names_line_and_field() {
         let text = PAPER_TOML.replace("[vehicle.tyre_front]\n", "[vehicle.tyre_front]\nbogus = 1.0\n");

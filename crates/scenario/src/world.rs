@@ -5,6 +5,7 @@
 
 use crate::Scenario;
 use lpt_collect::config::TaskStreamConfig;
+use lpt_collect::history::HistorySpec;
 use lpt_collect::tasks::StreamSource;
 use lpt_sim::control::Controller;
 use lpt_sim::episode::EpisodeMetrics;
@@ -75,13 +76,20 @@ impl World {
         let (lookahead, max_steer) = (s.tasks.lookahead, s.vehicle.steering.max_angle);
         if let Some(path) = name.strip_prefix("onnx:") {
             return Ok(Box::new(lpt_interchange::file_policy::OnnxController::load(
-                path, lookahead, max_steer,
+                path,
+                lookahead,
+                max_steer,
+                self.history_spec(),
             )?));
         }
         if let Some(path) = name.strip_prefix("safetensors:") {
             let precision = s.learner.precision;
             return Ok(Box::new(lpt_interchange::file_policy::safetensors_controller(
-                path, lookahead, max_steer, precision,
+                path,
+                lookahead,
+                max_steer,
+                precision,
+                self.history_spec(),
             )?));
         }
         match name {
@@ -90,6 +98,20 @@ impl World {
             other => Err(format!(
                 "unknown controller `{other}` (expected pp, mpc, mpc:MODEL, onnx:FILE or safetensors:FILE)"
             )),
+        }
+    }
+
+    /// The history the policy's inputs carry on this world (`learner.inputs`, [`HistorySpec`]):
+    /// its residuals are against the scenario's own car (the nominal car), on every test and
+    /// phase alike.
+    pub fn history_spec(&self) -> HistorySpec {
+        let s = &self.scenario;
+        let nominal = self.sim.nominal_car.as_ref().unwrap_or(&s.vehicle);
+        HistorySpec {
+            inputs: s.learner.inputs,
+            steps: s.learner.history_steps,
+            period: s.simulation.control_period,
+            nominal: lpt_sim::vehicle::bicycle::LinearBicycle::from_config(nominal),
         }
     }
 
@@ -117,5 +139,8 @@ impl StreamSource for World {
     }
     fn seed(&self) -> u64 {
         self.scenario.seed
+    }
+    fn history(&self) -> HistorySpec {
+        self.history_spec()
     }
 }

@@ -181,6 +181,7 @@ mod tests {
             .map(|_| Sample {
                 state: std::array::from_fn(|i| SCALES[i] * (centre + rng.random::<f64>() - 0.5)),
                 action: 0.0,
+                history: lpt_collect::history::NO_HISTORY,
             })
             .collect()
     }
@@ -259,7 +260,7 @@ mod tests {
     fn coverage_is_the_nearest_rank_p95() {
         // One training state at the origin; visited states at scaled distance 1..=40 along x_ref.
         let mut index = CoverageIndex::new(scaling());
-        index.add_task(&Dataset::new(vec![Sample { state: [0.0; 5], action: 0.0 }]));
+        index.add_task(&Dataset::new(vec![Sample::new([0.0; 5], 0.0)]));
         let visited: Vec<[f64; 5]> = (1..=40).rev().map(|i| [2.0 * i as f64, 0.0, 0.0, 0.0, 0.0]).collect();
         let c = index.coverage(&visited, 1).unwrap();
         // ceil(0.95 * 40) = 38th smallest.
@@ -278,8 +279,8 @@ mod tests {
         assert_eq!(index.nearest_distance(&s, 5), None);
         index.add_task(&Dataset::default());
         assert_eq!(index.coverage(&[s], 1), None, "empty task");
-        let bad = Sample { state: [f64::NAN, 0.0, f64::INFINITY, 0.0, 0.0], action: 0.0 };
-        index.add_task(&Dataset::new(vec![bad, Sample { state: s, action: 0.0 }]));
+        let bad = Sample::new([f64::NAN, 0.0, f64::INFINITY, 0.0, 0.0], 0.0);
+        index.add_task(&Dataset::new(vec![bad, Sample::new(s, 0.0)]));
         assert_eq!(index.len(), 1, "non-finite training state skipped");
         assert_eq!(index.coverage(&[], 2), None, "no step");
         assert_eq!(index.coverage(&[[f64::NAN; 5]], 2), None, "no finite step");

@@ -258,12 +258,13 @@ pub fn policy_controller(world: &World, learner: &Learner) -> PolicyController {
 
 /// `policy` as a controller named after `method`, with the scenario's lookahead and limit.
 fn controller_of(world: &World, method: Method, policy: &Policy) -> PolicyController {
-    PolicyController {
-        name: method.name().to_string(),
-        policy: policy.clone(),
-        lookahead: world.scenario.tasks.lookahead,
-        max_steer: world.scenario.vehicle.steering.max_angle,
-    }
+    PolicyController::new(
+        method.name().to_string(),
+        policy.clone(),
+        world.scenario.tasks.lookahead,
+        world.scenario.vehicle.steering.max_angle,
+        world.history_spec(),
+    )
 }
 
 /// The b row: the policy's test MSE on every task.

@@ -126,7 +126,8 @@ impl super::Workbench {
 /// The metadata of a policy of `scenario` from `origin`: the input contract, the scenario
 /// (name, hash, seed), the method and task, the car's steering limit.
 pub fn metadata(scenario: &Scenario, origin: &Origin) -> Vec<(String, String)> {
-    let mut m = lpt_interchange::onnx::contract(scenario.tasks.lookahead);
+    let l = &scenario.learner;
+    let mut m = lpt_interchange::onnx::contract_with(scenario.tasks.lookahead, l.inputs, l.history_steps);
     m.extend(
         [
             ("lpt.scenario", scenario.name.clone()),

@@ -64,7 +64,7 @@ impl EpisodicMemory {
             if similar.is_empty() {
                 // Eq. 8: novel.
                 if self.entries.len() < self.config.capacity {
-                    let e = self.make_entry(task, i, state, action, eval);
+                    let e = self.make_entry(task, i, state, action, data.history(i), eval);
                     decisions.push(Decision::Inserted { entry: e.reference() });
                     self.push_indexed(e, &mut idx);
                     continue;
@@ -82,7 +82,7 @@ impl EpisodicMemory {
                 match full_rule.decide(&mut ctx, &Novel { task, state, eval }) {
                     FullDecision::Evict { position, cause } => {
                         let evicted = self.remove_indexed(position, &mut idx);
-                        let e = self.make_entry(task, i, state, action, eval);
+                        let e = self.make_entry(task, i, state, action, data.history(i), eval);
                         decisions.push(Decision::Replaced {
                             entry: e.reference(),
                             cause,
@@ -105,7 +105,7 @@ impl EpisodicMemory {
             if eval < self.entries[best].eval {
                 // The new sample wins: every similar entry leaves.
                 let evicted = self.remove_positions(&similar, None, &mut idx);
-                let e = self.make_entry(task, i, state, action, eval);
+                let e = self.make_entry(task, i, state, action, data.history(i), eval);
                 decisions.push(Decision::Replaced {
                     entry: e.reference(),
                     cause: ReplaceCause::Similar,

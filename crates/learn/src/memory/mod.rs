@@ -90,6 +90,8 @@ pub use offer::{MemoryOffer, OfferOrder};
 
 use evaluated::EvaluatedRules;
 
+pub use lpt_collect::history::{History, NO_HISTORY};
+
 /// A state of driving experience: `[x_ref, y_ref, vx, vy, r]`.
 pub type State = [f64; 5];
 
@@ -102,6 +104,11 @@ pub trait SampleSource {
     fn n_samples(&self) -> usize;
     /// Sample `i` (`i < n_samples()`).
     fn sample(&self, i: usize) -> (State, f64);
+    /// Sample `i`'s history (none unless the source holds it).
+    fn history(&self, i: usize) -> History {
+        let _ = i;
+        NO_HISTORY
+    }
 }
 
 impl SampleSource for [(State, f64)] {
@@ -157,6 +164,10 @@ pub struct Entry {
     pub action: f64,
     /// EVAL score given when the sample entered.
     pub eval: f64,
+    /// The sample's history (`learner.inputs`; absent and zero for the paper's inputs). Not part
+    /// of the state the memory compares: similarity is over the five features.
+    #[serde(default, skip_serializing_if = "lpt_collect::history::is_no_history")]
+    pub history: History,
 }
 
 impl Entry {
@@ -384,10 +395,18 @@ impl EpisodicMemory {
         task_counts(&self.entries)
     }
 
-    fn make_entry(&mut self, task: usize, sample: usize, state: State, action: f64, eval: f64) -> Entry {
+    fn make_entry(
+        &mut self,
+        task: usize,
+        sample: usize,
+        state: State,
+        action: f64,
+        history: History,
+        eval: f64,
+    ) -> Entry {
         let id = self.next_id;
         self.next_id += 1;
-        Entry { id, task, sample, state, action, eval }
+        Entry { id, task, sample, state, action, eval, history }
     }
 }
 

@@ -36,7 +36,7 @@ impl EpisodicMemory {
             }
             let eval = scores[c];
             if self.entries.len() < self.config.capacity {
-                let e = self.make_entry(task, i, state, action, eval);
+                let e = self.make_entry(task, i, state, action, data.history(i), eval);
                 decisions.push(Decision::Inserted { entry: e.reference() });
                 self.entries.push(e);
                 *counts.entry(task).or_insert(0) += 1;
@@ -46,7 +46,7 @@ impl EpisodicMemory {
             match balanced_eviction(&self.entries, &counts, task, &mut self.rng) {
                 Some((pos, vt)) => {
                     let evicted = self.entries.remove(pos).reference();
-                    let e = self.make_entry(task, i, state, action, eval);
+                    let e = self.make_entry(task, i, state, action, data.history(i), eval);
                     decisions.push(Decision::Replaced {
                         entry: e.reference(),
                         cause: ReplaceCause::Balance,

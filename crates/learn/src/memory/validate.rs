@@ -4,7 +4,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::{Counts, EntryRef, EpisodicMemory, SampleSource, Selection};
+use super::{Counts, EntryRef, EpisodicMemory, NO_HISTORY, SampleSource, Selection};
 use lpt_base::check::{Checked, ensure};
 
 impl EpisodicMemory {
@@ -92,7 +92,7 @@ impl EpisodicMemory {
         })
     }
 
-    /// Every entry holds the state and action of the training sample it names, bit for bit
+    /// Every entry holds the state, action and history of the training sample it names, bit for bit
     /// (`train[k]` = task k's training samples; run after [`validate`](Self::validate), which
     /// checks that the names are in range), and an EVAL score >= 0 (not NaN). The entry's
     /// copy is what the memory trains on and the export writes: one that differs from its
@@ -118,6 +118,13 @@ impl EpisodicMemory {
                 (
                     format!("{at}.action"),
                     format!("{:?}, sample {} of task {} has {action:?}", e.action, e.sample, e.task),
+                )
+            })?;
+            let history = train.get(e.task).map(|t| t.history(e.sample)).unwrap_or(NO_HISTORY);
+            ensure(e.history.iter().zip(&history).all(|(a, b)| same(*a, *b)), || {
+                (
+                    format!("{at}.history"),
+                    format!("{:?}, sample {} of task {} has {history:?}", e.history, e.sample, e.task),
                 )
             })?;
             // A score is a square, or 0: >= 0, and +inf when the square overflows.
@@ -212,6 +219,9 @@ mod tests {
         let mut m = ev.clone();
         m.entries[2].action += 1e-12;
         assert_eq!(m.check_entries_match(&train, "m").unwrap_err().0, "m.entries[2].action");
+        let mut m = ev.clone();
+        m.entries[2].history[1] = 0.5;
+        assert_eq!(m.check_entries_match(&train, "m").unwrap_err().0, "m.entries[2].history");
         let mut m = ev.clone();
         m.entries[1].eval = -1.0;
         assert_eq!(m.check_entries_match(&train, "m").unwrap_err().0, "m.entries[1].eval");

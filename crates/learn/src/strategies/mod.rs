@@ -254,7 +254,7 @@ impl Context<'_> {
         let mem = self.memory.expect("memory method");
         for &p in positions {
             let e = mem.entry(p);
-            self.scratch.samples.push(Sample { state: e.state, action: e.action });
+            self.scratch.samples.push(Sample { state: e.state, action: e.action, history: e.history });
         }
     }
 
