@@ -141,6 +141,15 @@ pub fn run(file: &str) -> anyhow::Result<()> {
         outln!("baselines: pp, mpc, {}", s.evaluation.baselines.join(", "))?;
     }
     let l = &s.learner;
+    if !l.inputs.is_paper() {
+        outln!(
+            "policy inputs: the state and the {} history over {} steps (scales {:?}): {} network inputs",
+            l.inputs.name(),
+            l.history_steps,
+            l.history_scales().iter().take(l.inputs.width()).collect::<Vec<_>>(),
+            lpt_learn::dataset::STATE_DIM + l.inputs.width()
+        )?;
+    }
     outln!(
         "evaluated memory (agem-me): capacity {}, eta {}, full {}, offer {}{}, EVAL {}",
         l.memory_capacity,

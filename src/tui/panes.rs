@@ -648,7 +648,6 @@ fn memory_scatter(
         }
     }
     let xb = bounds(x0 - 0.02 * (x1 - x0), x1 + 0.02 * (x1 - x0));
-    let yb = bounds(y0 - 0.02 * (y1 - y0), y1 + 0.02 * (y1 - y0));
     // One point group per task, in task order.
     let mut groups: Vec<(usize, Vec<(f64, f64)>)> = Vec::new();
     for e in entries {
@@ -682,6 +681,11 @@ fn memory_scatter(
     } else {
         area
     };
+    // The y axis's ticks are printed in the plot's top and bottom rows: those rows are kept
+    // clear of points (a row's height of margin above and below), so no tick runs into them.
+    let rows = f64::from(area.height.saturating_sub(1).max(3));
+    let margin = ((y1 - y0) / (rows - 2.0)).max(0.02 * (y1 - y0));
+    let yb = bounds(y0 - margin, y1 + margin);
     let canvas =
         Canvas::default().block(block).x_bounds(xb).y_bounds(yb).marker(Marker::Braille).paint(move |ctx| {
             for (t, pts) in &groups {

@@ -259,8 +259,8 @@ enum Keep {
     Job,
     /// The job's bar and times: kept, joined to the job's label by one blank.
     JobTail,
-    /// Left out first, the last first.
-    Optional,
+    /// Left out first: the highest rank first (among equal ranks, the last first).
+    Optional(u8),
 }
 
 /// The fields of the status line (everything but the message).
@@ -303,11 +303,12 @@ fn status_fields(vm: &ViewModel, width: u16, theme: Theme) -> Vec<(Span<'static>
         fields.push((Span::raw(format!("task {} of {}", vm.tasks_learned, vm.tasks_total)), Keep::Always));
     }
     if let Some(plant) = &vm.plant {
-        fields.push((Span::styled(plant.clone(), theme.em(Color::Magenta)), Keep::Optional));
+        fields.push((Span::styled(plant.clone(), theme.em(Color::Magenta)), Keep::Optional(1)));
     }
-    fields.push((Span::raw(format!("t {:.2} s", vm.sim_time)), Keep::Optional));
+    // The episode's time gives way before the plant, which gives way before playing/paused.
+    fields.push((Span::raw(format!("t {:.2} s", vm.sim_time)), Keep::Optional(2)));
     let play = if vm.playing { theme.em(Color::Green) } else { Style::new() };
-    fields.push((Span::styled(if vm.playing { "playing" } else { "paused" }, play), Keep::Optional));
+    fields.push((Span::styled(if vm.playing { "playing" } else { "paused" }, play), Keep::Optional(0)));
     if !short {
         fields.extend(job.into_iter().flatten());
     }
@@ -334,7 +335,9 @@ fn fit_fields(mut fields: Vec<(Span<'static>, Keep)>, width: usize, sep: &Span<'
         f.iter().map(|(s, _)| s.width()).sum::<usize>() + seps
     };
     while total(&fields) > width {
-        let Some(i) = fields.iter().rposition(|(_, k)| *k == Keep::Optional) else { break };
+        let rank = |k: &Keep| if let Keep::Optional(r) = k { Some(*r) } else { None };
+        let Some(top) = fields.iter().filter_map(|(_, k)| rank(k)).max() else { break };
+        let Some(i) = fields.iter().rposition(|(_, k)| rank(k) == Some(top)) else { break };
         fields.remove(i);
     }
     if let Some(i) = fields.iter().position(|(_, k)| *k == Keep::Job)
@@ -470,7 +473,8 @@ mod tests {
         for w in 0..130 {
             assert!(Span::raw(line(w)).width() <= w.max(6), "{w}: {}", line(w));
         }
-        // A changed plant is named after the task, and gives way after the time and play state.
+        // A changed plant is named after the task; the time gives way first, then the plant, and
+        // the play state last of the three.
         let changed = ViewModel { plant: Some("phase wet, friction 0.8 | MPC nominal".into()), ..vm.clone() };
         let line = |w: usize| fit_fields(status_fields(&changed, w as u16, theme), w, &sep).to_string();
         assert_eq!(
@@ -478,7 +482,10 @@ mod tests {
             " quick | method agem-me | ctrl mpc | task 0 of 0 | phase wet, friction 0.8 | MPC nominal | t 0.00 s \
              | paused | learning task 12/40 agem-me [#####-----]  50%"
         );
-        assert!(!line(140).contains("paused") && line(140).contains("MPC nominal"), "{}", line(140));
+        let wide = line(150);
+        assert!(!wide.contains("t 0.00 s") && wide.contains("MPC nominal | paused"), "{wide}");
+        let narrow = line(140);
+        assert!(!narrow.contains("MPC nominal") && narrow.contains("| paused"), "{narrow}");
         let timed = ViewModel {
             job: Some(crate::tui::Job {
                 elapsed_s: Some(75),

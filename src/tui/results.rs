@@ -114,7 +114,12 @@ pub(crate) fn results_lines(rows: &[ResultRow], width: usize, theme: Theme) -> V
     }
     if rows.iter().all(|r| r.learned == 0) {
         lines.push(Line::from("nothing learned yet: n collects a task, l learns it"));
-    } else if !positive.is_empty() {
+        return lines;
+    }
+    if rows.iter().all(|r| r.test.is_none()) {
+        lines.push(Line::from("no closed-loop test driven yet (test -): e evaluates every method"));
+    }
+    if !positive.is_empty() {
         let legend = format!(
             "b row: {} = {lo:.1e} to {} = {hi:.1e} rad^2 (log scale); one character per task, 1 first",
             LEVELS[0],
@@ -198,5 +203,11 @@ mod tests {
             Theme { mono: true },
         );
         assert!(empty.last().unwrap().to_string().starts_with("nothing learned yet"));
+        // Learned but never driven: the overlay says how to drive the test.
+        let untested: Vec<ResultRow> = rows.iter().map(|r| ResultRow { test: None, ..r.clone() }).collect();
+        let lines: Vec<String> =
+            results_lines(&untested, 120, Theme { mono: true }).iter().map(|l| l.to_string()).collect();
+        assert!(lines.iter().any(|l| l.starts_with("no closed-loop test driven yet")), "{lines:?}");
+        assert!(!text.iter().any(|l| l.starts_with("no closed-loop test")), "{text:?}");
     }
 }

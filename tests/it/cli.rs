@@ -86,6 +86,28 @@ fn scenario_check_summarises() {
     }
 }
 
+/// `lpt scenario show NAME` prints the built-in's TOML, which reads back as the built-in; with a
+/// history variant of it, `scenario check` names the policy's inputs. A name that is not built
+/// in is an error naming the built-ins.
+#[test]
+fn scenario_show_prints_a_built_in_to_start_from() {
+    let out = lpt(&["scenario", "show", "adapt-load"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let (toml, _) = lpt_scenario::built_in("adapt-load").unwrap();
+    assert_eq!(text, toml);
+    let path = tmp("shown.toml");
+    std::fs::write(&path, text.replacen("[learner]\n", "[learner]\ninputs = \"residual\"\n", 1)).unwrap();
+    let out = lpt(&["scenario", "check", path.to_str().unwrap()]);
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(summary.contains("policy inputs: the state and the residual history over 5 steps"), "{summary}");
+    assert!(summary.contains("): 8 network inputs"), "{summary}");
+    let out = lpt(&["scenario", "show", "nope"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("nope: not a built-in scenario") && err.contains("adapt-load-alone"), "{err}");
+}
+
 /// Writes `text` to a file, runs `scenario check` on it and returns (exit code, stderr).
 fn check_bad(name: &str, text: &str) -> (i32, String) {
     let path = tmp(name);
