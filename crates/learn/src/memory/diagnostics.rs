@@ -33,7 +33,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Decision, Entry, EpisodicMemory, ReplaceCause, SampleSource, Selection, State, finite};
-use crate::state_index::{Among, Metric, Standardised, StateIndex};
+use crate::state_index::{Among, Standardised, StateIndex};
 use lpt_sim::episode::percentile;
 
 /// Most data samples the quantiles and the KS statistic are computed on.
@@ -359,22 +359,44 @@ fn label_bias(
     data: &[(usize, &dyn SampleSource)],
     metric: &Standardised,
 ) -> (Option<f64>, Option<f64>) {
+    // Each task's finite samples in an index (built when one of its entries first asks), so a
+    // similar set costs a range query, not a scan of the task.
+    let mut indexes: Vec<(usize, StateIndex<Standardised>)> = Vec::new();
+    label_bias_over(view, data, |e, d, similar| {
+        let at = indexes.iter().position(|(t, _)| *t == e.task).unwrap_or_else(|| {
+            let mut index = StateIndex::new(*metric);
+            index.extend((0..d.n_samples()).filter_map(|i| {
+                let (s, a) = d.sample(i);
+                finite(&s, a).then_some((i as u64, 0, s))
+            }));
+            indexes.push((e.task, index));
+            indexes.len() - 1
+        });
+        indexes[at].1.within(&e.state, view.eta, |i, _| similar.push(i as usize));
+    })
+}
+
+/// The label bias with the similar set of an entry in its task's data found by `similar`
+/// (the indices of its finite samples within eta, in any order): they are summed in data
+/// order, so any way of finding them gives the same bits.
+fn label_bias_over(
+    view: &MemoryView,
+    data: &[(usize, &dyn SampleSource)],
+    mut similar: impl FnMut(&Entry, &dyn SampleSource, &mut Vec<usize>),
+) -> (Option<f64>, Option<f64>) {
     let (mut bias, mut shrink, mut n) = (0.0, 0.0, 0usize);
     let stride = view.entries.len().div_ceil(BIAS_ENTRIES).max(1);
+    let mut members: Vec<usize> = Vec::new();
     for e in view.entries.iter().step_by(stride) {
         let Some((_, d)) = data.iter().find(|(t, _)| *t == e.task) else { continue };
-        let (mut sum, mut count) = (0.0, 0usize);
-        for i in 0..d.n_samples() {
-            let (s, a) = d.sample(i);
-            if finite(&s, a) && metric.dist(&e.state, &s) <= view.eta {
-                sum += a;
-                count += 1;
-            }
-        }
-        if count == 0 {
+        members.clear();
+        similar(e, *d, &mut members);
+        members.sort_unstable();
+        if members.is_empty() {
             continue;
         }
-        let mean = sum / count as f64;
+        let sum = members.iter().fold(0.0, |sum, &i| sum + d.sample(i).1);
+        let mean = sum / members.len() as f64;
         bias += e.action - mean;
         shrink += e.action.abs() - mean.abs();
         n += 1;
@@ -386,6 +408,7 @@ fn label_bias(
 mod tests {
     use super::*;
     use crate::memory::{Eval, MemoryConfig, MemoryFull, MemoryOffer};
+    use crate::state_index::Metric;
 
     #[test]
     fn ks_statistic_by_hand() {
@@ -442,6 +465,29 @@ mod tests {
             diags.push(diagnose(&MemoryView::of(&m, &scales), &data));
         }
         (m, diags)
+    }
+
+    /// The label bias found through each task's index is the one a scan of the task finds, bit
+    /// for bit (and not trivially zero).
+    #[test]
+    fn the_indexed_label_bias_is_the_scanned_one() {
+        let scales = [2.0, 0.5, 10.0, 0.5, 0.5];
+        let (m, _) = run(MemoryFull::Coverage);
+        let tasks = driving_tasks(16, 1500);
+        let data: Vec<(usize, &dyn SampleSource)> =
+            tasks.iter().enumerate().map(|(j, t)| (j, t as &dyn SampleSource)).collect();
+        let view = MemoryView::of(&m, &scales);
+        let metric = Standardised::new(&scales);
+        let scanned = label_bias_over(&view, &data, |e, d, similar| {
+            similar.extend((0..d.n_samples()).filter(|&i| {
+                let (s, a) = d.sample(i);
+                finite(&s, a) && metric.dist(&e.state, &s) <= view.eta
+            }))
+        });
+        let indexed = label_bias(&view, &data, &metric);
+        let bits = |(a, b): (Option<f64>, Option<f64>)| (a.map(f64::to_bits), b.map(f64::to_bits));
+        assert_eq!(bits(indexed), bits(scanned));
+        assert!(indexed.0.is_some_and(|b| b != 0.0), "{indexed:?}");
     }
 
     /// The earlier rule: `highest-eval` with EVAL = a^2 ratchets the memory towards zero

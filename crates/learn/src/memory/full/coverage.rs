@@ -3,6 +3,7 @@
 use super::{FullContext, FullDecision, FullRule, Novel};
 use crate::memory::{Entry, RejectReason, ReplaceCause};
 use crate::state_index::{Among, Metric, Standardised, StateIndex};
+use std::collections::BTreeSet;
 
 /// Let `d(x)` be the standardised squared distance from the novel sample to its nearest entry
 /// and `(p, q)` the closest pair of entries, `d_pq` apart. If `d(x) > d_pq`, the one of `p`,
@@ -23,7 +24,7 @@ impl FullRule for Coverage {
         let density = ctx.density.expect("the coverage rule asked for the density");
         let entries = ctx.entries;
         let nearest = ctx.index.nearest(&novel.state, &Among::ALL, None);
-        match (density.closest(), nearest) {
+        match (density.closest(entries), nearest) {
             (Some((p, d_pq)), Some(x)) if x.dist > d_pq => {
                 let q = density.neighbour_position(entries, p);
                 let (older, newer) = if entries[p].id < entries[q].id { (p, q) } else { (q, p) };
@@ -44,17 +45,24 @@ fn position(entries: &[Entry], id: u64) -> usize {
 
 /// The nearest neighbour of every entry, kept up to date while an update inserts and evicts:
 /// `nn[i] = (squared distance, id)` of entry `i`'s nearest other entry (ties: the oldest),
-/// `(inf, u64::MAX)` for a lone entry. Transient: built when a full memory first needs it
-/// within an update, never saved.
+/// `(inf, u64::MAX)` for a lone entry; and the finite distances ordered with their entry's id,
+/// so the closest pair is the first of them, not a scan. Transient: built when a full memory
+/// first needs it within an update, never saved.
 #[derive(Clone, Debug, Default)]
 pub struct Density {
     nn: Vec<(f64, u64)>,
+    /// `(distance's bits, entry id)` of every finite `nn` entry: a squared distance is +0 or
+    /// positive, so its bits order as its value, and among equal distances the older entry
+    /// (the smaller id, the earlier position) comes first.
+    order: BTreeSet<(u64, u64)>,
 }
 
 impl Density {
     /// The table of `entries`, indexed by `index` (one nearest query per entry).
     pub(crate) fn new(entries: &[Entry], index: &StateIndex<Standardised>) -> Self {
-        Density { nn: entries.iter().map(|e| Self::neighbour_of(e, index)).collect() }
+        let nn: Vec<(f64, u64)> = entries.iter().map(|e| Self::neighbour_of(e, index)).collect();
+        let order = entries.iter().zip(&nn).filter_map(|(e, n)| Self::key(e.id, n.0)).collect();
+        Density { nn, order }
     }
 
     fn neighbour_of(e: &Entry, index: &StateIndex<Standardised>) -> (f64, u64) {
@@ -63,16 +71,25 @@ impl Density {
             .map_or((f64::INFINITY, u64::MAX), |n| (n.dist, n.id))
     }
 
+    fn key(id: u64, d: f64) -> Option<(u64, u64)> {
+        d.is_finite().then_some((d.to_bits(), id))
+    }
+
+    /// Entry `id` at position `i` gets the nearest neighbour `to`.
+    fn set(&mut self, i: usize, id: u64, to: (f64, u64)) {
+        if let Some(k) = Self::key(id, self.nn[i].0) {
+            self.order.remove(&k);
+        }
+        if let Some(k) = Self::key(id, to.0) {
+            self.order.insert(k);
+        }
+        self.nn[i] = to;
+    }
+
     /// `(position, squared distance)` of the entry whose nearest neighbour is closest (one end
     /// of the closest pair; ties: the first), `None` with fewer than two entries.
-    pub fn closest(&self) -> Option<(usize, f64)> {
-        let mut best: Option<(usize, f64)> = None;
-        for (p, &(d, _)) in self.nn.iter().enumerate() {
-            if d.is_finite() && best.is_none_or(|(_, b)| d < b) {
-                best = Some((p, d));
-            }
-        }
-        best
+    pub fn closest(&self, entries: &[Entry]) -> Option<(usize, f64)> {
+        self.order.first().map(|&(bits, id)| (position(entries, id), f64::from_bits(bits)))
     }
 
     /// Position of the nearest neighbour of the entry at `p`.
@@ -86,10 +103,14 @@ impl Density {
         for (i, e) in entries[..entries.len() - 1].iter().enumerate() {
             let d = index.metric().dist(&e.state, &new.state);
             if d < self.nn[i].0 {
-                self.nn[i] = (d, new.id);
+                self.set(i, e.id, (d, new.id));
             }
         }
-        self.nn.push(Self::neighbour_of(new, index));
+        let own = Self::neighbour_of(new, index);
+        self.nn.push(own);
+        if let Some(k) = Self::key(new.id, own.0) {
+            self.order.insert(k);
+        }
     }
 
     /// The entry at `position`, id `id`, was just removed from `entries` and `index`.
@@ -100,15 +121,32 @@ impl Density {
         id: u64,
         index: &StateIndex<Standardised>,
     ) {
-        self.nn.remove(position);
+        let (d, _) = self.nn.remove(position);
+        if let Some(k) = Self::key(id, d) {
+            self.order.remove(&k);
+        }
         for (i, e) in entries.iter().enumerate() {
             if self.nn[i].1 == id {
-                self.nn[i] = Self::neighbour_of(e, index);
+                let to = Self::neighbour_of(e, index);
+                self.set(i, e.id, to);
             }
         }
     }
 
-    /// The table equals one found by scanning every pair under `metric` (for tests).
+    /// The closest pair as first written: a scan of the table, ties to the first position.
+    #[cfg(test)]
+    fn closest_by_scan(&self) -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64)> = None;
+        for (p, &(d, _)) in self.nn.iter().enumerate() {
+            if d.is_finite() && best.is_none_or(|(_, b)| d < b) {
+                best = Some((p, d));
+            }
+        }
+        best
+    }
+
+    /// The table (and its order) equals one found by scanning every pair under `metric`, and
+    /// the closest pair the scan's (for tests).
     #[cfg(test)]
     pub(crate) fn is_fresh(&self, entries: &[Entry], metric: &Standardised) -> bool {
         let scanned = entries.iter().map(|a| {
@@ -121,8 +159,12 @@ impl Density {
             }
             best
         });
+        let order: BTreeSet<(u64, u64)> =
+            entries.iter().zip(&self.nn).filter_map(|(e, n)| Self::key(e.id, n.0)).collect();
         self.nn.len() == entries.len()
             && scanned.zip(&self.nn).all(|(a, b)| a.0.to_bits() == b.0.to_bits() && a.1 == b.1)
+            && order == self.order
+            && self.closest(entries) == self.closest_by_scan()
     }
 }
 
