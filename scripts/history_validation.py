@@ -16,7 +16,7 @@ import pathlib
 import statistics
 import sys
 
-CHOICES = ["paper", "steer", "measured", "residual"]
+CHOICES = ["paper", "steer", "measured", "residual", "residual-only"]
 METHODS = ["agem", "agem-me"]
 
 

@@ -16,6 +16,9 @@
 # max|e_y| of the completed validation drives.
 #
 #   scripts/history_validation.sh OUT [SEEDS]     (default seeds: 101,102,103,104,105)
+#
+# CHOICES (default "paper steer measured residual residual-only") runs a subset; the paper's
+# inputs are always needed for the paired test.
 set -euo pipefail
 out=${1:?usage: history_validation.sh OUT [SEEDS]}
 seeds=${2:-101,102,103,104,105}
@@ -36,7 +39,7 @@ S2 5.25 constant"
 }
 
 mkdir -p "$out"
-for inputs in paper steer measured residual; do
+for inputs in ${CHOICES:-paper steer measured residual residual-only}; do
   dir="$out/$inputs"
   mkdir -p "$dir"
   toml="$dir/scenario.toml"

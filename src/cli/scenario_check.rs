@@ -146,7 +146,7 @@ pub fn run(file: &str) -> anyhow::Result<()> {
             "policy inputs: the state and the {} history over {} steps (scales {:?}): {} network inputs",
             l.inputs.name(),
             l.history_steps,
-            l.history_scales().iter().take(l.inputs.width()).collect::<Vec<_>>(),
+            l.inputs.slots().iter().filter_map(|&j| l.history_scales().get(j).copied()).collect::<Vec<_>>(),
             lpt_learn::dataset::STATE_DIM + l.inputs.width()
         )?;
     }

@@ -64,8 +64,10 @@ fn residual_inputs_are_collected_learned_exported_and_driven_alike() {
     assert!((model.raw_with(&s, &h).unwrap() - policy.predict_with(&s, &h)).abs() < 1e-6);
     assert_ne!(policy.predict_with(&s, &h), policy.predict(&s), "the history is an input");
     let again = w.drive(w.evaluation_spec(), &mut model).unwrap().metrics();
-    assert_eq!(again.completed, in_process.completed);
-    assert!((again.max_abs_ey - in_process.max_abs_ey).abs() < 1e-5, "{again:?} vs {in_process:?}");
+    // The graph computes in its own summation order; over a drive of several hundred steps
+    // (this one leaves the road, which amplifies rounding) the deviation agrees to 0.1 mm.
+    assert_eq!((again.completed, again.steps), (in_process.completed, in_process.steps));
+    assert!((again.max_abs_ey - in_process.max_abs_ey).abs() < 1e-4, "{again:?} vs {in_process:?}");
     // A paper-input contract refuses the wider model, naming the width.
     let err = OnnxController::from_bytes(&bytes, "p.onnx", lookahead, max_steer).unwrap_err();
     assert!(err.contains("[1, 5]"), "{err}");
@@ -115,4 +117,26 @@ fn a_save_keeps_the_history() {
     assert_eq!(paper.world().scenario.learner.inputs, Inputs::Measured);
     assert_eq!(paper.tasks(), wb.tasks());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `residual-only`: the network is 5 + 2 wide, sees the residuals but not the previous
+/// command, and its ONNX model takes the same two values.
+#[test]
+fn residual_only_sees_the_residuals_and_not_the_command() {
+    let w = world("residual-only");
+    let policy = Learner::new(Method::Agem, &w.scenario.learner, 1).policy;
+    assert_eq!(policy.mlp.input_dim(), 7);
+    let s = [2.0, 0.1, 10.0, 0.05, 0.1];
+    let h = [0.02, -0.01, 0.3];
+    assert_eq!(policy.predict_with(&s, &h), policy.predict_with(&s, &[0.5, -0.01, 0.3]), "no command");
+    assert_ne!(policy.predict_with(&s, &h), policy.predict_with(&s, &[0.02, -0.01, 0.0]));
+    let meta = lpt_workbench::export::metadata(&w.scenario, &Origin { method: "agem".into(), tasks: 0 });
+    let bytes = onnx::policy_model(&policy, &meta);
+    let (lookahead, max_steer) = (w.scenario.tasks.lookahead, w.scenario.vehicle.steering.max_angle);
+    let model =
+        OnnxController::from_bytes_with(&bytes, "p.onnx", lookahead, max_steer, w.history_spec()).unwrap();
+    assert!((model.raw_with(&s, &h).unwrap() - policy.predict_with(&s, &h)).abs() < 1e-6);
+    let contract = onnx::contract_with(lookahead, Inputs::ResidualOnly, 5);
+    let input = &contract.iter().find(|(k, _)| k == "lpt.input").unwrap().1;
+    assert!(input.contains("[batch, 7]") && !input.contains("previous command"), "{input}");
 }

@@ -9,7 +9,10 @@
 //! steer     (width 1)  h = [u_{k-1}]
 //! measured  (width 3)  h = [u_{k-1}, mean_j r_j, mean_j ay_j]
 //! residual  (width 3)  h = [u_{k-1}, mean_j (r'_j - r'^_j), mean_j (ay_j - ay^_j)]
+//! residual-only (2)    the residual's last two values, without u_{k-1}
 //! ```
+//!
+//! The network sees the values [`Inputs::slots`] names, in order.
 //!
 //! The means run over the last `N = learner.history_steps` steps j = k-N+1..k that have a
 //! predecessor (fewer at the start). The measured lateral acceleration is the one an
@@ -72,11 +75,15 @@ pub enum Inputs {
     /// And the previous command, the mean error of the yaw rate and lateral acceleration against
     /// the nominal car's one-step prediction.
     Residual,
+    /// The residual's two errors without the previous command (which predicts most of a
+    /// label, so a network may lean on it: the "copycat" of behaviour cloning).
+    ResidualOnly,
 }
 
 impl Inputs {
     /// Every choice, in the order of the module docs.
-    pub const ALL: [Inputs; 4] = [Inputs::Paper, Inputs::Steer, Inputs::Measured, Inputs::Residual];
+    pub const ALL: [Inputs; 5] =
+        [Inputs::Paper, Inputs::Steer, Inputs::Measured, Inputs::Residual, Inputs::ResidualOnly];
 
     /// Its name in a scenario file.
     pub fn name(self) -> &'static str {
@@ -85,16 +92,23 @@ impl Inputs {
             Inputs::Steer => "steer",
             Inputs::Measured => "measured",
             Inputs::Residual => "residual",
+            Inputs::ResidualOnly => "residual-only",
+        }
+    }
+
+    /// The slots of the history the network sees, in order.
+    pub fn slots(self) -> &'static [usize] {
+        match self {
+            Inputs::Paper => &[],
+            Inputs::Steer => &[0],
+            Inputs::Measured | Inputs::Residual => &[0, 1, 2],
+            Inputs::ResidualOnly => &[1, 2],
         }
     }
 
     /// History values the network sees.
     pub fn width(self) -> usize {
-        match self {
-            Inputs::Paper => 0,
-            Inputs::Steer => 1,
-            Inputs::Measured | Inputs::Residual => HISTORY_DIM,
-        }
+        self.slots().len()
     }
 
     pub fn is_paper(&self) -> bool {
@@ -146,6 +160,11 @@ impl HistoryTracker {
         HistoryTracker { spec, prev: None, window: VecDeque::with_capacity(spec.steps + 1) }
     }
 
+    /// The inputs this history is kept for.
+    pub fn inputs(&self) -> Inputs {
+        self.spec.inputs
+    }
+
     /// Back to the start of a drive.
     pub fn reset(&mut self) {
         self.prev = None;
@@ -166,7 +185,7 @@ impl HistoryTracker {
         if let Some((prev, _)) = self.prev {
             let t = self.spec.period;
             let ay = (now.vy - prev.vy) / t + prev.vx * prev.r;
-            let values = if inputs == Inputs::Residual {
+            let values = if matches!(inputs, Inputs::Residual | Inputs::ResidualOnly) {
                 let (ay_hat, yaw_acc_hat) = self.predict(&prev);
                 [(now.r - prev.r) / t - yaw_acc_hat, ay - ay_hat]
             } else {
@@ -306,6 +325,25 @@ mod tests {
         let h = history_of_log(&log, &[], &s);
         // Steering left for the first steps (u = 0.05 sin(0.3 k) > 0 for k = 1..10).
         assert!(h[6][1] < -1e-4, "{:?}", h[6]);
+    }
+
+    /// The residual without the previous command: the same values in slots 1 and 2, and the
+    /// network sees exactly those two.
+    #[test]
+    fn residual_only_keeps_the_residuals_and_drops_the_command() {
+        let full = spec(Inputs::Residual, 4);
+        let only = spec(Inputs::ResidualOnly, 4);
+        let mut heavy = full;
+        heavy.nominal.mass *= 1.3;
+        let log = bicycle_log(&heavy, 30);
+        let (a, b) = (history_of_log(&log, &[], &full), history_of_log(&log, &[], &only));
+        for k in 0..30 {
+            assert_eq!(a[k][1..], b[k][1..], "step {k}");
+        }
+        assert!(a[6][0] != 0.0, "the full residual carries the command");
+        assert_eq!(Inputs::ResidualOnly.slots(), &[1, 2]);
+        assert_eq!(Inputs::ResidualOnly.width(), 2);
+        assert_eq!(Inputs::ALL.iter().map(|i| i.width()).collect::<Vec<_>>(), [0, 1, 3, 3, 2]);
     }
 
     #[test]

@@ -146,9 +146,10 @@ impl OnnxController {
         self.raw_with(state, &NO_HISTORY)
     }
 
-    /// The model's output for `state` and the first inputs of `history`, rad, unclamped.
+    /// The model's output for `state` and the values of `history` its inputs see, rad, unclamped.
     pub fn raw_with(&self, state: &[f64; STATE_DIM], history: &History) -> Result<f64, String> {
-        let x: Vec<f32> = state.iter().chain(history.iter()).take(self.inputs).map(|v| *v as f32).collect();
+        let seen = self.history.inputs().slots().iter().filter_map(|&j| history.get(j));
+        let x: Vec<f32> = state.iter().chain(seen).map(|v| *v as f32).collect();
         let input = tract_ndarray::Array2::from_shape_vec((1, self.inputs), x).map_err(|e| e.to_string())?;
         let out =
             self.plan.run(tvec!(Tensor::from(input).into())).map_err(|e| format!("inference failed: {e}"))?;

@@ -125,17 +125,17 @@ pub fn contract_with(
     inputs: lpt_collect::history::Inputs,
     history_steps: usize,
 ) -> Vec<(String, String)> {
+    let names = [
+        "previous command (rad)",
+        "yaw-rate value (rad/s; residual: rad/s^2)",
+        "lateral-acceleration value (m/s^2)",
+    ];
     let input = match inputs.width() {
         0 => "state [batch, 5] float32, SI units: x_ref, y_ref (m), vx, vy (m/s), r (rad/s)".to_string(),
         w => format!(
             "state [batch, {}] float32, SI units: x_ref, y_ref (m), vx, vy (m/s), r (rad/s), then the history of lpt.inputs: {}",
             STATE_DIM + w,
-            [
-                "previous command (rad)",
-                "yaw-rate value (rad/s; residual: rad/s^2)",
-                "lateral-acceleration value (m/s^2)"
-            ][..w]
-                .join(", ")
+            inputs.slots().iter().map(|&j| names[j]).collect::<Vec<_>>().join(", ")
         ),
     };
     let mut v: Vec<(String, String)> = [

@@ -155,7 +155,7 @@ pub fn read(bytes: &[u8], file: &str) -> Result<ReadPolicy, String> {
     }
     let scales: [f64; STATE_DIM] = meta_json(&metadata, "lpt.feature_scales", file)?;
     let action_scale: f64 = meta_json(&metadata, "lpt.action_scale", file)?;
-    let history_ok = history_scales[..inputs.width()].iter().all(|s| s.is_finite() && *s > 0.0);
+    let history_ok = inputs.slots().iter().all(|&j| history_scales[j].is_finite() && history_scales[j] > 0.0);
     if !(scales.iter().all(|s| s.is_finite() && *s > 0.0)
         && action_scale.is_finite()
         && action_scale > 0.0

@@ -87,7 +87,7 @@ pub struct LearnerConfig {
     #[serde(default = "default_precision")]
     pub precision: Precision,
     /// What the policy sees beyond the paper's five features: `"paper"` (nothing, the
-    /// default), `"steer"`, `"measured"` or `"residual"` ([`lpt_collect::history`]). The
+    /// default), `"steer"`, `"measured"`, `"residual"` or `"residual-only"` ([`lpt_collect::history`]). The
     /// collected samples carry it, so it is also a setting of the task stream. Not serialised
     /// at its default, so a scenario without it keeps its hash.
     #[serde(default, skip_serializing_if = "Inputs::is_paper")]
@@ -213,7 +213,7 @@ impl LearnerConfig {
 
     /// The history values' scales: `learner.history_scales` when given, else the action scale
     /// for the previous command and, for `"measured"`, the yaw rate's feature scale and
-    /// [`DEFAULT_AY_SCALE`]; for `"residual"` [`DEFAULT_YAW_ACCEL_RESIDUAL_SCALE`] and
+    /// [`DEFAULT_AY_SCALE`]; for `"residual"` and `"residual-only"` [`DEFAULT_YAW_ACCEL_RESIDUAL_SCALE`] and
     /// [`DEFAULT_AY_RESIDUAL_SCALE`].
     /// All zero with the paper's inputs.
     pub fn history_scales(&self) -> History {
@@ -225,7 +225,7 @@ impl LearnerConfig {
         }
         let (r, ay) = (self.feature_scales[4], DEFAULT_AY_SCALE);
         match self.inputs {
-            Inputs::Residual => {
+            Inputs::Residual | Inputs::ResidualOnly => {
                 [self.action_scale, DEFAULT_YAW_ACCEL_RESIDUAL_SCALE, DEFAULT_AY_RESIDUAL_SCALE]
             }
             _ => [self.action_scale, r, ay],

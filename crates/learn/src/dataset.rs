@@ -12,7 +12,7 @@ use lpt_base::check::{Checked, ensure};
 
 /// Fixed physical feature scaling: the network sees `state[i] / state_scales[i]`, then (with
 /// history inputs, `learner.inputs`) `history[i] / history_scales[i]` for the first
-/// `inputs.width()` history values, and predicts `action / action_scale`. Set once from the
+/// history values `inputs.slots()` names, and predicts `action / action_scale`. Set once from the
 /// scenario (`learner.feature_scales`, `learner.history_scales`, `learner.action_scale`) before
 /// the first task and stored with the policy; never refitted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -56,7 +56,7 @@ impl FeatureScaling {
     /// The scales of every network input, in order.
     pub fn input_scales(&self) -> Vec<f64> {
         let mut v = self.state_scales.to_vec();
-        v.extend_from_slice(&self.history_scales[..self.inputs.width()]);
+        v.extend(self.inputs.slots().iter().map(|&j| self.history_scales[j]));
         v
     }
 
@@ -74,8 +74,8 @@ impl FeatureScaling {
             if i < STATE_DIM {
                 state[i] / self.state_scales[i]
             } else {
-                let j = i - STATE_DIM;
-                if j < self.inputs.width() { history[j] / self.history_scales[j] } else { 0.0 }
+                let slots = self.inputs.slots();
+                slots.get(i - STATE_DIM).map_or(0.0, |&j| history[j] / self.history_scales[j])
             }
         })
     }
@@ -84,7 +84,7 @@ impl FeatureScaling {
     #[inline]
     fn push_input(&self, s: &Sample, inputs: &mut Vec<f64>) {
         inputs.extend_from_slice(&self.scale_state(&s.state));
-        for j in 0..self.inputs.width() {
+        for &j in self.inputs.slots() {
             inputs.push(s.history[j] / self.history_scales[j]);
         }
     }

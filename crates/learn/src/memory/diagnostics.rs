@@ -31,9 +31,10 @@
 //!   value `1.36 sqrt(1/2000 + 1/n)`); the ratcheting memory of the earlier `highest-eval` rule about 0.5.
 
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 use super::{Decision, Entry, EpisodicMemory, ReplaceCause, SampleSource, Selection, State, finite};
-use crate::state_index::{Among, Standardised, StateIndex};
+use crate::state_index::{Among, Metric, Standardised, StateIndex};
 use lpt_sim::episode::percentile;
 
 /// Most data samples the quantiles and the KS statistic are computed on.
@@ -359,10 +360,33 @@ fn label_bias(
     data: &[(usize, &dyn SampleSource)],
     metric: &Standardised,
 ) -> (Option<f64>, Option<f64>) {
-    // Each task's finite samples in an index (built when one of its entries first asks), so a
-    // similar set costs a range query, not a scan of the task.
+    label_bias_indexing(view, data, metric, INDEXED_ASKS)
+}
+
+/// [`label_bias`] with tasks asked by at least `indexed_asks` sampled entries indexed.
+fn label_bias_indexing(
+    view: &MemoryView,
+    data: &[(usize, &dyn SampleSource)],
+    metric: &Standardised,
+    indexed_asks: usize,
+) -> (Option<f64>, Option<f64>) {
+    // A task asked by many sampled entries gets an index of its finite samples (built when the
+    // first of them asks), so each similar set costs a range query; a task asked by a few is
+    // scanned, which is cheaper than building an index for them. Either finds the same set.
+    let stride = view.entries.len().div_ceil(BIAS_ENTRIES).max(1);
+    let mut asks: BTreeMap<usize, usize> = BTreeMap::new();
+    for e in view.entries.iter().step_by(stride) {
+        *asks.entry(e.task).or_default() += 1;
+    }
     let mut indexes: Vec<(usize, StateIndex<Standardised>)> = Vec::new();
     label_bias_over(view, data, |e, d, similar| {
+        if asks.get(&e.task).is_none_or(|&k| k < indexed_asks) {
+            similar.extend((0..d.n_samples()).filter(|&i| {
+                let (s, a) = d.sample(i);
+                finite(&s, a) && metric.dist(&e.state, &s) <= view.eta
+            }));
+            return;
+        }
         let at = indexes.iter().position(|(t, _)| *t == e.task).unwrap_or_else(|| {
             let mut index = StateIndex::new(*metric);
             index.extend((0..d.n_samples()).filter_map(|i| {
@@ -375,6 +399,10 @@ fn label_bias(
         indexes[at].1.within(&e.state, view.eta, |i, _| similar.push(i as usize));
     })
 }
+
+/// A task whose similar sets this many sampled entries ask for is indexed, not scanned
+/// (building an index costs about as much as a dozen scans).
+const INDEXED_ASKS: usize = 12;
 
 /// The label bias with the similar set of an entry in its task's data found by `similar`
 /// (the indices of its finite samples within eta, in any order): they are summed in data
@@ -408,7 +436,6 @@ fn label_bias_over(
 mod tests {
     use super::*;
     use crate::memory::{Eval, MemoryConfig, MemoryFull, MemoryOffer};
-    use crate::state_index::Metric;
 
     #[test]
     fn ks_statistic_by_hand() {
@@ -467,8 +494,8 @@ mod tests {
         (m, diags)
     }
 
-    /// The label bias found through each task's index is the one a scan of the task finds, bit
-    /// for bit (and not trivially zero).
+    /// The label bias found through each task's index (every task indexed, the default mix, none)
+    /// is the one a scan of the task finds, bit for bit (and not trivially zero).
     #[test]
     fn the_indexed_label_bias_is_the_scanned_one() {
         let scales = [2.0, 0.5, 10.0, 0.5, 0.5];
@@ -484,9 +511,11 @@ mod tests {
                 finite(&s, a) && metric.dist(&e.state, &s) <= view.eta
             }))
         });
-        let indexed = label_bias(&view, &data, &metric);
         let bits = |(a, b): (Option<f64>, Option<f64>)| (a.map(f64::to_bits), b.map(f64::to_bits));
+        let indexed = label_bias_indexing(&view, &data, &metric, 0);
         assert_eq!(bits(indexed), bits(scanned));
+        assert_eq!(bits(label_bias(&view, &data, &metric)), bits(scanned));
+        assert_eq!(bits(label_bias_indexing(&view, &data, &metric, usize::MAX)), bits(scanned));
         assert!(indexed.0.is_some_and(|b| b != 0.0), "{indexed:?}");
     }
 
