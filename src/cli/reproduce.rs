@@ -370,6 +370,13 @@ fn finish(
     let seeds: Vec<SeedInput> = sorted.iter().map(|(_, i)| i.clone()).collect();
     lpt_study::report::seeds::fig3(&seeds, methods, &out.join("fig3_average_mse.svg"))?;
     lpt_study::report::seeds::fig4(&seeds, methods, &out.join("fig4_max_deviation.svg"))?;
+    let tasks = seeds.iter().map(|s| s.results.tasks).max().unwrap_or(1);
+    lpt_study::report::seeds::fig_readiness(
+        &summary.readiness,
+        methods,
+        tasks,
+        &out.join("fig_readiness.svg"),
+    )?;
     // A phased stream: Fig. 4 on each phase's judging test too, the switches marked.
     for test in summary.adaptation.iter().flat_map(|a| &a.phases).filter_map(|p| p.test.as_deref()) {
         let file = lpt_study::report::seeds::fig4_file(test);

@@ -343,8 +343,8 @@ fn compare_pairs_two_runs_by_seed() {
     let metrics = doc["metrics"].as_array().unwrap();
     assert_eq!(
         metrics.len(),
-        3 * 6 + 2 * 3,
-        "three methods, six metrics (no validation drives in quick), three memory metrics for the two memory methods"
+        3 * 7 + 2 * 3,
+        "three methods, six metrics (no validation drives in quick) and readiness, three memory metrics for the two memory methods"
     );
     let mut differing = 0;
     for m in metrics {
@@ -353,6 +353,8 @@ fn compare_pairs_two_runs_by_seed() {
             let v = &s["per_method"][method];
             let v = if metric == "completion_rate_after_20" {
                 &v["completion_after_20"]["rate"]
+            } else if metric == "ready_at_censored" {
+                &s["readiness"]["methods"][method]["test"]["censored"]
             } else if let Some(m) = metric.strip_prefix("memory_") {
                 &v["memory_after_last_task"][m]
             } else {
@@ -376,7 +378,7 @@ fn compare_pairs_two_runs_by_seed() {
     let itself = String::from_utf8(ok(&["compare", s(shared), s(shared)]).stdout).unwrap();
     let rows: Vec<&str> =
         itself.lines().filter(|l| l.starts_with("| naive") || l.starts_with("| agem")).collect();
-    assert_eq!(rows.len(), 24, "{itself}");
+    assert_eq!(rows.len(), 27, "{itself}");
     assert!(rows.iter().all(|r| r.ends_with("| 0 | - |")), "{itself}");
 
     let (only_1, only_2) = (tmp("compare-1"), tmp("compare-2"));

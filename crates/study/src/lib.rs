@@ -11,6 +11,7 @@ pub mod baselines;
 pub mod coverage;
 pub mod experiment;
 pub mod further_tests;
+pub mod readiness;
 pub mod report;
 pub mod run;
 pub mod run_comparison;

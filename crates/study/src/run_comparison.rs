@@ -37,6 +37,18 @@ pub struct MetricComparison {
     pub paired: Comparison,
 }
 
+impl MetricComparison {
+    /// Method `method`'s metric `name`: run A's values (label, per seed) against B's.
+    fn of(method: &str, a: (&str, &Metric), b: (&str, &Metric), name: &str, seeds: &[u64]) -> Self {
+        MetricComparison {
+            method: method.into(),
+            mean_a: a.1.stats.as_ref().map(|s| s.mean),
+            mean_b: b.1.stats.as_ref().map(|s| s.mean),
+            paired: compare(a.0, b.0, name, seeds, a.1, b.1),
+        }
+    }
+}
+
 /// `lpt compare`'s document.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunComparison {
@@ -93,13 +105,15 @@ pub fn compare_runs(la: &str, a: &Summary, lb: &str, b: &Summary) -> Result<RunC
         for (name, read) in METRICS {
             let (Some(xa), Some(xb)) = (read(ma), read(mb)) else { continue };
             let (xa, xb) = (at_seeds(xa, &a.seeds, &seeds), at_seeds(xb, &b.seeds, &seeds));
-            metrics.push(MetricComparison {
-                method: m.clone(),
-                mean_a: xa.stats.as_ref().map(|s| s.mean),
-                mean_b: xb.stats.as_ref().map(|s| s.mean),
-                paired: compare(la, lb, name, &seeds, &xa, &xb),
-            });
+            metrics.push(MetricComparison::of(m, (la, &xa), (lb, &xb), name, &seeds));
         }
+    }
+    for m in a.methods.iter().filter(|m| b.readiness.methods.contains_key(*m)) {
+        let Some(ra) = a.readiness.methods.get(m) else { continue };
+        let rb = &b.readiness.methods[m];
+        let (xa, xb) =
+            (at_seeds(&ra.test.censored, &a.seeds, &seeds), at_seeds(&rb.test.censored, &b.seeds, &seeds));
+        metrics.push(MetricComparison::of(m, (la, &xa), (lb, &xb), "ready_at_censored", &seeds));
     }
     let adaptation = last_phases(la, a, lb, b, &seeds);
     Ok(RunComparison { a: RunLabel::of(la, a), b: RunLabel::of(lb, b), seeds, metrics, adaptation })
@@ -119,12 +133,7 @@ fn last_phases(la: &str, a: &Summary, lb: &str, b: &Summary, seeds: &[u64]) -> V
                 continue;
             }
             let metric = format!("{}/{}: {name}", pa.name, pb.name);
-            out.push(MetricComparison {
-                method: m.clone(),
-                mean_a: xa.stats.as_ref().map(|s| s.mean),
-                mean_b: xb.stats.as_ref().map(|s| s.mean),
-                paired: compare(la, lb, &metric, seeds, &xa, &xb),
-            });
+            out.push(MetricComparison::of(m, (la, &xa), (lb, &xb), &metric, seeds));
         }
     }
     out

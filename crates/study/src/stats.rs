@@ -277,6 +277,23 @@ pub fn average_ranks(v: &[f64]) -> Vec<f64> {
     ranks
 }
 
+/// Spearman's rank correlation of `a` and `b`: the Pearson correlation of their
+/// [`average_ranks`]; `None` with fewer than two pairs or when either is constant.
+pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
+    if a.len() != b.len() || a.len() < 2 {
+        return None;
+    }
+    let (ra, rb) = (average_ranks(a), average_ranks(b));
+    let mean = (a.len() as f64 + 1.0) / 2.0;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        sab += (x - mean) * (y - mean);
+        saa += (x - mean) * (x - mean);
+        sbb += (y - mean) * (y - mean);
+    }
+    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
+}
+
 /// Two-sided Wilcoxon signed-rank test of the paired differences `d` (e.g. `x_i - y_i`).
 ///
 /// Zero differences are dropped; the `n` others are ranked by `|d_i|` with average ranks for
@@ -413,6 +430,18 @@ mod tests {
         assert_eq!((i.min, i.max, i.n), (1.0, 10.0, 10));
         let one = interval95(&[3.0]).unwrap();
         assert_eq!((one.std, one.ci95_low), (None, None));
+    }
+
+    /// Hand-computed: ranks (1, 2, 3, 4) against (1, 3, 2, 4): 1 - 6 * 2 / (4 * 15) = 0.8;
+    /// with a tie in b the average ranks (1, 2.5, 2.5, 4).
+    #[test]
+    fn spearman_against_hand_computed_ranks() {
+        let r = spearman(&[1.0, 2.0, 3.0, 4.0], &[10.0, 30.0, 20.0, 40.0]).unwrap();
+        assert!((r - 0.8).abs() < 1e-12, "{r}");
+        assert_eq!(spearman(&[1.0, 2.0], &[5.0, 5.0]), None);
+        let t = spearman(&[1.0, 2.0, 3.0, 4.0], &[1.0, 2.0, 2.0, 4.0]).unwrap();
+        // Ranks (1,2,3,4) and (1,2.5,2.5,4): sum of products of deviations 4.5 over sqrt(5 * 4.5).
+        assert!((t - 4.5 / (5.0f64 * 4.5).sqrt()).abs() < 1e-12, "{t}");
     }
 
     #[test]

@@ -394,6 +394,8 @@ pub struct Summary {
     /// Per phase of a phased stream, its adaptation ([`super::adaptation`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub adaptation: Option<super::adaptation::AdaptationSummary>,
+    /// Per method, after which task every later closed-loop test completed ([`super::readiness`]).
+    pub readiness: super::readiness::ReadinessSummary,
 }
 
 /// The rule text written into the summary.
@@ -439,6 +441,7 @@ pub fn summarise_with(
     }
     let tests = super::further_tests::summarise(&seeds, methods)?;
     let adaptation = super::adaptation::summarise(&seeds, methods, recovery_window)?;
+    let readiness = super::readiness::summarise(&seeds, methods);
     let per_seed: BTreeMap<&str, Vec<SeedMetrics>> = methods
         .iter()
         .map(|m| {
@@ -557,6 +560,7 @@ pub fn summarise_with(
         timing: TimingSummary { samples_per_second },
         tests,
         adaptation,
+        readiness,
     })
 }
 
@@ -741,6 +745,8 @@ impl Summary {
         if let Some(a) = &self.adaptation {
             s.push_str(&a.to_markdown());
         }
+        s.push('\n');
+        s.push_str(&self.readiness.to_markdown());
         if !self.comparisons.is_empty() {
             let _ = writeln!(s, "\n## Paired comparisons (Wilcoxon signed-rank, two-sided)\n");
             let _ = writeln!(

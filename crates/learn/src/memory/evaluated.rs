@@ -37,9 +37,11 @@ impl EpisodicMemory {
         let all: Vec<(State, f64)> = (0..n).map(|i| data.sample(i)).collect();
         let scores = evaluator.score_task(&all, &EvalContext { eta, scales: *scales });
         let full_rule = rules.full.rule();
-        let mut index = StateIndex::new(metric);
-        index.extend(self.entries.iter().map(|e| (e.id, 0, e.state)));
-        let mut idx = Indexes { index, density: None };
+        let mut idx = self.kept.take_for(&self.entries, &metric).unwrap_or_else(|| {
+            let mut index = StateIndex::new(metric);
+            index.extend(self.entries.iter().map(|e| (e.id, 0, e.state)));
+            Indexes { index, density: None }
+        });
         let mut decisions = Vec::with_capacity(order.len());
         let mut similar: Vec<usize> = Vec::new();
         for &i in &order {
@@ -122,6 +124,7 @@ impl EpisodicMemory {
                 });
             }
         }
+        self.kept.keep(&self.entries, idx);
         decisions
     }
 
@@ -208,9 +211,38 @@ pub(super) struct EvaluatedRules {
 
 /// What an evaluated update keeps beside the entries: their index (eq. 8/10's search, the full
 /// rules' nearest entries) and, once a full rule needs it, the nearest-neighbour table.
-struct Indexes {
+#[derive(Clone, Debug)]
+pub(super) struct Indexes {
     index: StateIndex<Standardised>,
     density: Option<Density>,
+}
+
+/// The last evaluated update's [`Indexes`], kept for the next update: a full memory then starts
+/// from its table instead of one nearest query per entry. Used only for exactly the entries
+/// (ids and states, to the bit) and the metric it was left with, so a memory changed in
+/// between (restored, edited) builds afresh; both give the same decisions, since every query
+/// is exact with ties to the lowest id. Transient: never saved, not compared.
+#[derive(Clone, Debug, Default)]
+pub(super) struct KeptIndexes(Option<(Vec<Fingerprint>, Indexes)>);
+
+/// An entry's id and its state's bits.
+type Fingerprint = (u64, [u64; 5]);
+
+impl KeptIndexes {
+    fn fingerprint(entries: &[Entry]) -> impl Iterator<Item = Fingerprint> + '_ {
+        entries.iter().map(|e| (e.id, e.state.map(f64::to_bits)))
+    }
+
+    /// The kept indexes, if they are of `entries` under `metric`.
+    fn take_for(&mut self, entries: &[Entry], metric: &Standardised) -> Option<Indexes> {
+        let (of, idx) = self.0.take()?;
+        let same = of.len() == entries.len() && of.iter().copied().eq(Self::fingerprint(entries));
+        (same && idx.index.metric() == metric).then_some(idx)
+    }
+
+    fn keep(&mut self, entries: &[Entry], idx: Indexes) {
+        self.0 = Some((Self::fingerprint(entries).collect(), idx));
+    }
 }
 
 /// Up to this many evictions at once are done by [`Vec::remove`], more by one pass.
@@ -223,6 +255,47 @@ mod tests {
     use crate::state_index::{Metric, Standardised};
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// A full coverage memory that keeps its indexes from one update to the next decides as one
+    /// that builds them afresh every time; the kept table is used (it exists after the memory
+    /// fills) and refused for entries that changed in between.
+    #[test]
+    fn kept_indexes_decide_as_fresh_ones() {
+        let config = MemoryConfig {
+            capacity: 80,
+            selection: Selection::Evaluated {
+                eta: 0.02,
+                scales: ONES,
+                full: MemoryFull::Coverage,
+                offer: MemoryOffer { order: OfferOrder::Shuffled, quota: None },
+            },
+            eval: Eval::SteeringEffort,
+            seed: 3,
+        };
+        let (mut kept, mut fresh) =
+            (EpisodicMemory::new(config).unwrap(), EpisodicMemory::new(config).unwrap());
+        let mut used = 0;
+        for k in 0..8 {
+            let data = synthetic_task(k as u64, 300);
+            if kept.kept.0.as_ref().is_some_and(|(_, i)| i.density.is_some()) {
+                used += 1;
+            }
+            fresh.kept = Default::default();
+            let a = kept.offer_task(k, &data).clone();
+            let b = fresh.offer_task(k, &data).clone();
+            assert_eq!(a, b, "task {k}");
+            assert_eq!(kept.entries(), fresh.entries(), "task {k}");
+        }
+        assert!(used >= 4, "the kept table was used in {used} updates");
+        let metric = Standardised::new(&ONES);
+        let mut moved = kept.entries().to_vec();
+        moved[5].state[0] += 1e-9;
+        assert!(kept.kept.clone().take_for(kept.entries(), &metric).is_some());
+        assert!(kept.kept.clone().take_for(&moved, &metric).is_none(), "a moved entry");
+        assert!(kept.kept.clone().take_for(&moved[1..], &metric).is_none(), "one fewer");
+        let entries = kept.entries().to_vec();
+        assert!(kept.kept.take_for(&entries, &Standardised::new(&[2.0; 5])).is_none(), "another metric");
+    }
 
     #[test]
     fn far_samples_are_inserted() {

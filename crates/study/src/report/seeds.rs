@@ -143,6 +143,37 @@ pub fn fig3(seeds: &[SeedInput], methods: &[String], path: &Path) -> anyhow::Res
     Ok(())
 }
 
+/// Readiness: per method (in `methods`' order), the share of seeds whose evaluation test is
+/// ready by task k (every test after tasks k..T completed), k = 1..T; a seed never ready never
+/// counts. The predictor (the validation drives' readiness) is a curve of its own, when present.
+pub fn fig_readiness(
+    readiness: &crate::readiness::ReadinessSummary,
+    methods: &[String],
+    tasks: usize,
+    path: &Path,
+) -> anyhow::Result<()> {
+    let share = |per_seed: &[Option<usize>], k: usize| {
+        per_seed.iter().filter(|r| r.is_some_and(|r| r <= k)).count() as f64 / per_seed.len().max(1) as f64
+    };
+    let mut series = Vec::new();
+    for m in methods {
+        let Some(r) = readiness.methods.get(m) else { continue };
+        let curve =
+            |per_seed: &[Option<usize>]| (1..=tasks).map(|k| (k as f64, share(per_seed, k))).collect();
+        series.push((format!("{m}: evaluation test"), curve(&r.test.ready_at_per_seed)));
+        if let Some(v) = &r.validation {
+            series.push((format!("{m}: validation drives"), curve(&v.ready_at_per_seed)));
+        }
+    }
+    super::curves::line_chart(
+        path,
+        "Readiness: share of seeds whose every later drive completes, by task",
+        "task k",
+        "share of seeds ready",
+        &series,
+    )
+}
+
 /// Fig. 4: closed-loop max |e_y| per task (median over the seeds whose test completed, min-max
 /// band) with the baselines as horizontal lines (median over seeds); below, the share of seeds
 /// whose test failed after each task.

@@ -1,7 +1,7 @@
 //! Coverage-keeping eviction: a full memory gives up its densest spot for a farther sample.
 
 use super::{FullContext, FullDecision, FullRule, Novel};
-use crate::memory::{Entry, RejectReason, ReplaceCause};
+use crate::memory::{Entry, RejectReason, ReplaceCause, State};
 use crate::state_index::{Among, Metric, Standardised, StateIndex};
 use std::collections::BTreeSet;
 
@@ -38,6 +38,41 @@ impl FullRule for Coverage {
     }
 }
 
+/// `out[i] = d(s_i, x)` for the states `s_i` in `columns` (`columns[k][i]`), each the sum of
+/// the metric's terms `w_k (s_ik - x_k)^2` added in coordinate order from 0, as
+/// [`Metric::dist`] adds them: the same bits, several entries per instruction where the CPU
+/// has AVX2 (no fused multiply-add either way).
+fn distances(columns: &[Vec<f64>; 5], x: &State, metric: &Standardised, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::mlp::has_avx2() {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { distances_avx2(columns, x, metric, out) };
+    }
+    distances_portable(columns, x, metric, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn distances_avx2(columns: &[Vec<f64>; 5], x: &State, metric: &Standardised, out: &mut [f64]) {
+    distances_portable(columns, x, metric, out)
+}
+
+#[inline(always)]
+fn distances_portable(columns: &[Vec<f64>; 5], x: &State, metric: &Standardised, out: &mut [f64]) {
+    let n = out.len();
+    let [c0, c1, c2, c3, c4] = columns;
+    let (c0, c1, c2, c3, c4) = (&c0[..n], &c1[..n], &c2[..n], &c3[..n], &c4[..n]);
+    for i in 0..n {
+        let mut d = 0.0;
+        d += metric.term(0, c0[i] - x[0]);
+        d += metric.term(1, c1[i] - x[1]);
+        d += metric.term(2, c2[i] - x[2]);
+        d += metric.term(3, c3[i] - x[3]);
+        d += metric.term(4, c4[i] - x[4]);
+        out[i] = d;
+    }
+}
+
 /// Position of the entry with `id` (entries are in ascending id order).
 fn position(entries: &[Entry], id: u64) -> usize {
     entries.binary_search_by_key(&id, |e| e.id).expect("the index holds only present ids")
@@ -55,6 +90,12 @@ pub struct Density {
     /// positive, so its bits order as its value, and among equal distances the older entry
     /// (the smaller id, the earlier position) comes first.
     order: BTreeSet<(u64, u64)>,
+    /// The entries' states by coordinate (`columns[k][i]` = coordinate k of entry i), so the
+    /// distances of every entry to a new one are computed a coordinate at a time, in the
+    /// metric's order of terms, several entries per instruction.
+    columns: [Vec<f64>; 5],
+    /// Scratch for those distances.
+    scratch: Vec<f64>,
 }
 
 impl Density {
@@ -62,7 +103,8 @@ impl Density {
     pub(crate) fn new(entries: &[Entry], index: &StateIndex<Standardised>) -> Self {
         let nn: Vec<(f64, u64)> = entries.iter().map(|e| Self::neighbour_of(e, index)).collect();
         let order = entries.iter().zip(&nn).filter_map(|(e, n)| Self::key(e.id, n.0)).collect();
-        Density { nn, order }
+        let columns = std::array::from_fn(|k| entries.iter().map(|e| e.state[k]).collect());
+        Density { nn, order, columns, scratch: Vec::new() }
     }
 
     fn neighbour_of(e: &Entry, index: &StateIndex<Standardised>) -> (f64, u64) {
@@ -98,13 +140,26 @@ impl Density {
     }
 
     /// `entries` just got a new last entry (the newest id), already in `index`.
+    ///
+    /// Every older entry strictly closer to it than to its own neighbour takes it as its
+    /// neighbour (on a tie the older neighbour stays). The distances are
+    /// `d_i = sum_k w_k (s_ik - x_k)^2` with the terms added in coordinate order from 0, as
+    /// [`Metric::dist`] adds them, so each is the metric's to the bit.
     pub(crate) fn pushed(&mut self, entries: &[Entry], index: &StateIndex<Standardised>) {
         let new = &entries[entries.len() - 1];
-        for (i, e) in entries[..entries.len() - 1].iter().enumerate() {
-            let d = index.metric().dist(&e.state, &new.state);
+        let old = entries.len() - 1;
+        let metric = *index.metric();
+        self.scratch.clear();
+        self.scratch.resize(old, 0.0);
+        distances(&self.columns, &new.state, &metric, &mut self.scratch);
+        for (i, e) in entries[..old].iter().enumerate() {
+            let d = self.scratch[i];
             if d < self.nn[i].0 {
                 self.set(i, e.id, (d, new.id));
             }
+        }
+        for (column, v) in self.columns.iter_mut().zip(new.state) {
+            column.push(v);
         }
         let own = Self::neighbour_of(new, index);
         self.nn.push(own);
@@ -113,7 +168,8 @@ impl Density {
         }
     }
 
-    /// The entry at `position`, id `id`, was just removed from `entries` and `index`.
+    /// The entry at `position`, id `id`, was just removed from `entries` and `index`: the
+    /// entries that had it as their neighbour get their next nearest.
     pub(crate) fn removed(
         &mut self,
         entries: &[Entry],
@@ -122,6 +178,9 @@ impl Density {
         index: &StateIndex<Standardised>,
     ) {
         let (d, _) = self.nn.remove(position);
+        for column in &mut self.columns {
+            column.remove(position);
+        }
         if let Some(k) = Self::key(id, d) {
             self.order.remove(&k);
         }
@@ -161,7 +220,9 @@ impl Density {
         });
         let order: BTreeSet<(u64, u64)> =
             entries.iter().zip(&self.nn).filter_map(|(e, n)| Self::key(e.id, n.0)).collect();
+        let columns: [Vec<f64>; 5] = std::array::from_fn(|k| entries.iter().map(|e| e.state[k]).collect());
         self.nn.len() == entries.len()
+            && columns == self.columns
             && scanned.zip(&self.nn).all(|(a, b)| a.0.to_bits() == b.0.to_bits() && a.1 == b.1)
             && order == self.order
             && self.closest(entries) == self.closest_by_scan()
@@ -249,6 +310,24 @@ mod tests {
         assert!(coverage_evictions > 0, "the rule was exercised");
         let lens = vec![400; 6];
         assert_eq!(indexed.validate(&lens, &(0..6).collect::<Vec<_>>(), "m"), Ok(()));
+    }
+
+    /// The column distances are the metric's, to the bit, on the vector and the portable path.
+    #[test]
+    fn column_distances_are_the_metrics() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let metric = Standardised::new(&[0.5, 2.0, 7.0, 0.3, 1.0]);
+        let states: Vec<State> =
+            (0..37).map(|_| std::array::from_fn(|_| rng.random_range(-3.0..3.0))).collect();
+        let columns: [Vec<f64>; 5] = std::array::from_fn(|k| states.iter().map(|s| s[k]).collect());
+        let x: State = std::array::from_fn(|_| rng.random_range(-3.0..3.0));
+        let (mut a, mut b) = (vec![0.0; 37], vec![0.0; 37]);
+        super::distances(&columns, &x, &metric, &mut a);
+        super::distances_portable(&columns, &x, &metric, &mut b);
+        for (i, s) in states.iter().enumerate() {
+            assert_eq!(a[i].to_bits(), metric.dist(s, &x).to_bits(), "{i}");
+            assert_eq!(b[i].to_bits(), a[i].to_bits(), "{i}");
+        }
     }
 
     /// The table kept through pushes and removals equals one built afresh.
