@@ -107,13 +107,13 @@ pub fn compare_runs(la: &str, a: &Summary, lb: &str, b: &Summary) -> Result<RunC
             let (xa, xb) = (at_seeds(xa, &a.seeds, &seeds), at_seeds(xb, &b.seeds, &seeds));
             metrics.push(MetricComparison::of(m, (la, &xa), (lb, &xb), name, &seeds));
         }
-    }
-    for m in a.methods.iter().filter(|m| b.readiness.methods.contains_key(*m)) {
-        let Some(ra) = a.readiness.methods.get(m) else { continue };
-        let rb = &b.readiness.methods[m];
-        let (xa, xb) =
-            (at_seeds(&ra.test.censored, &a.seeds, &seeds), at_seeds(&rb.test.censored, &b.seeds, &seeds));
-        metrics.push(MetricComparison::of(m, (la, &xa), (lb, &xb), "ready_at_censored", &seeds));
+        if let (Some(ra), Some(rb)) = (a.readiness.methods.get(m), b.readiness.methods.get(m)) {
+            let (xa, xb) = (
+                at_seeds(&ra.test.censored, &a.seeds, &seeds),
+                at_seeds(&rb.test.censored, &b.seeds, &seeds),
+            );
+            metrics.push(MetricComparison::of(m, (la, &xa), (lb, &xb), "ready_at_censored", &seeds));
+        }
     }
     let adaptation = last_phases(la, a, lb, b, &seeds);
     Ok(RunComparison { a: RunLabel::of(la, a), b: RunLabel::of(lb, b), seeds, metrics, adaptation })

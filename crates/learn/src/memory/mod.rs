@@ -339,7 +339,9 @@ impl EpisodicMemory {
     /// replacement (partial Fisher-Yates); if `n >= len()` every entry is returned once, in
     /// random order. Empty memory or `n == 0`: empty.
     pub fn sample_batch<R: Rng + ?Sized>(&self, n: usize, rng: &mut R) -> Vec<usize> {
-        partial_shuffle_of_range(self.entries.len(), n, rng)
+        let mut idx: Vec<usize> = (0..self.entries.len()).collect();
+        partial_shuffle(&mut idx, n, rng);
+        idx
     }
 
     /// Like [`sample_batch`](Self::sample_batch), restricted to the entries of `task` (for GEM's
@@ -436,24 +438,6 @@ pub(crate) fn partial_shuffle<R: Rng + ?Sized>(v: &mut Vec<usize>, n: usize, rng
     v.truncate(k);
 }
 
-/// [`partial_shuffle`] of `0..len`, without building it: the same draws and the same
-/// positions, in O(n) instead of O(len). The positions the swaps touched are kept in a short
-/// list (at most 2n of them), the rest still hold their own index.
-pub(crate) fn partial_shuffle_of_range<R: Rng + ?Sized>(len: usize, n: usize, rng: &mut R) -> Vec<usize> {
-    let k = n.min(len);
-    let mut moved: Vec<(usize, usize)> = Vec::with_capacity(2 * k);
-    let at = |moved: &[(usize, usize)], p: usize| moved.iter().rev().find(|m| m.0 == p).map_or(p, |m| m.1);
-    let mut out = Vec::with_capacity(k);
-    for i in 0..k {
-        let j = rng.random_range(i..len);
-        let (vi, vj) = (at(&moved, i), at(&moved, j));
-        out.push(vj);
-        // Position i is never read again (later draws start above it); j now holds v[i].
-        moved.push((j, vi));
-    }
-    out
-}
-
 #[cfg(test)]
 mod fixtures;
 
@@ -470,22 +454,6 @@ mod tests {
             assert_eq!(m.len(), 1);
             let c = m.last_update().unwrap().counts;
             assert_eq!((c.offered, c.inserted, c.rejected), (3, 1, 2));
-        }
-    }
-
-    /// The range shuffle draws what a shuffle of the materialised range draws, to the index.
-    #[test]
-    fn the_range_shuffle_equals_the_materialised_one() {
-        for (len, n, seed) in
-            [(0, 3, 1), (1, 1, 2), (5, 5, 3), (5, 9, 4), (2000, 32, 5), (40, 39, 6), (100, 1, 7)]
-        {
-            let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(seed), ChaCha8Rng::seed_from_u64(seed));
-            for _ in 0..20 {
-                let mut v: Vec<usize> = (0..len).collect();
-                partial_shuffle(&mut v, n, &mut a);
-                assert_eq!(partial_shuffle_of_range(len, n, &mut b), v, "len {len}, n {n}");
-            }
-            assert_eq!(a.random::<u64>(), b.random::<u64>(), "the same draws");
         }
     }
 
