@@ -30,6 +30,7 @@ macro_rules! out {
     }};
 }
 
+mod autopsy;
 mod collect;
 mod compare;
 mod experiment;
@@ -74,6 +75,10 @@ pub enum Command {
     /// The experiment over many seeds (in parallel, resumable) with a summary and figures, or
     /// `--merge` of seed folders produced anywhere.
     Reproduce(reproduce::ReproduceArgs),
+    /// Why a closed-loop test of a results folder went as it did: the window before the
+    /// failure (or peak), the MPC's command from the same states, the nearest experience, what
+    /// each earlier policy knew there, and a verdict.
+    Autopsy(autopsy::AutopsyArgs),
     /// Two reproduce runs paired by seed: per method and metric, both means, the median
     /// difference and the exact Wilcoxon signed-rank test (e.g. two settings on the same seeds).
     Compare(compare::CompareArgs),
@@ -167,6 +172,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Export(a)) => export::run(a),
         Some(Command::Reproduce(a)) => reproduce::run(a),
         Some(Command::Compare(a)) => compare::run(a),
+        Some(Command::Autopsy(a)) => autopsy::run(a),
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Memory(a)) => memory::run(a),
         Some(Command::Scenario { action: ScenarioAction::Check { file } }) => scenario_check::run(&file),

@@ -387,3 +387,58 @@ fn compare_pairs_two_runs_by_seed() {
     fails_with(&["compare", s(&only_1), s(&only_2)], &["share no seed"]);
     fails_with(&["compare", s(&only_1), s(&f64_dir.join("nothing"))], &["nothing"]);
 }
+
+/// `lpt autopsy` on a reproduced folder: the test re-drives as recorded, the report and its
+/// files are written, the same twice, and bad requests are refused with a reason.
+#[test]
+fn autopsy_examines_a_recorded_test_and_refuses_what_it_cannot() {
+    let dir = reproduced();
+    let out = tmp("autopsy");
+    let args = ["autopsy", s(dir), "--seed", "1", "--method", "agem-me", "--task", "2", "--out", s(&out)];
+    let text = String::from_utf8_lossy(&ok(&args).stdout).into_owned();
+    assert!(text.contains("agem-me seed 1 after task 2 on evaluation: verdict "), "{text}");
+    let file = out.join("autopsy_agem-me_test_task_2.json");
+    let first = std::fs::read(&file).unwrap();
+    assert!(out.join("autopsy_agem-me_test_task_2.svg").exists());
+    let doc = json(&file);
+    let recorded = json(&dir.join("seed_1/results.json"));
+    let test = &recorded["methods"]["agem-me"]["closed_loop"][1];
+    assert_eq!(doc["metrics"]["completed"], test["completed"]);
+    assert_eq!(doc["metrics"]["max_abs_ey"], test["max_abs_ey"]);
+    assert_eq!(doc["autopsy"]["task"], 2);
+    assert!(!doc["autopsy"]["window"].as_array().unwrap().is_empty());
+    let rules = ["beyond-the-tyres", "outside-experience", "never-learned", "forgotten", "compounding"];
+    assert!(
+        rules.contains(&doc["autopsy"]["verdict"]["rule"].as_str().unwrap()),
+        "{}",
+        doc["autopsy"]["verdict"]
+    );
+    ok(&args);
+    assert_eq!(std::fs::read(&file).unwrap(), first, "the same autopsy twice");
+
+    // Every failed test, or the statement that none failed.
+    let failed = ok(&["autopsy", s(dir), "--seed", "1", "--method", "naive", "--failed", "--out", s(&out)]);
+    let failures = recorded["methods"]["naive"]["closed_loop"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| t["completed"] == false)
+        .count();
+    let said = String::from_utf8_lossy(&failed.stdout).into_owned();
+    assert_eq!(said.matches(": verdict ").count(), failures, "{said}");
+
+    let refused = |extra: &[&str], code: i32, why: &str| {
+        let mut a = vec!["autopsy", s(dir), "--seed", "1"];
+        a.extend_from_slice(extra);
+        let o = lpt(&a);
+        assert_eq!(o.status.code(), Some(code), "{a:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(why), "{a:?}: {}", stderr(&o));
+    };
+    refused(&["--method", "agem"], 2, "--task");
+    refused(&["--method", "agem", "--task", "999"], 1, "tests after tasks 1..=");
+    refused(&["--method", "gem", "--task", "1"], 1, "no method `gem`");
+    refused(&["--method", "agem", "--task", "1", "--scenario", "paper"], 1, "another hash");
+    refused(&["--method", "agem", "--task", "1", "--test", "nowhere"], 1, "no further test `nowhere`");
+    let o = lpt(&["autopsy", s(dir), "--method", "agem", "--task", "1"]);
+    assert!(stderr(&o).contains("name one with --seed"), "{}", stderr(&o));
+}

@@ -64,6 +64,17 @@ pub struct Coverage {
     pub steps: usize,
 }
 
+/// Where a nearest training sample came from ([`CoverageIndex::nearest_sample`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NearestSample {
+    /// The task, 0-based in the order added.
+    pub task: usize,
+    /// Its index in the task's training set.
+    pub sample: usize,
+    /// Distance in scaled state space.
+    pub distance: f64,
+}
+
 /// The scaled training states of the tasks added so far, for exact nearest-neighbour queries
 /// (see the module docs).
 #[derive(Debug, Clone)]
@@ -72,12 +83,22 @@ pub struct CoverageIndex {
     /// Scaled states tagged by task; cheap to clone (its trees are shared).
     index: StateIndex<Euclidean>,
     tasks: usize,
+    /// The id of each task's first sample: a point's sample index is `id - firsts[task]`.
+    firsts: Vec<u64>,
+    /// Samples of the last task added (finite or not).
+    last_len: u64,
 }
 
 impl CoverageIndex {
     /// An empty index scaling states like `scaling` (the policy's).
     pub fn new(scaling: FeatureScaling) -> Self {
-        CoverageIndex { scaling, index: StateIndex::new(Euclidean), tasks: 0 }
+        CoverageIndex {
+            scaling,
+            index: StateIndex::new(Euclidean),
+            tasks: 0,
+            firsts: Vec::new(),
+            last_len: 0,
+        }
     }
 
     /// Tasks added.
@@ -97,9 +118,11 @@ impl CoverageIndex {
     /// Add the next task's training states (non-finite ones are skipped).
     pub fn add_task(&mut self, train: &Dataset) {
         let task = u32::try_from(self.tasks).unwrap_or(u32::MAX);
-        let first = self.index.len() as u64;
+        // Ids count the samples of the tasks before (the index skips non-finite states).
+        let first = self.firsts.last().map_or(0, |f| f + self.last_len);
+        self.firsts.push(first);
+        self.last_len = train.len() as u64;
         let scaled = train.iter().map(|s| self.scaling.scale_state(&s.state));
-        // Ids count the points (non-finite states are skipped by the index).
         self.index.extend(scaled.enumerate().map(|(i, c)| (first + i as u64, task, c)));
         self.tasks += 1;
     }
@@ -131,6 +154,18 @@ impl CoverageIndex {
             return None;
         }
         self.nearest_scaled(&self.scaling.scale_state(state), tasks, None).map(|n| n.dist.sqrt())
+    }
+
+    /// The training sample nearest to the physical state `state` among the first `tasks` tasks
+    /// added: its task (0-based, in the order added), its index in that task's training set and
+    /// its distance in scaled state space; `None` if there is none or `state` is not finite.
+    pub fn nearest_sample(&self, state: &[f64; STATE_DIM], tasks: usize) -> Option<NearestSample> {
+        if !state.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let n = self.nearest_scaled(&self.scaling.scale_state(state), tasks, None)?;
+        let task = self.firsts.partition_point(|&f| f <= n.id).checked_sub(1)?;
+        Some(NearestSample { task, sample: (n.id - self.firsts[task]) as usize, distance: n.dist.sqrt() })
     }
 
     /// Coverage of the visited physical states `states` against the first `tasks` tasks

@@ -257,7 +257,7 @@ pub fn policy_controller(world: &World, learner: &Learner) -> PolicyController {
 }
 
 /// `policy` as a controller named after `method`, with the scenario's lookahead and limit.
-fn controller_of(world: &World, method: Method, policy: &Policy) -> PolicyController {
+pub fn controller_of(world: &World, method: Method, policy: &Policy) -> PolicyController {
     PolicyController::new(
         method.name().to_string(),
         policy.clone(),

@@ -7,6 +7,7 @@
 //! the figures of one experiment and of many seeds ([`report`]).
 
 pub mod adaptation;
+pub mod autopsy;
 pub mod baselines;
 pub mod coverage;
 pub mod experiment;

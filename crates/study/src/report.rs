@@ -2,6 +2,7 @@
 //! max |e_y| on the test section after each task, next to pure pursuit and MPC (Fig. 4), as SVG
 //! drawn from `results.json`. [`seeds`] draws the same over seeds (`lpt reproduce`).
 
+pub mod autopsy;
 pub mod curves;
 pub mod seeds;
 

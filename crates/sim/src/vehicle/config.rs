@@ -67,6 +67,15 @@ impl VehicleConfig {
         self.friction_slope_exponent.unwrap_or(0.0)
     }
 
+    /// The grip limit `mu g` of the car on a road of relative friction 1, m/s^2: the lower of
+    /// the front and rear tyres' friction coefficient at the static wheel load `Fz = m g / 4`,
+    /// times `g`. A steady turn of curvature `kappa` at speed `v` needs `v^2 |kappa| <= f mu g`
+    /// on a road of relative friction `f`.
+    pub fn grip_limit(&self) -> f64 {
+        let fz = self.mass * super::GRAVITY / 4.0;
+        self.tyre_front.mu(fz).min(self.tyre_rear.mu(fz)) * super::GRAVITY
+    }
+
     /// Range checks of a car; `p` is its field path (`vehicle`, `evaluation.tests[0].vehicle`).
     pub fn check(&self, c: &mut Checker, p: &str) {
         let v = self;

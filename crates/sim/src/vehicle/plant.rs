@@ -504,8 +504,7 @@ mod tests {
     #[test]
     fn lateral_acceleration_saturates_near_the_roads_friction() {
         let (sc, _) = paper_plant();
-        let static_fz = sc.vehicle.mass * GRAVITY / 4.0;
-        let mu_g = sc.vehicle.tyre_front.mu(static_fz).min(sc.vehicle.tyre_rear.mu(static_fz)) * GRAVITY;
+        let mu_g = sc.vehicle.grip_limit();
         let (_, full) = drive(&sc, 15.0, 15.0, 0.3, 5.0);
         let (_, wet) = drive_on(&sc, 0.6, 15.0, 15.0, 0.3, 5.0);
         let ratio = wet / (0.6 * mu_g);
@@ -517,8 +516,7 @@ mod tests {
     fn lateral_acceleration_saturates_near_mu_g() {
         let (sc, _) = paper_plant();
         let (s, peak) = drive(&sc, 15.0, 15.0, 0.3, 5.0);
-        let static_fz = sc.vehicle.mass * GRAVITY / 4.0;
-        let mu_g = sc.vehicle.tyre_front.mu(static_fz).min(sc.vehicle.tyre_rear.mu(static_fz)) * GRAVITY;
+        let mu_g = sc.vehicle.grip_limit();
         let ratio = peak / mu_g;
         println!("peak |ay| {peak:.4} m/s^2 = {ratio:.4} mu g (final vx {:.3})", s.vx);
         assert!(s.is_finite());
