@@ -51,6 +51,9 @@ pub struct AutopsyArgs {
     /// A state is outside experience beyond this times the held-out spacing.
     #[arg(long, default_value_t = AutopsySettings::default().outside_factor)]
     pub outside_factor: f64,
+    /// Seconds inside experience that make a settled stretch (the excursion starts after the last).
+    #[arg(long, default_value_t = AutopsySettings::default().settle)]
+    pub settle: f64,
     /// Beyond the tyres at this share of the grip limit.
     #[arg(long, default_value_t = AutopsySettings::default().tyre_share)]
     pub tyre_share: f64,
@@ -63,8 +66,10 @@ pub fn run(a: AutopsyArgs) -> anyhow::Result<()> {
         known_factor: a.known_factor,
         outside_factor: a.outside_factor,
         tyre_share: a.tyre_share,
+        settle: a.settle,
     };
     anyhow::ensure!(settings.window.is_finite() && settings.window >= 0.0, "--window: must be >= 0 s");
+    anyhow::ensure!(settings.settle.is_finite() && settings.settle >= 0.0, "--settle: must be >= 0 s");
     anyhow::ensure!(settings.neighbours >= 1, "--neighbours: must be at least 1");
     for (v, flag) in [
         (settings.known_factor, "--known-factor"),

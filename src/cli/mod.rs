@@ -83,7 +83,7 @@ pub enum Command {
     /// difference and the exact Wilcoxon signed-rank test (e.g. two settings on the same seeds).
     Compare(compare::CompareArgs),
     /// Execute a workbench script headless: one command per line (collect, learn, evaluate,
-    /// method, controller, episode, tick, run, stop, car, save, load, assert, export; `#` comments).
+    /// method, controller, episode, tick, run, stop, car, save, load, assert, export, autopsy; `#` comments).
     Run(run::RunArgs),
     /// The interactive terminal workbench (also what `lpt` with no arguments opens).
     Tui(tui::TuiArgs),

@@ -44,6 +44,8 @@ pub struct WorkbenchApp {
     job_events_from: usize,
     /// `evaluate` runs finished (the Results overlay opens on a new one).
     evaluations: usize,
+    /// Autopsies finished (the Autopsy report opens when it changes).
+    autopsies: usize,
 }
 
 impl WorkbenchApp {
@@ -91,6 +93,7 @@ impl WorkbenchApp {
             job_started: None,
             job_events_from: 0,
             evaluations: 0,
+            autopsies: 0,
         }
     }
 
@@ -163,6 +166,7 @@ impl WorkbenchApp {
         let events = self.wb.events();
         let events = &events[from.min(events.len())..];
         self.evaluations += events.iter().filter(|e| matches!(e, Event::Evaluate { .. })).count();
+        self.autopsies += events.iter().filter(|e| matches!(e, Event::Autopsy { .. })).count();
         let episode = self.wb.episode().map(|e| EpisodeLabel {
             controller: self.wb.episode_controller().unwrap_or_default().to_string(),
             section: e.spec.section.clone(),
@@ -229,6 +233,7 @@ impl WorkbenchApp {
             Action::Learn => Command::Learn(Count::N(1)),
             Action::LearnAll => Command::Learn(Count::All),
             Action::Evaluate => Command::Evaluate,
+            Action::Autopsy => Command::Autopsy,
             Action::CycleMethod => {
                 let methods = wb.methods();
                 let next = (wb.selected_index() + 1) % methods.len().max(1);
@@ -400,6 +405,7 @@ impl AppLike for WorkbenchApp {
                 policy: wb.episode_driven_by_policy(),
                 controller: wb.episode_controller().unwrap_or_default().to_string(),
             },
+            autopsy: wb.autopsy(),
         }
     }
 
@@ -464,6 +470,10 @@ impl AppLike for WorkbenchApp {
 
     fn evaluations(&self) -> usize {
         self.evaluations
+    }
+
+    fn autopsies(&self) -> usize {
+        self.autopsies
     }
 
     fn completion_words(&self) -> Vec<String> {
@@ -605,6 +615,68 @@ mod command_line_tests {
         assert_eq!(app.wb.runs().len(), 1, "collect 1 ran");
         assert!(app.message.contains("`bogu`") && app.message.contains("unknown command"), "{}", app.message);
         assert!(ui.command_line.is_none());
+    }
+}
+
+#[cfg(test)]
+mod autopsy_tests {
+    use super::*;
+    use crate::tui::UiState;
+    use crate::tui::render::{buffer_text, render};
+    use crate::tui::terminal::{LoopConfig, ScriptedEvents, dispatch, run_app_with};
+    use crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers};
+    use lpt_scenario::Scenario;
+    use ratatui::Terminal;
+    use ratatui::backend::TestBackend;
+
+    fn screen(w: u16, h: u16, app: &WorkbenchApp, ui: &UiState) -> String {
+        let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
+        t.draw(|f| {
+            render(f, f.area(), &app.view_model(), ui);
+        })
+        .unwrap();
+        buffer_text(t.backend().buffer())
+    }
+
+    /// After a policy's failed drive `a` runs its autopsy in the background; the report opens
+    /// by itself when it is done (at every size), the Memory pane marks the entries nearest the
+    /// window, `a` closes and reopens the report, esc closes it, and a new episode drops it.
+    #[test]
+    fn a_opens_the_autopsy_of_a_failed_drive() {
+        let mut wb = Workbench::from_scenario(Scenario::quick()).unwrap();
+        for line in ["collect all", "learn all", "method agem-me", "episode S1 14 agem-me", "run"] {
+            wb.execute(Command::parse(line).unwrap().unwrap()).unwrap();
+        }
+        let mut app = WorkbenchApp::new(wb);
+        let mut ui = UiState::default();
+        let a = Some(Event::Key(KeyEvent::new(KeyCode::Char('a'), KeyModifiers::NONE)));
+        let mut events = ScriptedEvents::new(std::iter::once(a).chain(std::iter::repeat_n(None, 400)));
+        let mut terminal = Terminal::new(TestBackend::new(120, 36)).unwrap();
+        run_app_with(&mut terminal, &mut app, &mut ui, &mut events, LoopConfig::default()).unwrap();
+        assert!(!app.wb.busy(), "the autopsy finished within the frames");
+        assert!(ui.show_autopsy, "the report opened by itself: {}", app.message);
+        assert!(
+            app.message.starts_with("autopsy of agem-me after task 4: beyond the tyres"),
+            "{}",
+            app.message
+        );
+        for (w, h) in [(200, 50), (120, 36), (80, 24)] {
+            let t = screen(w, h, &app, &ui);
+            assert!(t.contains("Autopsy of the last drive"), "{w}x{h}:\n{t}");
+            assert!(t.contains("agem-me after task 4: beyond the tyres"), "{w}x{h}:\n{t}");
+        }
+        assert!(!dispatch(Action::Autopsy, &mut app, &mut ui) && !ui.show_autopsy, "a closes it");
+        let t = screen(200, 50, &app, &ui);
+        assert!(t.contains("nearest the autopsy window"), "the Memory pane marks the entries:\n{t}");
+        assert!(t.contains("autopsy"), "the Trace pane's legend names the window:\n{t}");
+        assert!(!dispatch(Action::Autopsy, &mut app, &mut ui) && ui.show_autopsy, "a opens it again");
+        assert!(!app.wb.busy(), "without running it again");
+        assert!(!dispatch(Action::Stop, &mut app, &mut ui) && !ui.show_autopsy, "esc closes it");
+        app.wb.execute(Command::parse("episode S1 10 mpc").unwrap().unwrap()).unwrap();
+        assert!(app.view_model().autopsy.is_none(), "a new episode has none");
+        app.on_action(Action::Autopsy);
+        app.wb.run_until_idle().unwrap();
+        assert!(app.message.contains("still running"), "{}", app.message);
     }
 }
 

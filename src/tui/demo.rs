@@ -163,6 +163,7 @@ impl DemoData {
             memory_diagnostics: None,
             episode_states: Default::default(),
             results: Vec::new(),
+            autopsy: None,
         }
     }
 }

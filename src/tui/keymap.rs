@@ -25,6 +25,8 @@ pub enum Action {
     LearnAll,
     /// Evaluate (b row, B, BWT, closed-loop test).
     Evaluate,
+    /// The autopsy of the ended drive of a method's policy (again: show or close its report).
+    Autopsy,
     /// Select the next method.
     CycleMethod,
     /// Select the next controller (pp, mpc, the method's policy).
@@ -197,6 +199,7 @@ pub static KEYMAP: &[Binding] = &[
     b(Key::ch('L'), Action::LearnAll, "learn all remaining tasks", Some("all")),
     b(Key::ch('e'), Action::Evaluate, "evaluate (b row, B, BWT)", Some("eval")),
     b(Key::ch('v'), Action::ToggleResults, "results: B, BWT, F, test", Some("results")),
+    b(Key::ch('a'), Action::Autopsy, "autopsy of the last drive", None),
     b(Key::ch('m'), Action::CycleMethod, "cycle method", Some("method")),
     b(Key::ch('c'), Action::CycleController, "cycle controller", Some("ctrl")),
     b(Key::ch(':'), Action::CommandLine, "type a script command", None),
@@ -289,6 +292,7 @@ mod tests {
             (KeyCode::Char('L'), KeyModifiers::SHIFT, Action::LearnAll),
             (KeyCode::Char('L'), KeyModifiers::NONE, Action::LearnAll),
             (KeyCode::Char('m'), KeyModifiers::NONE, Action::CycleMethod),
+            (KeyCode::Char('a'), KeyModifiers::NONE, Action::Autopsy),
             (KeyCode::Char('c'), KeyModifiers::NONE, Action::CycleController),
             (KeyCode::Char('S'), KeyModifiers::SHIFT, Action::Save),
             (KeyCode::Char('O'), KeyModifiers::SHIFT, Action::Load),

@@ -12,6 +12,7 @@
 //! around the vehicle in zoom mode (`z`, `+`, `-`); steering is the commanded angle in degrees.
 
 pub mod app;
+mod autopsy;
 pub mod command_log;
 pub mod demo;
 pub mod keymap;

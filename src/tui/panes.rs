@@ -334,11 +334,36 @@ pub(crate) fn trace(
     if ui.zoom {
         title.push_str(&format!("(zoom +-{:.0} m) ", ui.zoom_half_width));
     }
+    if let Some((_, a)) = vm.autopsy {
+        series.extend(autopsy_series(a, win, theme));
+    }
     let block = theme.pane_block(Line::from(title), focused);
     s_chart(frame, area, block, &series, win, "e_y [m]", 0.05, 2);
     if vm.trace.is_empty() {
         note(frame, inner_of(area), "no episode yet", theme);
     }
+}
+
+/// The autopsy's window over the trace (red) and its onset (a vertical mark), inside `win`.
+fn autopsy_series(a: &lpt_study::autopsy::Autopsy, win: [f64; 2], theme: Theme) -> Vec<Series> {
+    let inside = |s: f64| (win[0]..=win[1]).contains(&s);
+    let data: Vec<(f64, f64)> = a.window.iter().map(|w| (w.s, w.e_y)).filter(|p| inside(p.0)).collect();
+    let mut out = vec![Series {
+        name: if theme.mono { "autopsy (#)".into() } else { "autopsy".into() },
+        data,
+        color: theme.c(Color::LightRed),
+        marker: theme.marker(Marker::Braille, '#'),
+    }];
+    if let Some(o) = a.onset_step().filter(|o| inside(o.s)) {
+        let h = a.window.iter().map(|w| w.e_y.abs()).fold(0.0, f64::max).max(0.02);
+        out.push(Series {
+            name: if theme.mono { "onset (|)".into() } else { "onset".into() },
+            data: vec![(o.s, -h), (o.s, h)],
+            color: theme.c(Color::LightGreen),
+            marker: theme.marker(Marker::Braille, '|'),
+        });
+    }
+    out
 }
 
 pub(crate) fn steering(
@@ -413,17 +438,25 @@ pub(crate) fn memory(
     let x_ref = !side_fits || inner_w >= MEMORY_TABLE_W + MEMORY_SIDE_GOOD_W;
     let table_w = if x_ref { MEMORY_TABLE_W } else { MEMORY_TABLE_NARROW_W };
     let more = if side_fits { "" } else { "(f: full screen shows counts, scatter) " };
-    let title = format!(" Memory ({}) {}/{} {more}", vm.method, mem.len(), mem.capacity());
+    // The entries nearest the autopsy's window, when the autopsy is of this method's drive.
+    let marked: Vec<u64> =
+        vm.autopsy.filter(|(m, _)| *m == vm.method).map_or_else(Vec::new, |(_, a)| a.nearest_memory_ids());
+    let autopsy = if marked.is_empty() {
+        String::new()
+    } else {
+        format!("» {} nearest the autopsy window ", marked.len())
+    };
+    let title = format!(" Memory ({}) {}/{} {more}{autopsy}", vm.method, mem.len(), mem.capacity());
     let block = theme.pane_block(Line::from(title), focused);
     let inner = block.inner(area);
     frame.render_widget(block, area);
     if !side_fits {
-        memory_table(frame, inner, mem, ui, theme, true);
+        memory_table(frame, inner, mem, ui, theme, true, &marked);
         return Some(inner.height.saturating_sub(1) as usize);
     }
     let [table_area, side] =
         Layout::horizontal([Constraint::Length(table_w.min(inner.width)), Constraint::Min(0)]).areas(inner);
-    memory_table(frame, table_area, mem, ui, theme, x_ref);
+    memory_table(frame, table_area, mem, ui, theme, x_ref, &marked);
     let mut text = memory_text(mem, ui, table_area.height.saturating_sub(1) as usize, theme);
     // The text gets the rows it wraps to; the scatter keeps at least MEMORY_SCATTER_MIN_H, and
     // the histograms become one line each when the table of bins would crowd the scatter.
@@ -440,11 +473,12 @@ pub(crate) fn memory(
         Paragraph::new(text).wrap(Wrap { trim: true }).block(Block::new().borders(Borders::LEFT)),
         info,
     );
-    memory_scatter(frame, scatter, mem, &vm.episode_states, ui, theme);
+    memory_scatter(frame, scatter, mem, &vm.episode_states, ui, theme, &marked);
     Some(table_area.height.saturating_sub(1) as usize)
 }
 
-/// The entries in view, one row each (`x_ref`: with the state's first component).
+/// The entries in view, one row each (`x_ref`: with the state's first component); the
+/// entries `marked` (ids) start with `»`, reversed.
 fn memory_table(
     frame: &mut Frame,
     area: Rect,
@@ -452,6 +486,7 @@ fn memory_table(
     ui: &UiState,
     theme: Theme,
     x_ref: bool,
+    marked: &[u64],
 ) {
     let visible = area.height.saturating_sub(1) as usize;
     let n = mem.len();
@@ -466,12 +501,14 @@ fn memory_table(
     let rows: Vec<Row> = mem.entries()[first..(first + visible).min(n)]
         .iter()
         .map(|e| {
-            let mut cells = vec![format!("{:>4}", e.task + 1)];
+            let mark = marked.contains(&e.id);
+            let mut cells = vec![format!("{}{:>3}", if mark { "»" } else { " " }, e.task + 1)];
             // Never cut by the cell (see `numbers`): 1e308 reads `1e308`, not `100000`.
             cells.extend(e.state[skip..].iter().map(|v| numbers::fit(*v, 6, 2)));
             cells.push(numbers::fit(e.action, 7, 4));
             cells.push(if evaluated { numbers::fit_sci(e.eval, 8, 2) } else { format!("{:>8}", "-") });
-            Row::new(cells).style(theme.fg(super::theme::PALETTE[e.task % 8]))
+            let style = theme.fg(super::theme::PALETTE[e.task % 8]);
+            Row::new(cells).style(if mark { style.add_modifier(Modifier::REVERSED) } else { style })
         })
         .collect();
     let widths: Vec<Constraint> = [4, 6, 6, 6, 6, 6, 7, 8]
@@ -607,6 +644,7 @@ fn memory_scatter(
     ep: &EpisodeStates,
     ui: &UiState,
     theme: Theme,
+    marked: &[u64],
 ) {
     let (ax, ay) = (ui.scatter_x % SCATTER_AXES.len(), ui.scatter_y % SCATTER_AXES.len());
     let title = format!("x:{} y:{}", SCATTER_AXES[ax], SCATTER_AXES[ay]);
@@ -658,6 +696,11 @@ fn memory_scatter(
         }
     }
     groups.sort_by_key(|(t, _)| *t);
+    let marked_points: Vec<(f64, f64)> = entries
+        .iter()
+        .filter(|e| marked.contains(&e.id))
+        .map(|e| (axis_value(e, ax), axis_value(e, ay)))
+        .collect();
     // Below the plot: the x axis's ticks, then the task key (colour, or glyph in mono).
     let area = if area.height >= 8 {
         let [plot, ticks, key] =
@@ -695,6 +738,9 @@ fn memory_scatter(
             // The episode on top, in its own colour (its own glyph in mono).
             ctx.marker(theme.marker(Marker::Braille, EPISODE_GLYPH));
             ctx.draw(&Points::new(&visited, theme.c(EPISODE_COLOR)));
+            // The autopsy's nearest entries over everything.
+            ctx.marker(theme.marker(Marker::Braille, '»'));
+            ctx.draw(&Points::new(&marked_points, theme.c(Color::LightRed)));
             // The y axis's ticks, top and bottom.
             ctx.print(xb[0], yb[1], Span::raw(tick(yb[1])));
             ctx.print(xb[0], yb[0], Span::raw(tick(yb[0])));

@@ -120,6 +120,9 @@ pub fn render(frame: &mut Frame, area: Rect, vm: &ViewModel, ui: &UiState) -> Re
     if ui.show_results {
         super::results::render_results(frame, area, &vm.results, theme);
     }
+    if let (true, Some((method, a))) = (ui.show_autopsy, vm.autopsy) {
+        super::autopsy::render_autopsy(frame, area, method, a, &vm.method, theme);
+    }
     if ui.show_help {
         render_help(frame, area, ui.help_scroll, theme);
     }
@@ -376,7 +379,7 @@ pub const WORKFLOW: [&str; 5] = [
 
 /// The `:` vocabulary in the help.
 pub const COMMAND_LINE_HELP: &str = ": collect N|all, learn N|all, evaluate, method M, controller C, episode S V [C], \
-                                     tick N, run, stop, car NAME [MU], save F, load F, export M F, assert EXPR, help, q";
+                                     tick N, run, stop, car NAME [MU], save F, load F, export M F, assert EXPR, autopsy, help, q";
 
 /// The help overlay: the workflow, every [`KEYMAP`] binding (in as many columns as fit),
 /// then the `:` vocabulary; scrolled by `help_scroll` when taller than the frame. Modal:

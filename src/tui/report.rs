@@ -97,8 +97,11 @@ pub fn summarise(
                     None => "completed".to_string(),
                     Some(why) => format!("FAILED ({why}) after {:.1} m", m.distance),
                 };
+                // A learned policy's drive can be examined.
+                let policy = lpt_learn::strategy::Method::parse(controller).is_ok();
+                let autopsy = if policy { "; a: its autopsy" } else { "" };
                 parts.push(format!(
-                    "{controller}{on}: {outcome}, max |e_y| {:.3} m, mean |e_y| {:.3} m, {} steps",
+                    "{controller}{on}: {outcome}, max |e_y| {:.3} m, mean |e_y| {:.3} m, {} steps{autopsy}",
                     m.max_abs_ey, m.mean_abs_ey, m.steps
                 ));
             }
@@ -106,6 +109,10 @@ pub fn summarise(
             Event::Loaded { path, tasks, learned } => {
                 parts.push(format!("loaded {path}: {tasks} tasks, {learned} learned"))
             }
+            Event::Autopsy { method, task, verdict, .. } => parts.push(format!(
+                "autopsy of {method} after task {task}: {verdict}{} (a shows or closes the report)",
+                took(elapsed)
+            )),
             Event::Stopped { what } => parts.push(format!("stopped {what}")),
             Event::Failed { message } => parts.push(format!("failed: {message}")),
             Event::Note { message } => parts.push(message.clone()),

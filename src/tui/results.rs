@@ -130,20 +130,38 @@ pub(crate) fn results_lines(rows: &[ResultRow], width: usize, theme: Theme) -> V
     lines
 }
 
-/// Draw the overlay centred in `area`.
-pub(crate) fn render_results(frame: &mut Frame, area: Rect, rows: &[ResultRow], theme: Theme) {
-    let width = area.width.saturating_sub(2).min(150);
-    let inner_w = width.saturating_sub(2) as usize;
-    let lines = results_lines(rows, inner_w, theme);
+/// The width of an overlay in `area` (borders included).
+pub(crate) fn overlay_width(area: Rect) -> u16 {
+    area.width.saturating_sub(2).min(150)
+}
+
+/// Draw `lines` in a double-bordered box titled `title`, centred in `area`, as wide as
+/// [`overlay_width`] and as tall as the lines (at most `area`).
+pub(crate) fn draw_overlay(
+    frame: &mut Frame,
+    area: Rect,
+    title: &str,
+    lines: Vec<Line<'static>>,
+    theme: Theme,
+) {
+    let width = overlay_width(area);
     let height = (lines.len() as u16 + 2).min(area.height);
     let r =
         Rect { x: area.x + (area.width - width) / 2, y: area.y + (area.height - height) / 2, width, height };
     let block = Block::bordered()
         .border_type(BorderType::Double)
-        .title(" Results: B, BWT, F (eq. 12) and the closed-loop test (v or esc closes) ")
+        .title(title.to_string())
         .border_style(theme.fg(Color::Yellow));
     frame.render_widget(Clear, r);
     frame.render_widget(Paragraph::new(lines).block(block), r);
+}
+
+/// Draw the overlay centred in `area`.
+pub(crate) fn render_results(frame: &mut Frame, area: Rect, rows: &[ResultRow], theme: Theme) {
+    let inner_w = overlay_width(area).saturating_sub(2) as usize;
+    let lines = results_lines(rows, inner_w, theme);
+    let title = " Results: B, BWT, F (eq. 12) and the closed-loop test (v or esc closes) ";
+    draw_overlay(frame, area, title, lines, theme);
 }
 
 #[cfg(test)]

@@ -70,6 +70,10 @@ pub struct UiState {
     /// changes from `results_seen`.
     pub show_results: bool,
     pub results_seen: usize,
+    /// The Autopsy report is shown; it opens when the application's autopsy count changes
+    /// from `autopsies_seen`.
+    pub show_autopsy: bool,
+    pub autopsies_seen: usize,
     /// Trace, Steering and Road show a window of +-`zoom_half_width` m around the vehicle.
     pub zoom: bool,
     /// The focused pane fills the screen in the full layout (as the compact layout shows it).
@@ -102,6 +106,8 @@ impl Default for UiState {
             help_scroll: 0,
             show_results: false,
             results_seen: 0,
+            show_autopsy: false,
+            autopsies_seen: 0,
             zoom: false,
             maximised: false,
             zoom_half_width: 20.0,
@@ -154,6 +160,11 @@ impl UiState {
             Action::CommandLine => self.command_line = Some(LineEditor::default()),
             Action::Stop if self.show_help => self.show_help = false,
             Action::Stop if self.show_results => self.show_results = false,
+            Action::Stop if self.show_autopsy => self.show_autopsy = false,
+            // `a` with an autopsy of this episode shows or closes its report; without one the
+            // application starts it.
+            Action::Autopsy if self.show_autopsy => self.show_autopsy = false,
+            Action::Autopsy if vm.autopsy.is_some() => self.show_autopsy = true,
             Action::ToggleResults => self.show_results = !self.show_results,
             Action::ToggleZoom => self.zoom = !self.zoom,
             Action::ToggleMaximise => self.maximised = !self.maximised,

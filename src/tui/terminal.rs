@@ -138,6 +138,10 @@ pub trait AppLike {
     fn evaluations(&self) -> usize {
         0
     }
+    /// Autopsies finished so far: the Autopsy report opens when the count changes.
+    fn autopsies(&self) -> usize {
+        0
+    }
     /// Advance running work by about `budget` of wall-clock time (called once per frame).
     fn on_tick(&mut self, budget: Duration);
     /// A line typed on the command line (`:`), in the script vocabulary (`help`, `q` and
@@ -303,6 +307,11 @@ where
         if n != ui.results_seen {
             ui.results_seen = n;
             ui.show_results = true;
+        }
+        let n = app.autopsies();
+        if n != ui.autopsies_seen {
+            ui.autopsies_seen = n;
+            ui.show_autopsy = true;
         }
     }
 }

@@ -270,6 +270,8 @@ pub struct ViewModel<'a> {
     pub episode_states: EpisodeStates,
     /// Every method's numbers after its last learned task (the Results overlay).
     pub results: Vec<super::results::ResultRow>,
+    /// The autopsy of the current episode (`a`) and the method whose policy drove it.
+    pub autopsy: Option<(&'a str, &'a lpt_study::autopsy::Autopsy)>,
 }
 
 impl ViewModel<'_> {

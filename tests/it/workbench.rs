@@ -557,3 +557,33 @@ fn further_tests_run_in_slices_with_the_experiments_numbers() {
         "{calls} slices, {plain_calls} without, {further_steps} further steps"
     );
 }
+
+/// `autopsy` examines the ended drive of a method's policy (re-learning the method: the same
+/// examination as `lpt autopsy`), and refuses what it cannot examine with the reason.
+#[test]
+fn autopsy_examines_a_policy_drive_and_refuses_the_rest() {
+    let mut wb = bench();
+    let refused = |wb: &mut Workbench, why: &str| {
+        let e = wb.execute(cmd("autopsy")).unwrap_err().to_string();
+        assert!(e.contains(why), "{e}");
+    };
+    refused(&mut wb, "no episode");
+    exec(&mut wb, &["collect all", "learn 2", "episode S1 10 mpc", "run"]);
+    refused(&mut wb, "driven by `mpc`");
+    exec(&mut wb, &["episode S1 14 agem", "tick 5"]);
+    refused(&mut wb, "still running");
+    exec(&mut wb, &["run", "autopsy"]);
+    let (method, a) = wb.autopsy().expect("an autopsy");
+    assert_eq!((method, a.task), ("agem", 2));
+    assert_eq!(a.knowledge.len(), 2 * usize::from(a.onset.is_some()));
+    let said = wb.events().iter().rev().find_map(|e| match e {
+        Event::Autopsy { verdict, .. } => Some(verdict.clone()),
+        _ => None,
+    });
+    assert_eq!(said, Some(a.verdict.to_string()));
+    exec(&mut wb, &["learn 1"]);
+    refused(&mut wb, "has learned since this episode");
+    assert!(wb.autopsy().is_some(), "kept until the next episode");
+    exec(&mut wb, &["episode S1 14 agem", "run"]);
+    assert!(wb.autopsy().is_none(), "a new episode has none");
+}

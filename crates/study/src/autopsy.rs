@@ -24,10 +24,13 @@
 //! to their nearest training sample: how far a fresh state of the same drives lies from
 //! experience. A state is **inside experience** when `d <= outside_factor d_ref`.
 //!
-//! **The excursion** is the run of steps outside experience that ends at the critical step
-//! (empty when the critical state is inside). The **onset** is the last step inside experience
-//! before it (the step whose command led out; the critical step itself when there is no
-//! excursion; none when the drive was outside from its first step). The **MPC's drive** of the
+//! **The excursion** begins at the first step outside experience after the drive's last
+//! **settled stretch** before the critical step: a run of consecutive steps inside experience
+//! lasting at least `settle` seconds (a car weaving across its line passes through states
+//! inside experience for a moment; those moments do not end an excursion). The **onset** is the
+//! last step of that stretch (the step whose command led out). When the critical step lies in
+//! the stretch itself there is no excursion and the onset is the critical step; when the drive
+//! has no settled stretch before it there is no onset. The **MPC's drive** of the
 //! same episode is the reference of where the road itself leads: its state at the arc length
 //! where the excursion began, measured the same way.
 //!
@@ -85,6 +88,8 @@ pub struct AutopsySettings {
     pub known_factor: f64,
     /// A state is outside experience beyond this times experience's own spacing.
     pub outside_factor: f64,
+    /// Seconds inside experience that make a settled stretch.
+    pub settle: f64,
     /// Beyond the tyres at this share of the grip limit.
     pub tyre_share: f64,
 }
@@ -96,6 +101,7 @@ impl Default for AutopsySettings {
             neighbours: 32,
             known_factor: 3.0,
             outside_factor: 2.0,
+            settle: 0.5,
             tyre_share: 1.0,
         }
     }
@@ -181,6 +187,25 @@ pub struct Critical {
     pub grip: f64,
     /// The road's demand vx^2 |kappa| over the grip limit.
     pub demand: f64,
+}
+
+impl Critical {
+    /// One sentence: where, how far off, the road's curvature and what it asked of the grip.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} at t {:.2} s, s {:.1} m{}: e_y {:+.3} m, curvature {:+.4} 1/m, vx {:.2} m/s, a_y {:.2} m/s^2 against f mu g {:.2} (the road asks {:.2} of it)",
+            self.kind,
+            self.t,
+            self.s,
+            self.failure.as_deref().map(|f| format!(" ({f})")).unwrap_or_default(),
+            self.e_y,
+            self.curvature,
+            self.vx,
+            self.lateral_acceleration,
+            self.grip,
+            self.demand
+        )
+    }
 }
 
 /// What an earlier policy knew of the onset's neighbourhood.
@@ -499,13 +524,8 @@ pub fn examine(drive: &Drive, learning: &Learning, settings: &AutopsySettings) -
     let observed = |row: &TraceRow| observed_state(drive.road, drive.lookahead, &row.state(), row.s).0;
     let distance: Vec<Option<f64>> =
         trace[..=end].iter().map(|r| index.nearest_distance(&observed(r), k)).collect();
-    let inside = |i: usize| distance[i].is_some_and(|d| d <= limit);
-    let onset_at = (0..=end).rev().find(|&i| inside(i));
-    let excursion_at = match onset_at {
-        Some(i) if i == end => None,
-        Some(i) => Some(i + 1),
-        None => Some(0),
-    };
+    let inside: Vec<bool> = distance.iter().map(|d| d.is_some_and(|d| d <= limit)).collect();
+    let (onset_at, excursion_at) = excursion(&inside[..=end], settle_steps(settings.settle, drive.world));
     let mpc_reference = match excursion_at {
         Some(i) => mpc_distance_at(drive, &index, k, trace[i].s)?,
         None => None,
@@ -557,6 +577,36 @@ pub fn examine(drive: &Drive, learning: &Learning, settings: &AutopsySettings) -
         verdict,
         because,
     })
+}
+
+/// Control steps that make `seconds` (at least one).
+fn settle_steps(seconds: f64, world: &World) -> usize {
+    let period = world.scenario.simulation.control_period;
+    ((seconds / period).round() as usize).max(1)
+}
+
+/// (onset, excursion's first step) of a drive whose steps up to the critical one (the last) are
+/// `inside` experience or not, a settled stretch being `settle` consecutive inside steps
+/// (module docs).
+pub fn excursion(inside: &[bool], settle: usize) -> (Option<usize>, Option<usize>) {
+    let Some(end) = inside.len().checked_sub(1) else { return (None, None) };
+    // The last settled stretch: scan back over runs of outside, then of inside steps.
+    let mut i = end + 1;
+    while i > 0 {
+        // Skip outside steps.
+        while i > 0 && !inside[i - 1] {
+            i -= 1;
+        }
+        let run_end = i; // exclusive
+        while i > 0 && inside[i - 1] {
+            i -= 1;
+        }
+        if run_end > i && run_end - i >= settle {
+            let last = run_end - 1;
+            return if last == end { (Some(end), None) } else { (Some(last), Some(last + 1)) };
+        }
+    }
+    (None, Some(0))
 }
 
 /// The MPC's drive of the episode at arc length `s`: (its s, its distance from experience);
@@ -726,23 +776,9 @@ pub fn examine_run(
 pub fn to_text(a: &Autopsy, title: &str) -> String {
     use std::fmt::Write as _;
     let mut o = String::new();
-    let c = &a.critical;
     let _ = writeln!(o, "{title}: verdict {}", a.verdict);
     let _ = writeln!(o, "  because {}", a.because);
-    let _ = writeln!(
-        o,
-        "  {} at t {:.2} s, s {:.1} m{}: e_y {:+.3} m, curvature {:+.4} 1/m, vx {:.2} m/s, a_y {:.2} m/s^2 against f mu g {:.2} (road asks {:.2} of it)",
-        c.kind,
-        c.t,
-        c.s,
-        c.failure.as_deref().map(|f| format!(" ({f})")).unwrap_or_default(),
-        c.e_y,
-        c.curvature,
-        c.vx,
-        c.lateral_acceleration,
-        c.grip,
-        c.demand
-    );
+    let _ = writeln!(o, "  {}", a.critical.describe());
     let _ = writeln!(
         o,
         "  experience: held-out spacing d_ref {:.3}, inside within {:.3}; {}; {}",

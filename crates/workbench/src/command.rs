@@ -104,6 +104,9 @@ pub enum Command {
     Assert(Assertion),
     /// Write a method's current policy as ONNX or safetensors (by the file's extension).
     Export { method: String, path: String },
+    /// Examine the ended episode a method's policy drove: why it failed or where it peaked
+    /// ([`lpt_study::autopsy`]).
+    Autopsy,
 }
 
 impl Command {
@@ -111,7 +114,7 @@ impl Command {
     pub const LEARN_ALL: Command = Command::Learn(Count::All);
 
     /// The vocabulary words, in the order of the grammar.
-    pub const WORDS: [&'static str; 15] = [
+    pub const WORDS: [&'static str; 16] = [
         "collect",
         "learn",
         "evaluate",
@@ -126,6 +129,7 @@ impl Command {
         "load",
         "assert",
         "export",
+        "autopsy",
         "#",
     ];
 
@@ -146,6 +150,7 @@ impl Command {
             Command::Load(_) => "load",
             Command::Assert(_) => "assert",
             Command::Export { .. } => "export",
+            Command::Autopsy => "autopsy",
         }
     }
 
@@ -195,6 +200,10 @@ impl Command {
             "run" => {
                 arity(0, 0, "run")?;
                 Command::Run
+            }
+            "autopsy" => {
+                arity(0, 0, "autopsy")?;
+                Command::Autopsy
             }
             "stop" => {
                 arity(0, 0, "stop")?;
@@ -406,6 +415,7 @@ impl fmt::Display for Command {
             Command::Load(p) => write!(f, "load {p}"),
             Command::Assert(a) => write!(f, "assert {a}"),
             Command::Export { method, path } => write!(f, "export {method} {path}"),
+            Command::Autopsy => write!(f, "autopsy"),
         }
     }
 }

@@ -80,6 +80,7 @@ impl Workbench {
         controller.reset();
         let cur = CurrentEpisode { controller_name: name, policy, controller, episode, steps: 0 };
         self.overlays.clear();
+        self.autopsy = None;
         if self.overlays_enabled {
             self.overlays = self.make_overlays(&cur.episode.spec);
         }

@@ -180,6 +180,17 @@ pub enum Event {
         expr: String,
         value: Option<f64>,
     },
+    /// The autopsy of the episode just driven ([`lpt_study::autopsy`]).
+    Autopsy {
+        method: String,
+        /// The policy after this task (1-based) drove.
+        task: usize,
+        verdict: String,
+        because: String,
+        /// Arc length and time of the critical step.
+        s: f64,
+        t: f64,
+    },
     /// A command that had nothing to do.
     Note {
         message: String,
@@ -254,6 +265,10 @@ impl fmt::Display for Event {
                 Some(v) => write!(f, "assert {expr}: ok ({v:?})"),
                 None => write!(f, "assert {expr}: ok"),
             },
+            Event::Autopsy { method, task, verdict, because, s, t } => write!(
+                f,
+                "autopsy {method} after task {task}: {verdict} (critical step at t={t:.2} s s={s:.1} m): {because}"
+            ),
             Event::Note { message } => write!(f, "{message}"),
             Event::Failed { message } => write!(f, "failed: {message}"),
         }

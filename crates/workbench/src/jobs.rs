@@ -90,6 +90,8 @@ pub(super) enum Job {
         remaining: Option<usize>,
         done: usize,
     },
+    /// Re-learn the method that drove the current episode, then examine the episode.
+    Autopsy(Box<super::autopsy::AutopsyJob>),
 }
 
 impl Workbench {
@@ -170,6 +172,7 @@ impl Workbench {
                 self.push_tick(done);
             }
             Some(Job::Evaluate { .. }) => self.events.push(Event::Stopped { what: "evaluate".into() }),
+            Some(Job::Autopsy(_)) => self.events.push(Event::Stopped { what: "autopsy".into() }),
             Some(Job::Collect { done, total, runs }) => self.stop_collect(done, total, runs),
             Some(Job::Learn { done, total, task, phase, .. }) => {
                 self.job = Some(Job::Learn { done, total, task, phase, stop: true });
@@ -356,7 +359,7 @@ impl Workbench {
         used.max(1)
     }
 
-    fn fail_job(&mut self, message: String) -> (Option<Job>, usize) {
+    pub(super) fn fail_job(&mut self, message: String) -> (Option<Job>, usize) {
         self.events.push(Event::Failed { message: message.clone() });
         self.job_error = Some(message);
         (None, 1)
@@ -382,6 +385,7 @@ impl Workbench {
                 self.step_learn(done, total, task, phase, stop, budget)
             }
             Job::Evaluate { next, current, evals } => self.step_evaluate(next, current, evals, budget),
+            Job::Autopsy(job) => self.step_autopsy(job, budget),
         }
     }
 

@@ -51,6 +51,7 @@
 //! script headless in [`script`].
 
 pub mod assert;
+mod autopsy;
 mod checks;
 mod collect_pool;
 pub mod command;
@@ -136,6 +137,8 @@ pub struct Workbench {
     parallel_collect: bool,
     /// The training states of the tasks learned (derived, not saved: rebuilt on load).
     coverage: CoverageIndex,
+    /// The autopsy of the current episode, once `autopsy` has run (not saved).
+    autopsy: Option<(String, lpt_study::autopsy::Autopsy)>,
 }
 
 /// Budget of one `advance` call in [`Workbench::run_until_idle`].
@@ -169,6 +172,7 @@ impl Workbench {
             overlays: Vec::new(),
             parallel_collect: true,
             coverage: CoverageIndex::new(FeatureScaling::from_config(&world.scenario.learner)),
+            autopsy: None,
             world,
         })
     }
@@ -230,6 +234,7 @@ impl Workbench {
             Command::Car { car, friction } => self.switch_plant(&car, friction),
             Command::Save(name) => self.save(&name),
             Command::Export { method, path } => self.export_policy(&method, &path),
+            Command::Autopsy => self.start_autopsy(),
             Command::Load(name) => self.load(&name),
             Command::Assert(a) => {
                 let (expr, value) = self.check(&a)?;

@@ -152,6 +152,11 @@ impl Workbench {
     pub fn learners(&self) -> &[Learner] {
         &self.learners
     }
+    /// The autopsy of the current episode (`autopsy`) with the method that drove it, until the
+    /// next episode starts.
+    pub fn autopsy(&self) -> Option<(&str, &lpt_study::autopsy::Autopsy)> {
+        self.autopsy.as_ref().map(|(m, a)| (m.as_str(), a))
+    }
     /// Fault injection, for tests of what the engine does with a state no command produces
     /// (NaN weights, a poisoned sample): change the learners' and the stream's values in
     /// place. Nothing is checked; a save of the result is refused on load.
@@ -320,6 +325,18 @@ impl Workbench {
                     label: format!("learning task {}/{n_tasks}: {what}{job}", task + 1),
                     done: *done,
                     total: *total,
+                }
+            }
+            Job::Autopsy(job) => {
+                let (done, total) = job.progress();
+                Activity {
+                    label: format!(
+                        "autopsy: re-learning {} task {}/{total}",
+                        job.method().name(),
+                        (done + 1).min(total)
+                    ),
+                    done,
+                    total,
                 }
             }
             Job::Evaluate { next, .. } => Activity {

@@ -42,6 +42,22 @@ fn verdict_rules_apply_in_their_order() {
     assert_eq!(Verdict::Forgotten { after_task: 4, taught_by: 2 }.to_string(), "forgotten after task 4");
 }
 
+/// The excursion starts after the last settled stretch: a weave through experience does not
+/// end it.
+#[test]
+fn the_excursion_starts_after_the_last_settled_stretch() {
+    let at = |s: &str| s.chars().map(|c| c == 'i').collect::<Vec<bool>>();
+    // Settled for 4 steps, out, a moment back in (2 < 3), out to the end.
+    assert_eq!(excursion(&at("iiiiooioo"), 3), (Some(3), Some(4)));
+    // The same moment with settle 1 is a stretch of its own.
+    assert_eq!(excursion(&at("iiiiooioo"), 1), (Some(6), Some(7)));
+    // Inside at the end, settled: no excursion.
+    assert_eq!(excursion(&at("ooiii"), 3), (Some(4), None));
+    // Never settled: no onset.
+    assert_eq!(excursion(&at("oioio"), 2), (None, Some(0)));
+    assert_eq!(excursion(&[], 2), (None, None));
+}
+
 #[test]
 fn the_critical_step_is_the_failure_or_the_peak() {
     let mut w = world();
