@@ -72,7 +72,11 @@ pub fn run(a: MemoryArgs) -> anyhow::Result<()> {
             d.abs_action.p50,
             d.data_abs_action.p50,
             d.action_ks_low.unwrap_or(f64::NAN),
-            if d.departs { " (the memory holds less steering than its data)" } else { "" },
+            if d.departs {
+                " (the memory's |a| departs from its data's, by learner.memory_warning)"
+            } else {
+                ""
+            },
             d.filled_at.map_or("-".to_string(), |t| format!("task {t}"))
         )?;
     }

@@ -588,10 +588,13 @@ fn memory_diagnostics_text(d: Option<&MemoryDiagnostics>, theme: Theme, compact:
         let bar = "#".repeat((m.clamp(0.0, 1.0) * 10.0).round() as usize);
         lines.push(Line::from(format!("{label:<7}{:>6.0}%{:>5.0}% {bar}", m * 100.0, x * 100.0)));
     }
-    let ks = d.action_ks_low.map_or("-".to_string(), |k| format!("{k:.2}"));
-    let flag = if d.departs { " LESS STEERING THAN DATA" } else { "" };
+    let ks = |k: Option<f64>| k.map_or("-".to_string(), |k| format!("{k:.2}"));
+    let flag = if d.departs { " DEPARTS FROM DATA" } else { "" };
     let style = if d.departs { theme.fg(Color::Red) } else { theme.fg(Color::Reset) };
-    lines.push(Line::styled(format!("KS |a| mem<data {ks}{flag}"), style));
+    lines.push(Line::styled(
+        format!("KS |a| low {} both {}{flag}", ks(d.action_ks_low), ks(d.action_ks)),
+        style,
+    ));
     lines
 }
 

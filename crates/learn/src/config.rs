@@ -57,6 +57,12 @@ pub struct LearnerConfig {
     /// [`DEFAULT_MEMORY_EVAL`]; always serialised.
     #[serde(default = "default_memory_eval")]
     pub memory_eval: Eval,
+    /// Which departure of the memory's |a| from its data warns: `"less-steering"` (the
+    /// default: the memory holds less steering than its data, one-sided KS) or `"either"`
+    /// (two-sided KS) ([`crate::memory::diagnostics`]). Changes no learning, only the
+    /// diagnostics' `departs` and the warning.
+    #[serde(default, skip_serializing_if = "crate::memory::diagnostics::MemoryWarning::is_default")]
+    pub memory_warning: crate::memory::diagnostics::MemoryWarning,
     /// EWC penalty weight lambda.
     pub ewc_lambda: f64,
     /// GEM margin (gamma >= 0 in the dual QP).

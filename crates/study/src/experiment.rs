@@ -73,11 +73,13 @@ impl MethodResult {
     }
 
     /// The first task after which the memory's `|a|` departed from the data's
-    /// ([`MemoryDiagnostics::departs`]), with its KS statistic, and on how many tasks it did.
-    pub fn memory_departure(&self) -> Option<(usize, f64, usize)> {
+    /// ([`MemoryDiagnostics::departs`], under `learner.memory_warning`), its KS statistics
+    /// there (two-sided, memory < data), and on how many tasks it did.
+    pub fn memory_departure(&self) -> Option<(usize, [f64; 2], usize)> {
         let n = self.memory.iter().filter(|d| d.departs).count();
         let k = self.memory.iter().position(|d| d.departs)?;
-        Some((k, self.memory[k].action_ks_low.unwrap_or(f64::NAN), n))
+        let d = &self.memory[k];
+        Some((k, [d.action_ks.unwrap_or(f64::NAN), d.action_ks_low.unwrap_or(f64::NAN)], n))
     }
 
     /// `Ok` when these are the results of `method` after learning one task per entry of
@@ -405,7 +407,9 @@ impl Checkpoint {
             policy: learner.policy.clone(),
             learned: learner.learned,
             memory_size: learner.memory.as_ref().map_or(0, |m| m.len()),
-            memory: learner.memory.as_ref().map(|m| MemoryView::of(m, &learner.cfg.feature_scales)),
+            memory: learner.memory.as_ref().map(|m| {
+                MemoryView::with_warning(m, &learner.cfg.feature_scales, learner.cfg.memory_warning)
+            }),
             stats: learner.stats.clone(),
         }
     }

@@ -206,9 +206,9 @@ pub fn run_experiment(world: &World, plan: &Plan, progress: &dyn Progress) -> an
 /// The warning of a memory whose `|a|` departs from its data's
 /// ([`lpt_learn::memory::diagnostics`]), if it did after some task.
 pub fn memory_warning(r: &MethodResult) -> Option<String> {
-    let (k, ks, n) = r.memory_departure()?;
+    let (k, [two, low], n) = r.memory_departure()?;
     Some(format!(
-        "{}: the memory holds less steering than its data after task {} (one-sided KS D of |a| = {ks:.2} > {}; after {n} of {} tasks): \
+        "{}: the memory's |a| departs from its data's after task {} (KS D two-sided {two:.2}, memory < data {low:.2}; the limit {}; after {n} of {} tasks): \
          see methods.{}.memory in results.json",
         r.method.name(),
         k + 1,

@@ -129,6 +129,9 @@ pub enum Event {
         task: usize,
         /// The one-sided KS statistic of `|a|` (memory holding smaller steering than the data).
         ks: f64,
+        /// The two-sided KS statistic of `|a|` (`learner.memory_warning = "either"` warns on it).
+        #[serde(default)]
+        ks_two_sided: f64,
         /// Median `|a|` in memory and in the data, rad.
         memory_median: f64,
         data_median: f64,
@@ -224,10 +227,10 @@ impl fmt::Display for Event {
                  kept the last good weights, going on",
                 task + 1
             ),
-            Event::MemoryDeparts { method, task, ks, memory_median, data_median } => write!(
+            Event::MemoryDeparts { method, task, ks, ks_two_sided, memory_median, data_median } => write!(
                 f,
                 "warning: learn task {} {method}: the memory's |a| departs from the data's \
-                 (one-sided KS D = {ks:.2}; median |a| {memory_median:.4} rad in memory, {data_median:.4} rad in the data)",
+                 (one-sided KS D = {ks:.2}, two-sided {ks_two_sided:.2}; median |a| {memory_median:.4} rad in memory, {data_median:.4} rad in the data)",
                 task + 1
             ),
             Event::Evaluate { learned, tasks, methods } => {

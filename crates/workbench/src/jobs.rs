@@ -498,6 +498,7 @@ impl Workbench {
                         method: l.method.name().into(),
                         task: l.learned.saturating_sub(1),
                         ks: d.action_ks_low.unwrap_or(f64::NAN),
+                        ks_two_sided: d.action_ks.unwrap_or(f64::NAN),
                         memory_median: d.abs_action.p50,
                         data_median: d.data_abs_action.p50,
                     });

@@ -22,7 +22,9 @@
 //! - `action_ks`: the two-sample Kolmogorov-Smirnov statistic `sup_x |F_mem(x) - F_data(x)|`
 //!   of `|a|`; `action_ks_low`: its one-sided part `sup_x (F_mem(x) - F_data(x))`, large when
 //!   the memory holds more small steering than the data; and `departs` = `action_ks_low >
-//!   DEPARTS_KS`. One-sided because a memory spread over the state space holds relatively
+//!   DEPARTS_KS` under the default rule `learner.memory_warning = "less-steering"`
+//!   ([`MemoryWarning`]; `"either"`: `action_ks > DEPARTS_KS`, a departure in either
+//!   direction). One-sided by default because a memory spread over the state space holds relatively
 //!   *more* cornering than the data (mostly near-straight driving, many samples per entry), so
 //!   the two-sided statistic is large for a good memory too; the warning is for the direction
 //!   that starves A-GEM's reference gradient of cornering. The test is on the effect size, not
@@ -45,6 +47,40 @@ pub const COVERAGE_POINTS: usize = 1_000;
 pub const BIAS_ENTRIES: usize = 250;
 /// `action_ks` above this: the memory's `|a|` departs from the data's.
 pub const DEPARTS_KS: f64 = 0.2;
+
+/// Which departure of the memory's `|a|` from its data's sets `departs` (and the warning):
+/// `learner.memory_warning` (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MemoryWarning {
+    /// The memory holds less steering than its data: `action_ks_low > DEPARTS_KS`.
+    #[default]
+    LessSteering,
+    /// A departure either way: the two-sided `action_ks > DEPARTS_KS`.
+    Either,
+}
+
+impl MemoryWarning {
+    pub fn is_default(&self) -> bool {
+        *self == MemoryWarning::default()
+    }
+
+    /// Whether `(two-sided, one-sided low)` KS statistics depart under this rule.
+    pub fn departs(self, ks: Option<(f64, f64)>) -> bool {
+        match self {
+            MemoryWarning::LessSteering => ks.is_some_and(|k| k.1 > DEPARTS_KS),
+            MemoryWarning::Either => ks.is_some_and(|k| k.0 > DEPARTS_KS),
+        }
+    }
+
+    /// What a departure under this rule means, for a warning.
+    pub fn meaning(self) -> &'static str {
+        match self {
+            MemoryWarning::LessSteering => "holds less steering than its data",
+            MemoryWarning::Either => "departs from its data",
+        }
+    }
+}
 
 /// p10, p50, p90 and max (nearest rank) of some values; all NaN without values.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -118,12 +154,19 @@ pub struct MemoryView {
     pub evictions: Evictions,
     /// The first task after whose update the memory was full.
     pub filled_at: Option<usize>,
+    /// The rule of `departs`.
+    pub warning: MemoryWarning,
 }
 
 impl MemoryView {
     /// The view of `memory`, its standardisation `scales` (a random memory has none of its
-    /// own: the learner's feature scales).
+    /// own: the learner's feature scales), its departures judged by the default rule.
     pub fn of(memory: &EpisodicMemory, scales: &State) -> Self {
+        Self::with_warning(memory, scales, MemoryWarning::default())
+    }
+
+    /// [`MemoryView::of`] with its departures judged by `warning`.
+    pub fn with_warning(memory: &EpisodicMemory, scales: &State, warning: MemoryWarning) -> Self {
         let (eta, scales) = match memory.config().selection {
             Selection::Evaluated { eta, scales, .. } => (eta, scales),
             Selection::Random { .. } => (0.0, *scales),
@@ -140,6 +183,7 @@ impl MemoryView {
                 .iter()
                 .find(|u| u.len_after >= capacity || u.decisions.iter().any(Decision::met_a_full_memory))
                 .map(|u| u.task),
+            warning,
         }
     }
 }
@@ -347,7 +391,7 @@ pub fn diagnose(view: &MemoryView, data: &[(usize, &dyn SampleSource)]) -> Memor
         evictions: view.evictions,
         action_ks: ks.map(|k| k.0),
         action_ks_low: ks.map(|k| k.1),
-        departs: ks.is_some_and(|k| k.1 > DEPARTS_KS),
+        departs: view.warning.departs(ks),
         histogram: histogram(&mem_a),
         data_histogram: histogram(&data_a),
     }
@@ -537,5 +581,30 @@ mod tests {
         );
         assert!(last.departs && last.action_ks_low.unwrap() > DEPARTS_KS, "{:?}", last.action_ks_low);
         assert!(m.validate(&[1500; 16], &(0..16).collect::<Vec<_>>(), "m").is_ok());
+    }
+
+    /// The two rules of `learner.memory_warning` on KS statistics by hand: a memory that holds
+    /// less straight driving than its data (two-sided 0.4, memory < data 0.01, as the coverage
+    /// memory of `paper-strict`) warns only under `either`; a ratcheting one (0.5, 0.5) under
+    /// both; a faithful one (0.03, 0.02) under neither.
+    #[test]
+    fn the_warning_rule_decides_which_departure_warns() {
+        use MemoryWarning::{Either, LessSteering};
+        let spread = Some((0.4, 0.01));
+        assert!(!LessSteering.departs(spread) && Either.departs(spread));
+        assert!(LessSteering.departs(Some((0.5, 0.5))) && Either.departs(Some((0.5, 0.5))));
+        assert!(!LessSteering.departs(Some((0.03, 0.02))) && !Either.departs(Some((0.03, 0.02))));
+        assert!(!Either.departs(None));
+        // Through the diagnostics: the ratcheting memory's view under either rule.
+        let (m, _) = run(MemoryFull::HighestEval);
+        let tasks = driving_tasks(16, 1500);
+        let data: Vec<(usize, &dyn SampleSource)> =
+            tasks.iter().enumerate().map(|(j, t)| (j, t as &dyn SampleSource)).collect();
+        let scales = [2.0, 0.5, 10.0, 0.5, 0.5];
+        let d = diagnose(&MemoryView::with_warning(&m, &scales, Either), &data);
+        let ks = d.action_ks.zip(d.action_ks_low);
+        assert_eq!(d.departs, Either.departs(ks));
+        assert_eq!(diagnose(&MemoryView::of(&m, &scales), &data).departs, LessSteering.departs(ks));
+        assert!(d.departs, "{ks:?}");
     }
 }
