@@ -12,19 +12,21 @@ import collections, glob, json, os, sys
 run, au = sys.argv[1], sys.argv[2]
 task = int(sys.argv[3]) if len(sys.argv) > 3 else 20
 methods = sorted(d for d in os.listdir(au) if os.path.isdir(os.path.join(au, d)))
-print(f"## verdicts of every failed test ({run})\n")
-print("| method | failed tests | after task 20 | verdicts (all) | verdicts after task 20 |")
+print(f"## verdicts of the tests examined ({au})\n")
+print("| method | tests examined (failed) | after task 20 | verdicts (all) | verdicts after task 20 |")
 print("|---|---|---|---|---|")
 for m in methods:
-    allv, late = collections.Counter(), collections.Counter()
+    allv, late, failed = collections.Counter(), collections.Counter(), 0
     for f in sorted(glob.glob(f"{au}/{m}/seed_*/autopsy_*.json")):
-        a = json.load(open(f))["autopsy"]
+        doc = json.load(open(f))
+        a = doc["autopsy"]
+        failed += not doc["metrics"]["completed"]
         rule = a["verdict"]["rule"]
         allv[rule] += 1
         if a["task"] > 20:
             late[rule] += 1
     fmt = lambda c: ", ".join(f"{k} {v}" for k, v in c.most_common())
-    print(f"| {m} | {sum(allv.values())} | {sum(late.values())} | {fmt(allv)} | {fmt(late)} |")
+    print(f"| {m} | {sum(allv.values())} ({failed}) | {sum(late.values())} | {fmt(allv)} | {fmt(late)} |")
 
 print(f"\n## the memory after task {task} (median [min, max] over seeds)\n")
 def q(v):
@@ -50,7 +52,7 @@ for f in sorted(glob.glob(f"{run}/seed_*/results.json")):
         x["KS memory<data (the warning's)"].append(d["action_ks_low"] or 0)
         x["vx p50 memory"].append(d["state"][2]["p50"])
         x["vx p50 data"].append(d["data_state"][2]["p50"])
-        x["failed tests after task 20"].append(late_fail)
+        x["failed evaluation tests after task 20"].append(late_fail)
 keys = list(next(iter(rows.values())).keys()) if rows else []
 print("| | " + " | ".join(rows) + " |")
 print("|---|" + "---|" * len(rows))

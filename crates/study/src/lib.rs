@@ -4,7 +4,8 @@
 //! of the test episode by the training states ([`coverage`]); one run and its folder ([`run`]);
 //! the controllers' traces ([`trace`]); summaries over seeds ([`summary`]) with their
 //! statistics ([`stats`]); the comparison of two runs paired by seed ([`run_comparison`]); and
-//! the figures of one experiment and of many seeds ([`report`]).
+//! the figures of one experiment and of many seeds ([`report`]); why one drive failed
+//! ([`autopsy`]).
 
 pub mod adaptation;
 pub mod autopsy;
