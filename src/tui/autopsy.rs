@@ -58,11 +58,11 @@ pub(crate) fn autopsy_lines(
         ),
         &mut lines,
     );
+    // The memory's column only where both fit (at 80 columns the training sample's alone).
+    let both = width >= 120;
+    let nearest_title = if both { "nearest training / memory entry" } else { "nearest training sample" };
     lines.push(Line::styled(
-        format!(
-            "  {:>6} {:>7} {:>8} {:>8}  nearest training / memory entry",
-            "t s", "e_y m", "policy", "mpc"
-        ),
+        format!("  {:>6} {:>7} {:>8} {:>8}  {nearest_title}", "t s", "e_y m", "policy", "mpc"),
         theme.em(Color::Yellow),
     ));
     let n = a.window.len();
@@ -80,14 +80,14 @@ pub(crate) fn autopsy_lines(
         } else {
             " "
         };
+        let memory = if both { format!(" / {}", nearest(&w.memory)) } else { String::new() };
         let row = format!(
-            "{mark} {:>6.2} {:>+7.3} {:>+8.4} {:>+8.4}  {} / {}",
+            "{mark} {:>6.2} {:>+7.3} {:>+8.4} {:>+8.4}  {}{memory}",
             w.t,
             w.e_y,
             w.policy,
             w.mpc,
             nearest(&w.train),
-            nearest(&w.memory)
         );
         lines.push(Line::from(row.chars().take(width).collect::<String>()));
     }
