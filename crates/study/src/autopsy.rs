@@ -13,7 +13,7 @@
 //!   (the MPC is fed every step of the trace from the start, so its warm start and estimator
 //!   are those of a shadow drive; its command is never applied);
 //! - `demand = vx^2 |kappa(s)| / (f(s) mu g)`: the lateral acceleration the road's curvature
-//!   asks at the car's speed, over the grip limit ([`VehicleConfig::grip_limit`] times the
+//!   asks at the car's speed, over the grip limit ([`VehicleConfig::grip_limit`](lpt_sim::vehicle::VehicleConfig::grip_limit) times the
 //!   road's relative friction `f(s)`);
 //! - `train`: the nearest training sample of the tasks learned (its task, index and label) and
 //!   its distance `d` in scaled state space (the metric of [`crate::coverage`]);
@@ -217,7 +217,7 @@ pub struct Knowledge {
     pub samples: usize,
     /// Its MSE on them, rad^2 (`None` when there are none yet).
     pub mse: Option<f64>,
-    /// The fresh fit F_j (lower median of b[i][i], i <= j), rad^2.
+    /// The fresh fit F_j (lower median of `b[i][i]`, i <= j), rad^2.
     pub fresh: f64,
     /// `mse <= known_factor F_j`.
     pub known: Option<bool>,
