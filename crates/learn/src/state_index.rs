@@ -357,6 +357,23 @@ impl<M: Metric> StateIndex<M> {
         }
     }
 
+    /// Rebuild the points held as one tree (without the removed ones), when they are spread
+    /// over several trees or the pending list, or a tree keeps removed points: the same answers
+    /// to every query (ties go by id, not by layout), from one descent instead of several.
+    pub fn compact(&mut self) {
+        let dead = self.trees.iter().any(|t| t.dead > 0);
+        if self.trees.len() + usize::from(!self.pending.is_empty()) <= 1 && !dead {
+            return;
+        }
+        let mut pts: Vec<Point> = std::mem::take(&mut self.pending);
+        for t in std::mem::take(&mut self.trees) {
+            pts.extend(t.pts.iter().copied().filter(|p| p.live));
+        }
+        if !pts.is_empty() {
+            self.trees.push(Arc::new(Tree::new(pts)));
+        }
+    }
+
     /// Remove the point `id` added at `state`; false if the index does not hold it.
     pub fn remove(&mut self, id: u64, state: &State) -> bool {
         if let Some(i) = self.pending.iter().position(|p| p.id == id && p.state == *state) {
@@ -472,8 +489,9 @@ mod tests {
         assert_eq!(m.dist(&a, &b), 4.0 * 0.25 + 0.25 + 0.25 * 4.0 + 0.0 + 4.0 / 16.0);
     }
 
-    /// Random inserts, removals and queries against brute force: the same nearest (distance
-    /// and id, ties to the lowest id) and the same set within a radius, for both metrics.
+    /// Random inserts, removals, compactions and queries against brute force: the same nearest
+    /// (distance and id, ties to the lowest id) and the same set within a radius, for both
+    /// metrics.
     #[test]
     fn queries_equal_brute_force_exactly_through_inserts_and_removals() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -510,6 +528,13 @@ mod tests {
                     assert!(!index.remove(id, &s), "case {case}: {id} removed twice");
                 }
                 assert_eq!(index.len(), held.len());
+                // Sometimes as one tree again: the same answers from another layout.
+                if round % 5 == 4 {
+                    index.compact();
+                    assert_eq!(index.len(), held.len());
+                    assert!(index.trees.len() <= 1 && index.pending.is_empty());
+                    assert!(index.trees.iter().all(|t| t.dead == 0));
+                }
                 for _ in 0..10 {
                     let q = if rng.random_range(0..2) == 0 {
                         pool[rng.random_range(0..pool.len())]

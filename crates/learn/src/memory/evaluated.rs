@@ -42,6 +42,8 @@ impl EpisodicMemory {
             index.extend(self.entries.iter().map(|e| (e.id, 0, e.state)));
             Indexes { index, density: None }
         });
+        // One tree for the update's queries (a kept forest has gathered trees and removed points).
+        idx.index.compact();
         let mut decisions = Vec::with_capacity(order.len());
         let mut similar: Vec<usize> = Vec::new();
         for &i in &order {

@@ -2,7 +2,7 @@
 
 use super::{FullContext, FullDecision, FullRule, Novel};
 use crate::memory::{Entry, RejectReason, ReplaceCause, State};
-use crate::state_index::{Among, Metric, Standardised, StateIndex};
+use crate::state_index::{Among, Metric, Neighbour, Standardised, StateIndex};
 use std::collections::BTreeSet;
 
 /// Let `d(x)` be the standardised squared distance from the novel sample to its nearest entry
@@ -144,7 +144,13 @@ impl Density {
     /// Every older entry strictly closer to it than to its own neighbour takes it as its
     /// neighbour (on a tie the older neighbour stays). The distances are
     /// `d_i = sum_k w_k (s_ik - x_k)^2` with the terms added in coordinate order from 0, as
-    /// [`Metric::dist`] adds them, so each is the metric's to the bit.
+    /// [`Metric::dist`] adds them, so each is the metric's to the bit; the new entry's own
+    /// neighbour is the first of their minima (entries are in id order: ties to the oldest, as
+    /// the index's nearest query breaks them), so it needs no query of the index.
+    #[expect(
+        clippy::needless_range_loop,
+        reason = "the loop reads the table, an entry only where it changes"
+    )]
     pub(crate) fn pushed(&mut self, entries: &[Entry], index: &StateIndex<Standardised>) {
         let new = &entries[entries.len() - 1];
         let old = entries.len() - 1;
@@ -152,16 +158,22 @@ impl Density {
         self.scratch.clear();
         self.scratch.resize(old, 0.0);
         distances(&self.columns, &new.state, &metric, &mut self.scratch);
-        for (i, e) in entries[..old].iter().enumerate() {
+        // The distances and the table alone are read; an entry only where it changes.
+        let mut own = (f64::INFINITY, usize::MAX);
+        for i in 0..old {
             let d = self.scratch[i];
             if d < self.nn[i].0 {
-                self.set(i, e.id, (d, new.id));
+                self.set(i, entries[i].id, (d, new.id));
+            }
+            if d < own.0 {
+                own = (d, i);
             }
         }
+        let own = if own.1 < old { (own.0, entries[own.1].id) } else { (f64::INFINITY, u64::MAX) };
         for (column, v) in self.columns.iter_mut().zip(new.state) {
             column.push(v);
         }
-        let own = Self::neighbour_of(new, index);
+        debug_assert_eq!(own, Self::neighbour_of(new, index), "the scan finds the index's neighbour");
         self.nn.push(own);
         if let Some(k) = Self::key(new.id, own.0) {
             self.order.insert(k);
@@ -170,6 +182,10 @@ impl Density {
 
     /// The entry at `position`, id `id`, was just removed from `entries` and `index`: the
     /// entries that had it as their neighbour get their next nearest.
+    #[expect(
+        clippy::needless_range_loop,
+        reason = "the loop reads the table, an entry only where it changes"
+    )]
     pub(crate) fn removed(
         &mut self,
         entries: &[Entry],
@@ -177,16 +193,33 @@ impl Density {
         id: u64,
         index: &StateIndex<Standardised>,
     ) {
-        let (d, _) = self.nn.remove(position);
+        let (d, its) = self.nn.remove(position);
         for column in &mut self.columns {
             column.remove(position);
         }
         if let Some(k) = Self::key(id, d) {
             self.order.remove(&k);
         }
-        for (i, e) in entries.iter().enumerate() {
+        // The table alone is scanned (16 bytes an entry, not the entries' hundred). An entry
+        // that lost its neighbour searches from the removed entry's own neighbour, near both
+        // (a bound to prune by; the answer is the index's nearest all the same, ties by id).
+        let near = entries.binary_search_by_key(&its, |e| e.id).ok().map(|p| &entries[p]);
+        for i in 0..self.nn.len() {
             if self.nn[i].1 == id {
-                let to = Self::neighbour_of(e, index);
+                let e = &entries[i];
+                let start = near.filter(|n| n.id != e.id).map(|n| Neighbour {
+                    dist: f64::INFINITY,
+                    id: n.id,
+                    state: n.state,
+                });
+                let to = index
+                    .nearest(&e.state, &Among { except: Some(e.id), ..Among::ALL }, start)
+                    .map_or((f64::INFINITY, u64::MAX), |n| (n.dist, n.id));
+                debug_assert_eq!(
+                    to,
+                    Self::neighbour_of(e, index),
+                    "the seeded search is the index's nearest"
+                );
                 self.set(i, e.id, to);
             }
         }
