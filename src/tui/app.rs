@@ -668,6 +668,8 @@ mod autopsy_tests {
         assert!(!dispatch(Action::Autopsy, &mut app, &mut ui) && !ui.show_autopsy, "a closes it");
         let t = screen(200, 50, &app, &ui);
         assert!(t.contains("nearest the autopsy window"), "the Memory pane marks the entries:\n{t}");
+        // A row (right after the pane's border), not the title, starts with the mark.
+        assert!(t.lines().any(|l| l.contains("│»")), "the memory table scrolled to a marked entry:\n{t}");
         assert!(t.contains("autopsy"), "the Trace pane's legend names the window:\n{t}");
         assert!(!dispatch(Action::Autopsy, &mut app, &mut ui) && ui.show_autopsy, "a opens it again");
         assert!(!app.wb.busy(), "without running it again");

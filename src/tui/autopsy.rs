@@ -11,6 +11,15 @@ use ratatui::layout::Rect;
 use ratatui::style::Color;
 use ratatui::text::Line;
 
+/// Position in the shown memory of the first entry the autopsy marks (the memory of the method
+/// that drove; none when another method's is shown).
+pub(crate) fn first_marked(vm: &super::view_model::ViewModel) -> Option<usize> {
+    let (method, a) = vm.autopsy?;
+    let memory = vm.memory.filter(|_| vm.method == method)?;
+    let ids = a.nearest_memory_ids();
+    memory.entries().iter().position(|e| ids.contains(&e.id))
+}
+
 /// Window rows the report lists (evenly spread, the onset, the excursion's start and the
 /// critical step always among them).
 const WINDOW_ROWS: usize = 8;

@@ -312,6 +312,11 @@ where
         if n != ui.autopsies_seen {
             ui.autopsies_seen = n;
             ui.show_autopsy = true;
+            // The memory table scrolls to the first entry the autopsy marks.
+            let vm = app.view_model();
+            if let Some(first) = super::autopsy::first_marked(&vm) {
+                ui.memory_scroll = first.saturating_sub(1);
+            }
         }
     }
 }
