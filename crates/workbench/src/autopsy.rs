@@ -5,15 +5,18 @@
 //! the current one, so the job re-learns the method from scratch on the stream's tasks, in the
 //! `advance` slices (a budget unit is a training step, as in `learn`): learning is
 //! deterministic, so the re-learned policy after the last task is the one that drove, bit for
-//! bit (checked). The last slice examines the drive. The result stays until the next episode
-//! starts ([`Workbench::autopsy`]).
+//! bit (checked). The examination itself (the MPC replayed over the drive and driven once more,
+//! the policies' fits) runs on a thread of its own over copies of what it reads, so no slice
+//! waits for it; later slices collect it. The result stays until the next episode starts
+//! ([`Workbench::autopsy`]).
 
 use super::jobs::Job;
 use super::{Event, Result, Workbench, invalid};
 use lpt_learn::dataset::Policy;
 use lpt_learn::learner::Learner;
 use lpt_learn::strategy::Method;
-use lpt_study::autopsy::{AutopsySettings, Drive, Learning, examine};
+use lpt_study::autopsy::{Autopsy, AutopsySettings, Drive, Learning, examine};
+use std::thread::JoinHandle;
 
 /// An autopsy in progress: the method re-learning its tasks.
 pub(super) struct AutopsyJob {
@@ -24,12 +27,19 @@ pub(super) struct AutopsyJob {
     policies: Vec<Policy>,
     /// Tasks to re-learn (the method's learned tasks when the episode was driven).
     tasks: usize,
+    /// The examination, once every task is re-learned.
+    examining: Option<JoinHandle<std::result::Result<Autopsy, String>>>,
 }
 
 impl AutopsyJob {
     /// (tasks re-learned, tasks to re-learn).
     pub(super) fn progress(&self) -> (usize, usize) {
-        (self.policies.len(), self.tasks)
+        if self.examining.is_some() { (self.tasks, self.tasks) } else { (self.policies.len(), self.tasks) }
+    }
+
+    /// Every task is re-learned and the drive is being examined.
+    pub(super) fn examining(&self) -> bool {
+        self.examining.is_some()
     }
 
     pub(super) fn method(&self) -> Method {
@@ -64,14 +74,32 @@ impl Workbench {
         }
         let relearning = Learner::new(method, &self.world.scenario.learner, self.world.scenario.seed);
         let tasks = learner.learned;
-        self.job =
-            Some(Job::Autopsy(Box::new(AutopsyJob { index, relearning, policies: Vec::new(), tasks })));
+        self.job = Some(Job::Autopsy(Box::new(AutopsyJob {
+            index,
+            relearning,
+            policies: Vec::new(),
+            tasks,
+            examining: None,
+        })));
         Ok(())
     }
 
     /// One slice of an autopsy: `budget` training steps of the re-learning, then (when every
-    /// task is re-learned) the examination.
+    /// task is re-learned) the examination started, then collected when it is done.
     pub(super) fn step_autopsy(&mut self, mut job: Box<AutopsyJob>, budget: usize) -> (Option<Job>, usize) {
+        if let Some(handle) = job.examining.take() {
+            if !handle.is_finished() {
+                // Nothing to do in this slice but wait a little (the slice's budget is spent).
+                job.examining = Some(handle);
+                std::thread::sleep(std::time::Duration::from_millis(1));
+                return (Some(Job::Autopsy(job)), budget.max(1));
+            }
+            let outcome = handle.join().unwrap_or_else(|_| Err("autopsy: the examination panicked".into()));
+            return match outcome.map(|a| self.keep_autopsy(job.index, a)) {
+                Ok(()) => (None, 1),
+                Err(e) => self.fail_job(e),
+            };
+        }
         let tasks = &self.stream.tasks;
         let k = job.policies.len();
         if k < job.tasks {
@@ -87,14 +115,15 @@ impl Workbench {
             }
             return (Some(Job::Autopsy(job)), used);
         }
-        match self.finish_autopsy(&job) {
-            Ok(()) => (None, 1),
+        match self.start_examining(&mut job) {
+            Ok(()) => (Some(Job::Autopsy(job)), 1),
             Err(e) => self.fail_job(e),
         }
     }
 
-    /// Examine the episode with the re-learned policies and keep the result.
-    fn finish_autopsy(&mut self, job: &AutopsyJob) -> std::result::Result<(), String> {
+    /// Check the re-learned policy against the one that drove and start examining the episode
+    /// on a thread of its own, over copies of the drive, the tasks and the memory.
+    fn start_examining(&mut self, job: &mut AutopsyJob) -> std::result::Result<(), String> {
         let learner = &self.learners[job.index];
         let e = self.episode.as_ref().ok_or("the episode is gone")?;
         if job.policies.last() != Some(&learner.policy) {
@@ -103,18 +132,26 @@ impl Workbench {
                 learner.method.name()
             ));
         }
-        let metrics = e.episode.metrics();
-        let drive = Drive {
-            world: &self.world,
-            road: e.episode.road(),
-            trace: e.episode.trace(),
-            spec: e.episode.spec.clone(),
-            failure: metrics.failure,
-            lookahead: self.world.scenario.tasks.lookahead,
-        };
-        let memory = learner.memory.as_ref().map(|m| m.entries());
-        let learning = Learning { tasks: &self.stream.tasks, policies: &job.policies, memory };
-        let a = examine(&drive, &learning, &AutopsySettings::default())?;
+        let world = self.world.clone();
+        let road = e.episode.road().clone();
+        let trace = e.episode.trace().to_vec();
+        let spec = e.episode.spec.clone();
+        let failure = e.episode.metrics().failure;
+        let tasks = self.stream.tasks.clone();
+        let memory = learner.memory.as_ref().map(|m| m.entries().to_vec());
+        let policies = std::mem::take(&mut job.policies);
+        job.examining = Some(std::thread::spawn(move || {
+            let lookahead = world.scenario.tasks.lookahead;
+            let drive = Drive { world: &world, road: &road, trace: &trace, spec, failure, lookahead };
+            let learning = Learning { tasks: &tasks, policies: &policies, memory: memory.as_deref() };
+            examine(&drive, &learning, &AutopsySettings::default())
+        }));
+        Ok(())
+    }
+
+    /// Keep the examination of learner `index`'s drive and report it.
+    fn keep_autopsy(&mut self, index: usize, a: Autopsy) {
+        let learner = &self.learners[index];
         self.events.push(Event::Autopsy {
             method: learner.method.name().to_string(),
             task: a.task,
@@ -124,6 +161,5 @@ impl Workbench {
             t: a.critical.t,
         });
         self.autopsy = Some((learner.method.name().to_string(), a));
-        Ok(())
     }
 }

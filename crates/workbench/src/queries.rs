@@ -329,15 +329,13 @@ impl Workbench {
             }
             Job::Autopsy(job) => {
                 let (done, total) = job.progress();
-                Activity {
-                    label: format!(
-                        "autopsy: re-learning {} task {}/{total}",
-                        job.method().name(),
-                        (done + 1).min(total)
-                    ),
-                    done,
-                    total,
-                }
+                let m = job.method().name();
+                let label = if job.examining() {
+                    format!("autopsy: examining {m}'s drive")
+                } else {
+                    format!("autopsy: re-learning {m} task {}/{total}", (done + 1).min(total))
+                };
+                Activity { label, done, total }
             }
             Job::Evaluate { next, .. } => Activity {
                 label: format!("evaluating {}", self.learners.get(*next).map_or("", |l| l.method.name())),
