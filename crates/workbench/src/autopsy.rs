@@ -10,7 +10,6 @@
 //! waits for it; later slices collect it. The result stays until the next episode starts
 //! ([`Workbench::autopsy`]).
 
-use super::jobs::Job;
 use super::{Event, Result, Workbench, invalid};
 use lpt_learn::dataset::Policy;
 use lpt_learn::learner::Learner;
@@ -48,7 +47,8 @@ impl AutopsyJob {
 }
 
 impl Workbench {
-    pub(super) fn start_autopsy(&mut self) -> Result<()> {
+    /// The autopsy job of the current episode (the caller runs it), or why there is none.
+    pub(super) fn start_autopsy(&self) -> Result<Box<AutopsyJob>> {
         let Some(e) = &self.episode else {
             return Err(invalid("no episode (drive one with a method's policy, then `autopsy`)"));
         };
@@ -74,31 +74,27 @@ impl Workbench {
         }
         let relearning = Learner::new(method, &self.world.scenario.learner, self.world.scenario.seed);
         let tasks = learner.learned;
-        self.job = Some(Job::Autopsy(Box::new(AutopsyJob {
-            index,
-            relearning,
-            policies: Vec::new(),
-            tasks,
-            examining: None,
-        })));
-        Ok(())
+        Ok(Box::new(AutopsyJob { index, relearning, policies: Vec::new(), tasks, examining: None }))
     }
 
     /// One slice of an autopsy: `budget` training steps of the re-learning, then (when every
-    /// task is re-learned) the examination started, then collected when it is done.
-    pub(super) fn step_autopsy(&mut self, mut job: Box<AutopsyJob>, budget: usize) -> (Option<Job>, usize) {
+    /// task is re-learned) the examination started, then collected when it is done. Returns the
+    /// job while it runs and the budget used, or why it failed.
+    pub(super) fn step_autopsy(
+        &mut self,
+        mut job: Box<AutopsyJob>,
+        budget: usize,
+    ) -> std::result::Result<(Option<Box<AutopsyJob>>, usize), String> {
         if let Some(handle) = job.examining.take() {
             if !handle.is_finished() {
                 // Nothing to do in this slice but wait a little (the slice's budget is spent).
                 job.examining = Some(handle);
                 std::thread::sleep(std::time::Duration::from_millis(1));
-                return (Some(Job::Autopsy(job)), budget.max(1));
+                return Ok((Some(job), budget.max(1)));
             }
             let outcome = handle.join().unwrap_or_else(|_| Err("autopsy: the examination panicked".into()));
-            return match outcome.map(|a| self.keep_autopsy(job.index, a)) {
-                Ok(()) => (None, 1),
-                Err(e) => self.fail_job(e),
-            };
+            self.keep_autopsy(job.index, outcome?);
+            return Ok((None, 1));
         }
         let tasks = &self.stream.tasks;
         let k = job.policies.len();
@@ -113,12 +109,10 @@ impl Workbench {
             if finished {
                 job.policies.push(job.relearning.policy.clone());
             }
-            return (Some(Job::Autopsy(job)), used);
+            return Ok((Some(job), used));
         }
-        match self.start_examining(&mut job) {
-            Ok(()) => (Some(Job::Autopsy(job)), 1),
-            Err(e) => self.fail_job(e),
-        }
+        self.start_examining(&mut job)?;
+        Ok((Some(job), 1))
     }
 
     /// Check the re-learned policy against the one that drove and start examining the episode

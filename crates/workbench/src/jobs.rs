@@ -359,7 +359,7 @@ impl Workbench {
         used.max(1)
     }
 
-    pub(super) fn fail_job(&mut self, message: String) -> (Option<Job>, usize) {
+    fn fail_job(&mut self, message: String) -> (Option<Job>, usize) {
         self.events.push(Event::Failed { message: message.clone() });
         self.job_error = Some(message);
         (None, 1)
@@ -385,7 +385,10 @@ impl Workbench {
                 self.step_learn(done, total, task, phase, stop, budget)
             }
             Job::Evaluate { next, current, evals } => self.step_evaluate(next, current, evals, budget),
-            Job::Autopsy(job) => self.step_autopsy(job, budget),
+            Job::Autopsy(job) => match self.step_autopsy(job, budget) {
+                Ok((job, used)) => (job.map(Job::Autopsy), used),
+                Err(e) => self.fail_job(e),
+            },
         }
     }
 

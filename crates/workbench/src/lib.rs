@@ -234,7 +234,10 @@ impl Workbench {
             Command::Car { car, friction } => self.switch_plant(&car, friction),
             Command::Save(name) => self.save(&name),
             Command::Export { method, path } => self.export_policy(&method, &path),
-            Command::Autopsy => self.start_autopsy(),
+            Command::Autopsy => {
+                self.job = Some(Job::Autopsy(self.start_autopsy()?));
+                Ok(())
+            }
             Command::Load(name) => self.load(&name),
             Command::Assert(a) => {
                 let (expr, value) = self.check(&a)?;
